@@ -1,0 +1,81 @@
+"""The attitude EKF of the paper (DESIGN.md section 5) on filterpy's ExtendedKalmanFilter.
+
+filterpy's pitfalls, handled here: its `predict()` is linear, so `predict_x` is overridden with the
+nonlinear kinematics and `F` is set to their Jacobian before each prediction; `update()` wants z as a
+column and `Hx` to return one; its default residual does not wrap angles, so yaw's is wrapped. The
+covariance update is filterpy's Joseph form.
+
+Resolved open choice (initial state): the filter starts from the first attitude measurement with that
+measurement's covariance and zero bias with `initial_bias_sigma_rad_s`; with no measurement yet, from
+level with `initial_angle_sigma_deg`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from sitl_iasmc.estimation import model
+from sitl_iasmc.frames import Vec3, wrap_pi
+from sitl_iasmc.params import EkfParams, SensorParams
+
+
+class _EulerEKF(ExtendedKalmanFilter):
+    gyro: Vec3 = (0.0, 0.0, 0.0)
+    dt: float = 0.0
+
+    def predict_x(self, u=0):  # noqa: ARG002 - the gyro input is set as attributes
+        self.x = model.f(self.x, self.gyro, self.dt)
+
+
+class AttitudeEKF:
+    def __init__(self, ekf: EkfParams, sensors: SensorParams):
+        self.params = ekf
+        self.gyro_sigma = sensors.gyro_noise_rad_s
+        self.bias_walk = ekf.bias_walk_rad_s_sqrt_s
+        self.R = np.diag(np.square(np.radians(sensors.attitude_noise_deg)))
+        self.kf = _EulerEKF(dim_x=6, dim_z=3)
+        self.kf.R = self.R.copy()
+        self.initialised = False
+        self.reset()
+
+    def reset(self, euler: Vec3 | None = None) -> None:
+        kf, p = self.kf, self.params
+        angle_var = np.square(np.radians([p.initial_angle_sigma_deg] * 3))
+        x0 = (0.0, 0.0, 0.0)
+        if euler is not None:
+            x0, angle_var = euler, np.diag(self.R)
+        kf.x = np.array([[x0[0]], [x0[1]], [x0[2]], [0.0], [0.0], [0.0]])
+        kf.P = np.diag(np.concatenate([angle_var, [p.initial_bias_sigma_rad_s**2] * 3]))
+        self.initialised = euler is not None
+
+    def predict(self, gyro: Vec3, dt: float) -> None:
+        kf = self.kf
+        kf.gyro, kf.dt = gyro, dt
+        kf.F = model.F_jacobian(kf.x, gyro, dt)
+        kf.Q = model.process_noise(kf.x, self.gyro_sigma, self.bias_walk, dt)
+        kf.predict()
+
+    def update(self, euler: Vec3) -> None:
+        if not self.initialised:
+            self.reset(euler)
+            return
+        kf = self.kf
+        kf.update(np.array([[euler[0]], [euler[1]], [euler[2]]]), model.H_jacobian, model.h, residual=model.residual)
+        kf.x[2, 0] = wrap_pi(float(kf.x[2, 0]))
+
+    @property
+    def euler(self) -> Vec3:
+        x = self.kf.x
+        return (float(x[0, 0]), float(x[1, 0]), float(x[2, 0]))
+
+    @property
+    def bias(self) -> Vec3:
+        x = self.kf.x
+        return (float(x[3, 0]), float(x[4, 0]), float(x[5, 0]))
+
+    @property
+    def angle_sigma_deg(self) -> Vec3:
+        return tuple(math.degrees(math.sqrt(self.kf.P[i, i])) for i in range(3))  # type: ignore[return-value]

@@ -1,0 +1,24 @@
+"""The paper's baseline estimator: integrate the raw gyro through the Euler kinematics, no correction.
+
+It starts from the first attitude measurement, like the EKF, and then never looks at one again, so
+its error grows with the gyro bias and drift.
+"""
+
+from __future__ import annotations
+
+from sitl_iasmc.frames import Vec3, euler_rates, wrap_pi
+
+
+class GyroIntegrator:
+    def __init__(self) -> None:
+        self.euler: Vec3 = (0.0, 0.0, 0.0)
+        self.initialised = False
+
+    def reset(self, euler: Vec3) -> None:
+        self.euler = euler
+        self.initialised = True
+
+    def predict(self, gyro: Vec3, dt: float) -> None:
+        phi, theta, psi = self.euler
+        d = euler_rates(phi, theta, *gyro)
+        self.euler = (phi + dt * d[0], theta + dt * d[1], wrap_pi(psi + dt * d[2]))

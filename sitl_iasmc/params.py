@@ -1,0 +1,347 @@
+"""Every parameter of a run, as frozen dataclasses, loaded from TOML with `--set` overrides.
+
+Layers, later wins: the dataclass defaults (the paper-attitude values and the documented defaults for
+what the paper omits), the scenario file `scenarios/NAME.toml`, an optional `--config FILE`, then each
+`--set section.key=value`. Every layer is checked against the same schema: an unknown section or key,
+a wrong type, NaN/inf, or a value out of its range stops with a `ParamError` naming key and source.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, get_args, get_origin, get_type_hints
+
+Vec3 = tuple[float, float, float]
+
+
+class ParamError(ValueError):
+    """A parameter that cannot be used; the message names the key and where it came from."""
+
+
+def _spec(default: Any, *, check: str = "", choices: tuple[str, ...] = (), doc: str = "") -> Any:
+    """A field with a range check ('positive', 'nonneg', 'unit', 'positive_int') or a set of choices."""
+    return field(default=default, metadata={"check": check, "choices": choices, "doc": doc})
+
+
+@dataclass(frozen=True)
+class ScenarioParams:
+    name: str = _spec("paper-attitude")
+    duration_s: float = _spec(12.0, check="positive")
+    control_dt_s: float = _spec(0.005, check="positive")
+    physics_dt_s: float = _spec(0.001, check="positive")
+    attitude_feedback: str = _spec("ekf", choices=("ekf", "truth"))
+    seed: int = _spec(1, check="nonneg_int")
+
+
+@dataclass(frozen=True)
+class ReferenceParams:
+    """eta_d,i(t) = offset_i + sum_j amplitude_ij sin(freq_ij t + phase_ij); one harmonic per row."""
+
+    kind: str = _spec("sinusoid", choices=("sinusoid", "multi-harmonic"))
+    amplitude_deg: Vec3 = _spec((12.0, 10.0, 30.0))
+    freq_rad_s: Vec3 = _spec((0.6, 0.8, 0.35), check="nonneg")
+    phase_rad: Vec3 = _spec((0.0, 0.25, -0.4))
+    # Extra harmonics of the multi-harmonic reference (paper-ekf); ignored by `sinusoid`.
+    amplitude2_deg: Vec3 = _spec((0.0, 0.0, 0.0))
+    freq2_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")
+    phase2_rad: Vec3 = _spec((0.0, 0.0, 0.0))
+    amplitude3_deg: Vec3 = _spec((0.0, 0.0, 0.0))
+    freq3_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")
+    phase3_rad: Vec3 = _spec((0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class AirframeParams:
+    mass_kg: float = _spec(1.0, check="positive")
+    inertia_kg_m2: Vec3 = _spec((0.008, 0.008, 0.014), check="positive")
+    arm_length_m: float = _spec(0.20, check="positive")
+    thrust_coeff_n_s2: float = _spec(1.0e-5, check="positive")
+    drag_coeff_nm_s2: float = _spec(2.0e-7, check="positive")
+    frame: str = _spec("plus", choices=("plus", "x"))
+    linear_drag_n_s_m: float = _spec(0.0, check="nonneg")
+    gravity_m_s2: float = _spec(9.81, check="positive")
+
+
+@dataclass(frozen=True)
+class RotorParams:
+    speed_min_rad_s: float = _spec(100.0, check="nonneg")
+    speed_max_rad_s: float = _spec(900.0, check="positive")
+    motor_time_constant_s: float = _spec(0.0, check="nonneg")
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    delay_s: float = _spec(0.008, check="nonneg")
+    torque_limit_nm: Vec3 = _spec((0.25, 0.25, 0.40), check="positive")
+
+
+@dataclass(frozen=True)
+class DisturbanceParams:
+    model: str = _spec("gauss-markov", choices=("gauss-markov", "white", "none"))
+    sigma_nm: Vec3 = _spec((0.01, 0.01, 0.02), check="nonneg")
+    correlation_time_s: float = _spec(0.1, check="positive")
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    gyro_noise_rad_s: Vec3 = _spec((0.001, 0.001, 0.002), check="nonneg")
+    gyro_bias_rad_s: Vec3 = _spec((0.0, 0.0, 0.0))
+    gyro_bias_walk_rad_s_sqrt_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")
+    attitude_noise_deg: Vec3 = _spec((1.0, 1.0, 2.0), check="nonneg")
+    attitude_rate_hz: float = _spec(50.0, check="positive")
+    accel_noise_m_s2: Vec3 = _spec((0.02, 0.02, 0.02), check="nonneg")
+    mag_noise_gauss: Vec3 = _spec((0.002, 0.002, 0.002), check="nonneg")
+    mag_field_ned_gauss: Vec3 = _spec((0.21, 0.0, 0.43))
+
+
+@dataclass(frozen=True)
+class InitialParams:
+    attitude_deg: Vec3 = _spec((0.0, 0.0, 0.0))
+    rates_deg_s: Vec3 = _spec((0.0, 0.0, 0.0))
+    position_ned_m: Vec3 = _spec((0.0, 0.0, -10.0))
+
+
+@dataclass(frozen=True)
+class EkfParams:
+    initial_angle_sigma_deg: float = _spec(5.0, check="positive")
+    initial_bias_sigma_rad_s: float = _spec(0.02, check="positive")
+    # Process noise of the bias random walk the filter assumes (it may differ from the simulated one).
+    bias_walk_rad_s_sqrt_s: Vec3 = _spec((1.0e-4, 1.0e-4, 1.0e-4), check="positive")
+
+
+@dataclass(frozen=True)
+class OuterLoopParams:
+    kp: Vec3 = _spec((6.0, 6.0, 8.0), check="nonneg")
+    kd: Vec3 = _spec((2.0, 2.0, 2.5), check="nonneg")
+    rate_limit_deg_s: float = _spec(200.0, check="positive")
+    feedforward: bool = _spec(True)
+
+
+@dataclass(frozen=True)
+class IasmcParams:
+    lambda_per_s: Vec3 = _spec((8.0, 8.0, 10.0), check="positive")
+    boundary_rad_s: Vec3 = _spec((0.03, 0.03, 0.05), check="positive")
+    gamma: Vec3 = _spec((4.0, 4.0, 6.0), check="nonneg")
+    rho: Vec3 = _spec((1.0, 1.0, 1.0), check="nonneg")
+    k_max: Vec3 = _spec((2.0, 2.0, 3.0), check="nonneg")
+    k_init: Vec3 = _spec((0.2, 0.2, 0.3), check="nonneg")
+    # Open choices of the paper (DESIGN.md section 5); the defaults are the resolved ones.
+    surface: str = _spec("integral", choices=("integral", "proportional"))
+    k_unit: str = _spec("rad_s2", choices=("rad_s2", "nm"))
+    rate_sp_dot: str = _spec("analytic", choices=("analytic", "numeric"))
+
+
+@dataclass(frozen=True)
+class PidParams:
+    """PX4-style rate loop; gains in angular-acceleration units (multiplied by J to give N m)."""
+
+    kp_per_s: Vec3 = _spec((30.0, 30.0, 20.0), check="nonneg")
+    ki_per_s2: Vec3 = _spec((60.0, 60.0, 40.0), check="nonneg")
+    kd: Vec3 = _spec((0.3, 0.3, 0.0), check="nonneg")
+    integrator_limit_rad_s2: Vec3 = _spec((40.0, 40.0, 30.0), check="nonneg")
+    d_cutoff_hz: float = _spec(30.0, check="positive")
+
+
+SECTIONS: dict[str, type] = {
+    "scenario": ScenarioParams,
+    "reference": ReferenceParams,
+    "airframe": AirframeParams,
+    "rotor": RotorParams,
+    "actuator": ActuatorParams,
+    "disturbance": DisturbanceParams,
+    "sensors": SensorParams,
+    "initial": InitialParams,
+    "ekf": EkfParams,
+    "outer_loop": OuterLoopParams,
+    "iasmc": IasmcParams,
+    "pid": PidParams,
+}
+
+
+@dataclass(frozen=True)
+class Params:
+    scenario: ScenarioParams = ScenarioParams()
+    reference: ReferenceParams = ReferenceParams()
+    airframe: AirframeParams = AirframeParams()
+    rotor: RotorParams = RotorParams()
+    actuator: ActuatorParams = ActuatorParams()
+    disturbance: DisturbanceParams = DisturbanceParams()
+    sensors: SensorParams = SensorParams()
+    initial: InitialParams = InitialParams()
+    ekf: EkfParams = EkfParams()
+    outer_loop: OuterLoopParams = OuterLoopParams()
+    iasmc: IasmcParams = IasmcParams()
+    pid: PidParams = PidParams()
+
+    def replace(self, **sections: Any) -> "Params":
+        return dataclasses.replace(self, **sections)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+
+
+def _is_vec3(tp: Any) -> bool:
+    return get_origin(tp) is tuple and len(get_args(tp)) == 3
+
+
+def _coerce(value: Any, tp: Any, key: str, source: str) -> Any:
+    """Convert a TOML value to the field's type, or raise a ParamError naming key and source."""
+    where = f"{key} in {source}"
+    if _is_vec3(tp):
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value] * 3  # a scalar sets all three axes
+        if not isinstance(value, list) or len(value) != 3:
+            raise ParamError(f"{where}: expected a number or a list of 3 numbers (got {value!r})")
+        return tuple(_coerce(v, float, key, source) for v in value)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParamError(f"{where}: expected a number (got {value!r})")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ParamError(f"{where}: must be finite (got {value})")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParamError(f"{where}: expected an integer (got {value!r})")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ParamError(f"{where}: expected true or false (got {value!r})")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ParamError(f"{where}: expected a string (got {value!r})")
+        return value
+    raise ParamError(f"{where}: unsupported type {tp}")  # pragma: no cover - schema bug
+
+
+def _check(value: Any, f: dataclasses.Field, key: str, source: str) -> None:
+    check, choices = f.metadata.get("check", ""), f.metadata.get("choices", ())
+    values = value if isinstance(value, tuple) else (value,)
+    where = f"{key} in {source}"
+    if choices and value not in choices:
+        raise ParamError(f"{where}: must be one of {', '.join(choices)} (got {value!r})")
+    for v in values:
+        if check == "positive" and not v > 0:
+            raise ParamError(f"{where}: must be > 0 (got {value})")
+        if check in ("nonneg", "nonneg_int") and not v >= 0:
+            raise ParamError(f"{where}: must be >= 0 (got {value})")
+
+
+def _apply_section(base: Any, section: str, values: dict[str, Any], source: str) -> Any:
+    cls = type(base)
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    changes = {}
+    for key, raw in values.items():
+        full = f"{section}.{key}"
+        if key not in fields:
+            known = ", ".join(sorted(fields))
+            raise ParamError(f"unknown key {full} in {source} (known keys of [{section}]: {known})")
+        value = _coerce(raw, hints[key], full, source)
+        _check(value, fields[key], full, source)
+        changes[key] = value
+    return dataclasses.replace(base, **changes)
+
+
+def apply_layer(params: Params, layer: dict[str, Any], source: str) -> Params:
+    """Overlay one parsed TOML document (sections of keys) onto params."""
+    updates = {}
+    for section, values in layer.items():
+        if section not in SECTIONS:
+            raise ParamError(f"unknown section [{section}] in {source} (known: {', '.join(SECTIONS)})")
+        if not isinstance(values, dict):
+            raise ParamError(f"{section} in {source}: expected a [{section}] table of keys")
+        updates[section] = _apply_section(getattr(params, section), section, values, source)
+    return params.replace(**updates)
+
+
+def _read_toml(text: str, source: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParamError(f"{source}: not valid TOML ({exc})") from None
+
+
+def scenario_names() -> list[str]:
+    folder = resources.files("sitl_iasmc") / "scenarios"
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def scenario_source(name: str) -> tuple[str, str]:
+    """(TOML text, display path) of a shipped scenario."""
+    path = resources.files("sitl_iasmc") / "scenarios" / f"{name}.toml"
+    if not path.is_file():
+        raise ParamError(f"unknown scenario {name!r} (known: {', '.join(scenario_names())})")
+    return path.read_text(), f"scenarios/{name}.toml"
+
+
+def parse_set(item: str) -> tuple[str, str, Any]:
+    """`section.key=value` -> (section, key, value); value parsed as TOML, else taken as a string."""
+    if "=" not in item or "." not in item.split("=", 1)[0]:
+        raise ParamError(f"--set {item!r}: expected section.key=value (e.g. actuator.delay_s=0.01)")
+    path, text = item.split("=", 1)
+    section, key = path.strip().split(".", 1)
+    text = text.strip()
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text  # bare words such as `none` or `gauss-markov`
+    return section, key, value
+
+
+def _check_consistency(p: Params, source: str) -> None:
+    """Cross-field rules that no single key can check."""
+    s = p.scenario
+    ratio = s.control_dt_s / s.physics_dt_s
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParamError(
+            f"scenario.control_dt_s ({s.control_dt_s}) must be a whole multiple of "
+            f"scenario.physics_dt_s ({s.physics_dt_s}) in {source}"
+        )
+    if p.rotor.speed_min_rad_s >= p.rotor.speed_max_rad_s:
+        raise ParamError(
+            f"rotor.speed_min_rad_s ({p.rotor.speed_min_rad_s}) must be below "
+            f"rotor.speed_max_rad_s ({p.rotor.speed_max_rad_s}) in {source}"
+        )
+    for i, (k0, kmax) in enumerate(zip(p.iasmc.k_init, p.iasmc.k_max)):
+        if k0 > kmax:
+            raise ParamError(f"iasmc.k_init[{i}] ({k0}) must not exceed iasmc.k_max[{i}] ({kmax}) in {source}")
+
+
+def load_params(
+    scenario: str | None = "paper-attitude",
+    config: str | Path | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
+    seed: int | None = None,
+) -> Params:
+    """Build the Params of a run from a scenario name, an optional config file and --set overrides."""
+    params = Params()
+    sources = []
+    if scenario:
+        text, src = scenario_source(scenario)
+        params = apply_layer(params, _read_toml(text, src), src)
+        sources.append(src)
+    if config is not None:
+        path = Path(config)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ParamError(f"--config {path}: cannot read ({exc.strerror})") from None
+        params = apply_layer(params, _read_toml(text, str(path)), str(path))
+        sources.append(str(path))
+    for item in overrides:
+        section, key, value = parse_set(item)
+        params = apply_layer(params, {section: {key: value}}, f"--set {item}")
+        sources.append("--set")
+    if seed is not None:
+        if seed < 0:
+            raise ParamError(f"--seed must be >= 0 (got {seed})")
+        params = params.replace(scenario=dataclasses.replace(params.scenario, seed=seed))
+    _check_consistency(params, " + ".join(sources) or "defaults")
+    return params

@@ -1,0 +1,46 @@
+"""The plain dataclasses that cross process boundaries (DESIGN.md section 2).
+
+The vehicle core produces `ImuSample`, `AttitudeSample` and `TruthState`; the controller core answers
+with an `ActuatorCommand`. Only `link/` turns them into MAVLink messages; `link/wire.py` rounds them
+exactly as the wire does, so the in-process simulation sees the same numbers a socket would deliver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Vec3 = tuple[float, float, float]
+Vec4 = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSample:
+    time_usec: int  # simulation time since vehicle boot
+    gyro_rad_s: Vec3  # FRD, with noise, bias and drift
+    accel_m_s2: Vec3  # specific force, FRD
+    mag_gauss: Vec3  # body-frame magnetic field
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeSample:
+    time_usec: int
+    euler_rad: Vec3  # roll, pitch, yaw (ZYX), the noisy accel/mag attitude measurement
+
+
+@dataclass(frozen=True, slots=True)
+class TruthState:
+    time_usec: int
+    position_ned_m: Vec3
+    velocity_ned_m_s: Vec3
+    quaternion: Vec4  # (w, x, y, z), body -> NED
+    euler_rad: Vec3
+    rates_rad_s: Vec3  # body rates p, q, r
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorCommand:
+    """SET_ACTUATOR_CONTROL_TARGET group 0. `motors`: controls = rotor 1..4 thrust fraction 0..1."""
+
+    time_usec: int  # echoes the IMU sample this command answers
+    controls: Vec4
+    output: str = "motors"

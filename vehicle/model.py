@@ -1,0 +1,127 @@
+"""The vehicle core: plant + rotors + disturbance + sensors, stepped one control period at a time.
+
+Pure: no sockets, no clocks. The in-process simulation and the vehicle process (its autopilot face)
+drive the same object: `sense()` the samples for the current time, `actuate()` a command, `advance()`
+one control period of physics at `physics_dt_s`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sitl_iasmc.allocation import Mixer, Vec4
+from sitl_iasmc.frames import euler_to_quat, quat_to_euler, quat_to_matrix
+from sitl_iasmc.params import Params
+from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState
+from vehicle.disturbance import DisturbanceTorque
+from vehicle.noise import streams
+from vehicle.plant import RigidBodyPlant, State
+from vehicle.rotors import Rotors
+from vehicle.sensors import Accelerometer, AttitudeSensor, Gyro, Magnetometer, specific_force_body
+
+OUTPUT_FORMATS = ("motors", "torques")
+
+
+class VehicleModel:
+    def __init__(self, params: Params, seed: int | None = None):
+        self.params = params
+        sc, af = params.scenario, params.airframe
+        rng = streams(sc.seed if seed is None else seed)
+        self.control_dt_us = int(round(sc.control_dt_s * 1e6))
+        self.substeps = int(round(sc.control_dt_s / sc.physics_dt_s))
+        self.physics_dt_s = sc.physics_dt_s
+        self.physics_dt_us = self.control_dt_us // self.substeps
+        self.time_usec = 0
+
+        self.plant = RigidBodyPlant(af)
+        self.mixer = Mixer.from_params(af, params.rotor)
+        hover = self.mixer.speeds_sq((af.mass_kg * af.gravity_m_s2, 0.0, 0.0, 0.0))
+        self.rotors = Rotors(self.mixer, params.actuator.delay_s, params.rotor.motor_time_constant_s, hover)
+        self.torque_limit_nm = params.actuator.torque_limit_nm
+        self.disturbance = DisturbanceTorque(params.disturbance, sc.physics_dt_s, rng["disturbance"])
+        self.gyro = Gyro(params.sensors, sc.control_dt_s, rng["gyro_noise"], rng["gyro_bias_walk"])
+        self.accel = Accelerometer(params.sensors, rng["accel_noise"])
+        self.mag = Magnetometer(params.sensors, rng["mag_noise"])
+        self.attitude_sensor = AttitudeSensor(params.sensors, rng["attitude_noise"])
+
+        ini = params.initial
+        quat = euler_to_quat(*(math.radians(a) for a in ini.attitude_deg))
+        rates = tuple(math.radians(r) for r in ini.rates_deg_s)
+        self.state: State = (*ini.position_ned_m, 0.0, 0.0, 0.0, *quat, *rates)
+        self.applied_wrench: Vec4 = self.mixer.wrench(self.mixer.clip(hover))  # mean over last period
+        self.rejected_commands = 0
+
+    # --- outputs -----------------------------------------------------------------------------------
+
+    def truth(self) -> TruthState:
+        x = self.state
+        quat = (x[6], x[7], x[8], x[9])
+        return TruthState(self.time_usec, x[0:3], x[3:6], quat, quat_to_euler(quat), x[10:13])  # type: ignore[arg-type]
+
+    def sense(self) -> tuple[ImuSample, AttitudeSample | None, TruthState]:
+        """The samples for the current time: IMU always, attitude when its rate says so, and truth."""
+        truth = self.truth()
+        rot = quat_to_matrix(truth.quaternion)
+        af = self.params.airframe
+        force = specific_force_body(rot, self.applied_wrench[0], af.mass_kg, af.linear_drag_n_s_m, truth.velocity_ned_m_s)
+        imu = ImuSample(self.time_usec, self.gyro.sample(truth.rates_rad_s), self.accel.sample(force), self.mag.sample(rot))
+        attitude = None
+        if self.attitude_sensor.due(self.time_usec):
+            attitude = AttitudeSample(self.time_usec, self.attitude_sensor.sample(self.time_usec, truth.euler_rad))
+        return imu, attitude, truth
+
+    # --- inputs ------------------------------------------------------------------------------------
+
+    def command_to_speeds_sq(self, cmd: ActuatorCommand) -> Vec4 | None:
+        """Rotor speeds squared for a command, or None if the command is not finite or out of range."""
+        c = cmd.controls
+        if len(c) != 4 or not all(math.isfinite(v) for v in c):
+            return None
+        if cmd.output == "motors":
+            if not all(0.0 <= v <= 1.0 for v in c):
+                return None
+            return self.mixer.from_fractions(c)
+        if cmd.output == "torques":
+            if not (all(-1.0 <= v <= 1.0 for v in c[:3]) and 0.0 <= c[3] <= 1.0):
+                return None
+            lim = self.torque_limit_nm
+            thrust = c[3] * 4.0 * self.params.airframe.thrust_coeff_n_s2 * self.mixer.speed_sq_max
+            return self.mixer.speeds_sq((thrust, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
+        return None
+
+    def actuate(self, cmd: ActuatorCommand) -> bool:
+        """Queue a command behind the actuator delay; a rejected one is counted and never applied."""
+        speeds_sq = self.command_to_speeds_sq(cmd)
+        if speeds_sq is None:
+            self.rejected_commands += 1
+            return False
+        self.rotors.command(self.time_usec, speeds_sq)
+        return True
+
+    # --- time --------------------------------------------------------------------------------------
+
+    def advance(self) -> None:
+        """Integrate one control period: `substeps` RK4 steps with rotor speeds and disturbance held."""
+        dt, dt_us = self.physics_dt_s, self.physics_dt_us
+        plant, rotors, mixer, dist = self.plant, self.rotors, self.mixer, self.disturbance
+        dist.on_control_step()
+        x = self.state
+        t = self.time_usec
+        s1 = s2 = s3 = s4 = 0.0
+        last_sq, u1, u2, u3, u4 = None, 0.0, 0.0, 0.0, 0.0
+        for _ in range(self.substeps):
+            sq = rotors.speeds_sq(t, dt)
+            if sq is not last_sq:  # the mixer runs only when the rotor speeds change
+                u1, u2, u3, u4 = mixer.wrench(sq)
+                last_sq = sq
+            d = dist.on_physics_step()
+            x = plant.step(x, dt, u1, u2 + d[0], u3 + d[1], u4 + d[2])
+            s1 += u1
+            s2 += u2
+            s3 += u3
+            s4 += u4
+            t += dt_us
+        n = self.substeps
+        self.applied_wrench = (s1 / n, s2 / n, s3 / n, s4 / n)
+        self.state = x
+        self.time_usec = t
