@@ -1,0 +1,1 @@
+"""The ground station: records, tunes and reports (figures)."""

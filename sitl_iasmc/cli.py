@@ -1,0 +1,174 @@
+"""`sitl-iasmc`: the command line (DESIGN.md section 9)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from sitl_iasmc import __version__
+from sitl_iasmc.params import ParamError, Params, load_params, scenario_names
+
+EXIT_USAGE = 2
+
+
+def _add_param_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="paper-attitude", help=f"shipped scenario ({', '.join(scenario_names())})")
+    p.add_argument("--config", metavar="FILE", help="TOML file layered over the scenario")
+    p.add_argument("--set", metavar="K=V", action="append", default=[], dest="overrides",
+                   help="override one parameter, e.g. --set actuator.delay_s=0.01 (repeatable)")
+    p.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
+
+
+def _params(args: argparse.Namespace) -> Params:
+    return load_params(args.scenario, args.config, args.overrides, args.seed)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sitl-iasmc",
+        description="MAVLink software-in-the-loop bridge for the Improved Adaptive Sliding Mode Controller.",
+    )
+    parser.add_argument("--version", action="version", version=f"sitl-iasmc {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sim = sub.add_parser("sim", help="fly a scenario in one process (no sockets); metrics, figures, table",
+                         description="Fly a scenario in-process and write metrics.json, figures and a table.")
+    _add_param_args(sim)
+    sim.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid", "all"),
+                     help="inner rate loop; `all` flies the three on identical noise (default: iasmc)")
+    sim.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed")
+    sim.add_argument("--out", metavar="DIR", help="output folder (default: out/SCENARIO)")
+    sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+    bench = sub.add_parser("bench", help="print benchmark numbers (not a test)",
+                           description="Benchmarks: wall time, steps/s and real-time factor.")
+    bench.add_argument("what", choices=("sim", "all"), help="sim: the in-process paper-attitude run with the EKF")
+    bench.add_argument("--repeat", type=int, default=5, metavar="N", help="timed runs; the median is reported")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "sim":
+            return cmd_sim(args)
+        if args.command == "bench":
+            return cmd_bench(args)
+    except ParamError as exc:
+        print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("sitl-iasmc: interrupted", file=sys.stderr)
+        return 130
+    return EXIT_USAGE  # pragma: no cover - argparse rejects unknown commands
+
+
+# --- sim --------------------------------------------------------------------------------------------
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from sitl_iasmc import claims, metrics
+    from sitl_iasmc.tables import claims_table, results_table
+    from sitl_iasmc.control.pipeline import CONTROLLERS
+    from sitl_iasmc.sim import simulate
+
+    if args.seeds < 1:
+        raise ParamError(f"--seeds must be >= 1 (got {args.seeds})")
+    params = _params(args)
+    controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    first_seed = params.scenario.seed
+    seeds = list(range(first_seed, first_seed + args.seeds))
+    out = Path(args.out or Path("out") / params.scenario.name)
+    (out / "records").mkdir(parents=True, exist_ok=True)
+    console = Console(stderr=False)
+
+    runs, firsts = [], {}
+    jobs = [(c, s) for s in seeds for c in controllers]
+    with Progress(console=console, transient=True, disable=len(jobs) == 1) as progress:
+        task = progress.add_task("flying", total=len(jobs))
+        for controller, seed in jobs:
+            progress.update(task, description=f"{controller} seed {seed}")
+            record, wall_s = simulate(params, controller, seed)
+            record.save(out / "records" / f"{controller}_seed{seed}.npz")
+            runs.append(metrics.run_metrics(record, wall_s))
+            firsts.setdefault(controller, record)
+            progress.advance(task)
+
+    doc = metrics.document(runs)
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
+    (out / "params.json").write_text(json.dumps(params.to_dict(), indent=2) + "\n")
+    figures = [] if args.no_figures else _figures(list(firsts.values()), out)
+
+    console.print(results_table(runs, params.scenario.name))
+    if params.scenario.name == "paper-attitude" and params.scenario.duration_s >= 12.0:
+        rows = claims.check(runs, params.disturbance.sigma_nm, params.iasmc.k_max)
+        if rows:
+            console.print(claims_table(rows))
+    elif params.scenario.name == "paper-attitude":
+        console.print("claims: the paper's claims are checked on its full 12 s run only")
+    console.print(f"metrics: {out / 'metrics.json'}" + (f"   figures: {len(figures)} PNGs in {out}" if figures else ""))
+    return 0
+
+
+def _figures(records: list, out: Path) -> list[Path]:
+    from groundstation import figures
+
+    paths = []
+    for rec in records:
+        paths += figures.flight_figures(rec, out, rec.controller if len(records) > 1 else "")
+    ekf_rec = next((r for r in records if r.controller == "iasmc"), records[0])
+    paths += figures.ekf_figures(ekf_rec, out)
+    if len(records) > 1:
+        paths += figures.comparison_figures(records, out)
+    return paths
+
+
+# --- bench ------------------------------------------------------------------------------------------
+
+
+def bench_sim(repeat: int) -> dict[str, Any]:
+    """Median of `repeat` timed in-process paper-attitude runs (IASMC, EKF in the loop), after a warm-up."""
+    from sitl_iasmc.sim import simulate
+
+    params = load_params("paper-attitude")
+    simulate(params.replace(scenario=dataclasses.replace(params.scenario, duration_s=1.0)))  # warm-up
+    walls = [simulate(params)[1] for _ in range(max(1, repeat))]
+    wall = statistics.median(walls)
+    steps = int(round(params.scenario.duration_s / params.scenario.control_dt_s))
+    return {
+        "scenario": "paper-attitude",
+        "controller": "iasmc",
+        "simulated_s": params.scenario.duration_s,
+        "runs": len(walls),
+        "wall_s": wall,
+        "wall_s_min": min(walls),
+        "wall_s_max": max(walls),
+        "steps": steps,
+        "steps_per_s": steps / wall,
+        "physics_steps_per_s": steps * round(params.scenario.control_dt_s / params.scenario.physics_dt_s) / wall,
+        "realtime_factor": params.scenario.duration_s / wall,
+    }
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    result = {"sim": bench_sim(args.repeat)}
+    if args.json:
+        print(json.dumps(result["sim"] if args.what == "sim" else result, indent=2))
+        return 0
+    s = result["sim"]
+    print(f"bench sim: paper-attitude, IASMC + EKF, {s['simulated_s']:.0f} s simulated, median of {s['runs']} runs")
+    print(f"  wall {s['wall_s']:.3f} s (min {s['wall_s_min']:.3f}, max {s['wall_s_max']:.3f})")
+    print(f"  {s['steps_per_s']:,.0f} control steps/s, {s['physics_steps_per_s']:,.0f} physics steps/s")
+    print(f"  real-time factor {s['realtime_factor']:.1f}x")
+    if args.what == "all":
+        print("bench link: arrives with the MAVLink bridge (issue 3)")
+    return 0

@@ -1,0 +1,63 @@
+"""Rich tables for the terminal: results per controller, and the paper's claims beside ours."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from rich.table import Table
+
+from sitl_iasmc.claims import Claim
+
+VERDICT_STYLE = {"reproduced": "green", "contradicted": "red", "n/a": "dim"}
+
+
+def _v(x: Any, digits: int = 2) -> str:
+    a = np.atleast_1d(np.asarray(x, dtype=float))
+    return " ".join(f"{v:.{digits}f}" for v in a)
+
+
+ROWS = (  # (label, group, key, digits)
+    ("angle RMSE after 2 s [deg]", "angles", "rmse_after_2s_deg", 3),
+    ("max |angle error| after 2 s [deg]", "angles", "max_abs_after_2s_deg", 2),
+    ("within 0.5 deg from [s]", "angles", "settle_0p5deg_s", 1),
+    ("rate RMSE [deg/s]", "rates", "rmse_deg_s", 1),
+    ("rate RMSE after 2 s [deg/s]", "rates", "rmse_after_2s_deg_s", 2),
+    ("torque total variation [N m/s]", "torque", "tv_nm_s", 3),
+    ("torque power above 20 Hz", "torque", "hf_share_20hz", 3),
+    ("effort after 3 s [N m]", "torque", "effort_mean_after_3s_nm", 4),
+    ("saturated fraction", "torque", "saturated_fraction", 3),
+    ("||s|| peak [rad/s]", "sliding", "norm_peak", 2),
+    ("||s|| mean after 3 s [rad/s]", "sliding", "norm_mean_after_3s", 3),
+    ("k final", "gains", "k_final", 2),
+    ("EKF RMSE [deg]", "ekf", "rmse_deg", 3),
+    ("gyro-only RMSE [deg]", "gyro_only", "rmse_deg", 2),
+)
+
+
+def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
+    """One column per controller, one row per metric; 3-lists read [roll pitch yaw] or [p q r]."""
+    controllers = list(dict.fromkeys(r["controller"] for r in runs))
+    groups = {c: [r for r in runs if r["controller"] == c] for c in controllers}
+    n = len(groups[controllers[0]])
+    seeds = f", mean of {n} seeds" if n > 1 else f", seed {runs[0]['seed']}"
+    table = Table(title=f"{scenario}{seeds}; [roll pitch yaw]")
+    table.add_column("metric")
+    for c in controllers:
+        table.add_column(c.upper(), justify="right")
+    for label, group, key, digits in ROWS:
+        cells = [_v(np.mean([np.asarray(r[group][key] if r[group][key] is not None else np.nan, dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
+        table.add_row(label, *cells)
+    rtf = [np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan]) for c in controllers]
+    table.add_row("real-time factor", *(f"{v:.1f}x" for v in rtf))
+    return table
+
+
+def claims_table(rows: list[Claim]) -> Table:
+    table = Table(title="The paper's claims (section 3) against this run (IASMC)")
+    for col in ("claim", "paper", "measured here", "verdict", "why"):
+        table.add_column(col, overflow="fold")
+    for row in rows:
+        style = VERDICT_STYLE.get(row.verdict, "")
+        table.add_row(row.claim, row.paper, row.measured, f"[{style}]{row.verdict}[/{style}]", row.why)
+    return table

@@ -1,0 +1,72 @@
+"""The command line as a user runs it: real subprocesses, real files."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from sitl_iasmc.metrics import SCHEMA
+
+
+def run(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "sitl_iasmc", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_help_lists_the_commands():
+    proc = run("--help")
+    assert proc.returncode == 0
+    assert "sim" in proc.stdout and "bench" in proc.stdout
+    assert run("sim", "--help").returncode == 0
+
+
+def test_bad_flag_and_bad_choice_exit_2():
+    proc = run("sim", "--no-such-flag")
+    assert proc.returncode == 2 and "unrecognized arguments: --no-such-flag" in proc.stderr
+    proc = run("sim", "--controller", "lqr")
+    assert proc.returncode == 2 and "invalid choice: 'lqr'" in proc.stderr
+    proc = run("sim", "--scenario", "nope", "--no-figures")
+    assert proc.returncode == 2 and "unknown scenario 'nope'" in proc.stderr
+
+
+def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
+    out = tmp_path / "run"
+    proc = run("sim", "--controller", "all", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["schema"] == SCHEMA
+    assert [r["controller"] for r in doc["runs"]] == ["iasmc", "smc", "pid"]
+    run0 = doc["runs"][0]
+    for group in ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only", "timing"):
+        assert group in run0
+    assert run0["mode"] == "inprocess" and run0["duration_s"] == 12.0 and run0["control_dt_s"] == 0.005
+    assert set(run0["timing"]) >= {"wall_s", "steps", "steps_per_s", "realtime_factor"}
+    names = {p.name for p in out.glob("*.png")}
+    for n in ("fig2_angles", "fig3_angle_errors", "fig4_rates", "fig5_rate_errors", "fig6_rms",
+              "fig7_torques", "fig8_effort", "fig9_sliding", "fig10_gains"):
+        assert all(f"{n}_{c}.png" in names for c in ("iasmc", "smc", "pid")), n
+    assert {"ekf_estimates.png", "ekf_errors.png", "ekf_bias.png", "compare_angle_errors.png",
+            "compare_torques.png", "compare_sliding.png"} <= names
+    assert all((out / n).stat().st_size > 10_000 for n in names)
+    assert len(list((out / "records").glob("*.npz"))) == 3
+    assert "claims" in proc.stdout and "reproduced" in proc.stdout and "IASMC" in proc.stdout
+    params = json.loads((out / "params.json").read_text())
+    assert params["scenario"]["name"] == "paper-attitude"
+
+
+def test_multi_seed_runs_one_record_per_controller_and_seed(tmp_path):
+    proc = run("sim", "--seeds", "3", "--seed", "5", "--set", "scenario.duration_s=1", "--no-figures", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert [r["seed"] for r in doc["runs"]] == [5, 6, 7]
+    assert not list(tmp_path.glob("*.png"))
+    assert "mean of 3 seeds" in proc.stdout
+
+
+@pytest.mark.parametrize("what", ["sim"])
+def test_bench_json_has_the_promised_keys(what):
+    proc = run("bench", what, "--repeat", "1", "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert {"wall_s", "steps_per_s", "realtime_factor"} <= set(result)
+    assert result["steps"] == 2400 and result["wall_s"] > 0

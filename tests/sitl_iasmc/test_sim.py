@@ -1,0 +1,109 @@
+"""The paper's scenarios in-process, and what the open choices of DESIGN.md section 5 do."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sitl_iasmc.metrics import document, run_metrics, without_timing
+from sitl_iasmc.params import load_params
+from sitl_iasmc.sim import simulate
+
+
+def fly(controller="iasmc", scenario="paper-attitude", overrides=(), seed=None):
+    p = load_params(scenario, overrides=list(overrides), seed=seed)
+    record, wall = simulate(p, controller)
+    return record, run_metrics(record, wall)
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    return {c: fly(c) for c in ("iasmc", "smc", "pid")}
+
+
+def test_iasmc_tracks_the_paper_attitude_within_half_a_degree(paper_runs):
+    rec, m = paper_runs["iasmc"]
+    assert len(rec.t_s) == 2400
+    assert all(v < 0.5 for v in m["angles"]["rmse_after_2s_deg"]), m["angles"]
+    k = rec.gain
+    assert np.isfinite(k).all()
+    assert (k >= 0).all() and (k <= np.array(load_params().iasmc.k_max)).all()
+    assert np.isfinite(rec.torque_cmd).all() and np.isfinite(rec.eta_true).all()
+
+
+def test_sign_smc_chatters_at_least_three_times_more(paper_runs):
+    ias = np.array(paper_runs["iasmc"][1]["torque"]["tv_nm_s"])
+    smc = np.array(paper_runs["smc"][1]["torque"]["tv_nm_s"])
+    assert np.all(smc >= 3 * ias), (smc, ias)
+    # and the chattering is high-frequency
+    assert np.all(np.array(paper_runs["smc"][1]["torque"]["hf_share_20hz"]) > np.array(paper_runs["iasmc"][1]["torque"]["hf_share_20hz"]))
+
+
+def test_pid_baseline_flies(paper_runs):
+    assert all(v < 1.0 for v in paper_runs["pid"][1]["angles"]["rmse_after_2s_deg"])
+
+
+def test_controllers_see_identical_noise(paper_runs):
+    """The attitude measurement noise and gyro stream are the same realisation for every controller:
+    the gyro-only estimate differs only through the flight, but the EKF's *error statistics* are near."""
+    recs = [paper_runs[c][0] for c in ("iasmc", "smc", "pid")]
+    # gyro noise realisation: measured - true - bias, identical to float32 rounding of the sum
+    noise = [r.rate_meas - r.rate_true - r.bias_true for r in recs]
+    for n in noise[1:]:
+        np.testing.assert_allclose(n, noise[0], atol=2e-6)  # float32 rounding of rates up to ~10 rad/s
+
+
+def test_same_seed_same_metrics_bit_for_bit(paper_runs):
+    _, again = fly("iasmc")
+    first = json.dumps(without_timing(document([paper_runs["iasmc"][1]])), sort_keys=True)
+    assert json.dumps(without_timing(document([again])), sort_keys=True) == first
+    _, other = fly("iasmc", seed=2)
+    assert json.dumps(without_timing(document([other])), sort_keys=True) != first
+
+
+def test_ekf_beats_gyro_only_tenfold_on_paper_ekf():
+    _, m = fly(scenario="paper-ekf")
+    ekf, gyro = np.array(m["ekf"]["rmse_deg"]), np.array(m["gyro_only"]["rmse_deg"])
+    assert np.all(ekf * 10 <= gyro), (ekf, gyro)
+    assert m["duration_s"] == 60.0
+
+
+# --- the open choices of the paper, each shown by what the other option does -----------------------
+
+SHORT = ("scenario.duration_s=6",)
+
+
+def test_k_in_newton_metres_chatters_between_the_limits():
+    """k taken literally in N m: h k / (phi J) ~ 4 > 2 at 200 Hz, so the boundary layer is unstable."""
+    _, good = fly(overrides=SHORT)
+    _, bad = fly(overrides=SHORT + ("iasmc.k_unit=nm",))
+    tv_good, tv_bad = np.array(good["torque"]["tv_nm_s"]), np.array(bad["torque"]["tv_nm_s"])
+    assert np.all(tv_bad > 10 * tv_good), (tv_bad, tv_good)
+    assert max(bad["torque"]["saturated_fraction"]) > 0.2
+    assert max(good["torque"]["saturated_fraction"]) < 0.01
+
+
+def test_integral_surface_rejects_a_steady_disturbance():
+    """A constant disturbance torque (a Gauss-Markov process with a correlation time of 10^6 s):
+    the integral surface drives the mean rate error to zero; s = e leaves tau_dist / (J lambda)."""
+    const = SHORT + ("disturbance.correlation_time_s=1e6", "disturbance.sigma_nm=0.02")
+    rec_i, m_i = fly(overrides=const)
+    rec_p, m_p = fly(overrides=const + ("iasmc.surface=proportional",))
+    late = rec_i.t_s > 3
+    err_i = np.abs(np.mean((rec_i.rate_d - rec_i.rate_true)[late], axis=0))
+    err_p = np.abs(np.mean((rec_p.rate_d - rec_p.rate_true)[late], axis=0))
+    assert np.all(err_i < 0.2 * err_p), (err_i, err_p)
+    assert np.mean(m_i["angles"]["rmse_after_2s_deg"]) < np.mean(m_p["angles"]["rmse_after_2s_deg"])
+
+
+def test_numeric_rate_setpoint_derivative_makes_yaw_chatter():
+    _, analytic = fly(overrides=SHORT)
+    _, numeric = fly(overrides=SHORT + ("iasmc.rate_sp_dot=numeric",))
+    yaw_a, yaw_n = analytic["torque"]["tv_nm_s"][2], numeric["torque"]["tv_nm_s"][2]
+    assert yaw_n > 3 * yaw_a, (yaw_n, yaw_a)
+
+
+def test_truth_feedback_tracks_better_than_the_ekf():
+    _, truth = fly(overrides=SHORT + ("scenario.attitude_feedback=truth",))
+    _, ekf = fly(overrides=SHORT)
+    assert np.mean(truth["angles"]["rmse_after_2s_deg"]) < np.mean(ekf["angles"]["rmse_after_2s_deg"])
