@@ -175,8 +175,12 @@ def comparison_figures(records: list[FlightRecord], out: Path) -> list[Path]:
     for rec in records:
         for i, ax in enumerate(axes):
             ax.plot(rec.t_s, rec.torque_cmd[:, i], lw=0.6, label=rec.controller.upper())
-    for ax in axes:
+    window = [(rec.t_s >= 6.0) & (rec.t_s <= 7.0) for rec in records]
+    for i, ax in enumerate(axes):
         ax.set_xlim(6.0, 7.0)  # one second, so the switching is visible
+        peak = max((np.abs(rec.torque_cmd[w, i]).max() for rec, w in zip(records, window) if w.any()), default=0.0)
+        if peak > 0:
+            ax.set_ylim(-1.2 * peak, 1.2 * peak)
     axes[0].legend(loc="upper right")
     paths.append(_save(fig, out / "compare_torques.png"))
 

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from sitl_iasmc.params import Params
+
 
 @dataclass(frozen=True)
 class Claim:
@@ -30,8 +32,10 @@ def _fmt(v: np.ndarray, digits: int = 2) -> str:
     return "[" + ", ".join("nan" if math.isnan(x) else f"{x:.{digits}f}" for x in np.atleast_1d(v)) + "]"
 
 
-def check(runs: list[dict[str, Any]], disturbance_sigma_nm: tuple[float, float, float], k_max: tuple[float, float, float]) -> list[Claim]:
+def check(runs: list[dict[str, Any]], params: Params) -> list[Claim]:
     """Claims for the IASMC runs among `runs` (averaged over seeds)."""
+    disturbance_sigma_nm, k_max = params.disturbance.sigma_nm, params.iasmc.k_max
+    switch_nm = [j * k for j, k in zip(params.airframe.inertia_kg_m2, k_max)]
     ias = [r for r in runs if r["controller"] == "iasmc"]
     if not ias:
         return []
@@ -46,7 +50,9 @@ def check(runs: list[dict[str, Any]], disturbance_sigma_nm: tuple[float, float, 
         "after 1-1.5 s",
         f"stays within from t = {_fmt(settle)} s; max |e| after 2 s {_fmt(max_after)} deg{n}",
         "reproduced" if ok else "contradicted",
-        "" if ok else "disturbance torques and attitude-measurement noise keep pushing single samples past 0.5 deg",
+        "" if ok else (f"the switching torque J k is at most {_fmt(np.asarray(switch_nm), 3)} N m (J k_max), the order "
+                       f"of the paper's own disturbance (sigma {_fmt(np.asarray(disturbance_sigma_nm), 2)} N m): its bursts push "
+                       "the error past 0.5 deg"),
     ))  # fmt: skip
 
     rms = _mean(ias, "angles", "rmse_after_2s_deg")

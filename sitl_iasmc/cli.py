@@ -110,7 +110,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
     console.print(results_table(runs, params.scenario.name))
     if params.scenario.name == "paper-attitude" and params.scenario.duration_s >= 12.0:
-        rows = claims.check(runs, params.disturbance.sigma_nm, params.iasmc.k_max)
+        rows = claims.check(runs, params)
         if rows:
             console.print(claims_table(rows))
     elif params.scenario.name == "paper-attitude":

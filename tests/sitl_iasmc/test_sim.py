@@ -107,3 +107,9 @@ def test_truth_feedback_tracks_better_than_the_ekf():
     _, truth = fly(overrides=SHORT + ("scenario.attitude_feedback=truth",))
     _, ekf = fly(overrides=SHORT)
     assert np.mean(truth["angles"]["rmse_after_2s_deg"]) < np.mean(ekf["angles"]["rmse_after_2s_deg"])
+
+
+def test_without_the_reference_feedforward_the_sinusoids_are_not_tracked_within_half_a_degree():
+    _, ff = fly()
+    _, no_ff = fly(overrides=("outer_loop.feedforward=false",))
+    assert max(ff["angles"]["rmse_after_2s_deg"]) < 0.5 < max(no_ff["angles"]["rmse_after_2s_deg"])

@@ -70,10 +70,15 @@ def test_smc_switches_with_fixed_gain():
 
 
 def test_pid_integrates_clamps_and_damps():
-    c = RatePID(P.pid, J, LIM)
+    c = RatePID(P.pid, J, (10.0, 10.0, 10.0))  # limits out of the way: the clamp binds
     for _ in range(2000):
         c.update((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
     assert c.integral[0] == P.pid.integrator_limit_rad_s2[0]
+    c = RatePID(P.pid, J, LIM)  # the real limits: the output saturates first and the integral freezes
+    for _ in range(2000):
+        tau = c.update((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
+    assert tau[0] == LIM[0] and c.integral[0] < P.pid.integrator_limit_rad_s2[0]
+    assert abs(J[0] * (P.pid.kp_per_s[0] * 0.5 + c.integral[0]) - LIM[0]) < J[0] * P.pid.ki_per_s2[0] * 0.5 * 0.005 + 1e-12
     c.reset()
     c.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
     tau = c.update((1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
