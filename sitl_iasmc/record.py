@@ -12,26 +12,53 @@ from typing import Any
 
 import numpy as np
 
-# name -> columns; a row is the concatenation of these, in this order.
-COLUMNS: dict[str, int] = {
+# What each side knows, name -> columns. The vehicle knows the truth and what its rotors applied; the
+# controller knows its estimates, setpoints and internals. A row of each is written per control step.
+VEHICLE_COLUMNS: dict[str, int] = {
+    "t_s": 1,
+    "eta_true": 3,  # true Euler angles (rad)
+    "bias_true": 3,  # gyro bias + drift in the sample
+    "rate_true": 3,  # true body rates (rad/s)
+    "torque_applied": 3,  # N m, from the clipped rotor speeds (without the disturbance)
+    "thrust_applied": 1,
+}
+CONTROLLER_COLUMNS: dict[str, int] = {
     "t_s": 1,
     "eta_d": 3,  # desired Euler angles (rad)
-    "eta_true": 3,
     "eta_fb": 3,  # the attitude the controller fed back (EKF or truth)
     "eta_ekf": 3,
     "eta_gyro": 3,
     "bias_ekf": 3,
-    "bias_true": 3,
     "rate_d": 3,  # body-rate setpoint w_d (rad/s)
-    "rate_true": 3,
     "rate_meas": 3,  # raw gyro as received
     "torque_cmd": 3,  # N m, after the controller's limits
-    "torque_applied": 3,  # N m, from the clipped rotor speeds (without the disturbance)
-    "thrust_applied": 1,
     "sliding": 3,
     "gain": 3,
     "saturated": 3,
 }
+
+
+def vehicle_row(truth, bias_true, applied_wrench) -> tuple[float, ...]:
+    w = applied_wrench
+    return (truth.time_usec * 1e-6, *truth.euler_rad, *bias_true, *truth.rates_rad_s, w[1], w[2], w[3], w[0])
+
+
+def controller_row(imu, st) -> tuple[float, ...]:
+    rs = st.rate
+    return (
+        imu.time_usec * 1e-6, *st.setpoint.eta, *st.euler_est, *st.euler_ekf, *st.euler_gyro_only, *st.bias_ekf,
+        *st.rate_sp, *imu.gyro_rad_s, *rs.torque_cmd_nm, *rs.sliding, *rs.gain, *rs.saturated,
+    )  # fmt: skip
+
+
+def columns(rows: list[tuple[float, ...]], layout: dict[str, int]) -> dict[str, np.ndarray]:
+    table = np.asarray(rows, dtype=float).reshape(len(rows), sum(layout.values()))
+    data, i = {}, 0
+    for name, width in layout.items():
+        col = table[:, i : i + width]
+        data[name] = col[:, 0] if width == 1 else col
+        i += width
+    return data
 
 
 @dataclass
@@ -46,13 +73,12 @@ class FlightRecord:
     data: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
-    def from_rows(cls, rows: list[tuple[float, ...]], **meta: Any) -> "FlightRecord":
-        table = np.asarray(rows, dtype=float).reshape(len(rows), sum(COLUMNS.values()))
-        data, i = {}, 0
-        for name, width in COLUMNS.items():
-            col = table[:, i : i + width]
-            data[name] = col[:, 0] if width == 1 else col
-            i += width
+    def from_parts(cls, vehicle_data: dict[str, np.ndarray], controller_data: dict[str, np.ndarray], **meta: Any) -> "FlightRecord":
+        """Join the two sides' columns on their common control steps."""
+        n = min(len(vehicle_data["t_s"]), len(controller_data["t_s"]))
+        if not np.array_equal(vehicle_data["t_s"][:n], controller_data["t_s"][:n]):
+            raise ValueError("vehicle and controller records do not share their control steps")
+        data = {k: v[:n] for k, v in {**controller_data, **vehicle_data}.items()}
         return cls(data=data, **meta)
 
     def __getattr__(self, name: str) -> np.ndarray:

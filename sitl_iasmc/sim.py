@@ -13,7 +13,7 @@ import time
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.link import wire
 from sitl_iasmc.params import Params
-from sitl_iasmc.record import FlightRecord
+from sitl_iasmc.record import CONTROLLER_COLUMNS, VEHICLE_COLUMNS, FlightRecord, columns, controller_row, vehicle_row
 from vehicle.model import VehicleModel
 
 
@@ -25,30 +25,23 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
     fc = FlightController(params, controller)
     steps = int(round(sc.duration_s / sc.control_dt_s))
     use_truth = sc.attitude_feedback == "truth"
-    rows = []
-    append = rows.append
+    vehicle_rows, controller_rows = [], []
     start = time.perf_counter()
     for _ in range(steps):
         imu, attitude, truth = vehicle.sense()
         imu = wire.imu(imu)
         attitude = wire.attitude(attitude) if attitude is not None else None
-        truth_euler = wire.f32x3(truth.euler_rad) if use_truth else None
+        truth_euler = wire.truth_euler(truth) if use_truth else None
         cmd = wire.command(fc.step(imu, attitude, truth_euler))
         bias_true = vehicle.gyro.total_bias  # the bias in the sample just taken
         vehicle.actuate(cmd)
         vehicle.advance()
-        st = fc.last_status
-        w = vehicle.applied_wrench
-        rs = st.rate
-        append((
-            imu.time_usec * 1e-6, *st.setpoint.eta, *truth.euler_rad, *st.euler_est, *st.euler_ekf,
-            *st.euler_gyro_only, *st.bias_ekf, *bias_true, *st.rate_sp, *truth.rates_rad_s,
-            *imu.gyro_rad_s, *rs.torque_cmd_nm, w[1], w[2], w[3], w[0], *rs.sliding, *rs.gain,
-            *rs.saturated,
-        ))  # fmt: skip
+        vehicle_rows.append(vehicle_row(truth, bias_true, vehicle.applied_wrench))
+        controller_rows.append(controller_row(imu, fc.last_status))
     wall_s = time.perf_counter() - start
-    record = FlightRecord.from_rows(
-        rows,
+    record = FlightRecord.from_parts(
+        columns(vehicle_rows, VEHICLE_COLUMNS),
+        columns(controller_rows, CONTROLLER_COLUMNS),
         scenario=sc.name,
         controller=controller,
         seed=seed,

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import struct
 
-from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, Vec3, Vec4
+from sitl_iasmc.frames import quat_to_euler
+from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState, Vec3, Vec4
 
 _F3 = struct.Struct("<3f")
 _F4 = struct.Struct("<4f")
@@ -33,3 +34,8 @@ def attitude(sample: AttitudeSample) -> AttitudeSample:
 
 def command(cmd: ActuatorCommand) -> ActuatorCommand:
     return ActuatorCommand(cmd.time_usec, f32x4(cmd.controls), cmd.output)
+
+
+def truth_euler(truth: TruthState) -> Vec3:
+    """What a controller fed ground truth gets: HIL_STATE_QUATERNION's float32 quaternion, as Euler."""
+    return quat_to_euler(f32x4(truth.quaternion))

@@ -1,0 +1,119 @@
+"""The one MAVLink codec: core dataclasses <-> MAVLink 2 messages, and whole-datagram parsing.
+
+Floats travel as float32; `link/wire.py` applies exactly that rounding for the in-process path, so a
+sample decoded here equals `wire.imu(sample)` bit for bit (a test checks it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from sitl_iasmc.frames import quat_to_euler
+from sitl_iasmc.link.mavlink import MAV
+from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState
+
+HIGHRES_IMU_FIELDS = 0x1FF  # xacc..zmag: accel, gyro, mag updated
+OUTPUT_GROUP = {"motors": 0, "torques": 0}
+
+
+def imu_to_msg(s: ImuSample):
+    a, g, m = s.accel_m_s2, s.gyro_rad_s, s.mag_gauss
+    return MAV.MAVLink_highres_imu_message(
+        s.time_usec, a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], 0.0, 0.0, 0.0, 0.0, HIGHRES_IMU_FIELDS, 0
+    )
+
+
+def msg_to_imu(msg) -> ImuSample:
+    return ImuSample(
+        int(msg.time_usec),
+        (msg.xgyro, msg.ygyro, msg.zgyro),
+        (msg.xacc, msg.yacc, msg.zacc),
+        (msg.xmag, msg.ymag, msg.zmag),
+    )
+
+
+def attitude_to_msg(s: AttitudeSample, rates=(0.0, 0.0, 0.0)):
+    e = s.euler_rad
+    return MAV.MAVLink_attitude_message(s.time_usec // 1000, e[0], e[1], e[2], rates[0], rates[1], rates[2])
+
+
+def msg_to_attitude(msg) -> AttitudeSample:
+    return AttitudeSample(int(msg.time_boot_ms) * 1000, (msg.roll, msg.pitch, msg.yaw))
+
+
+def truth_to_msg(s: TruthState, accel=(0.0, 0.0, 0.0)):
+    """HIL_STATE_QUATERNION, as simulators send ground truth (position in 1e-7 deg / mm unused: 0)."""
+    v = s.velocity_ned_m_s
+    w = s.rates_rad_s
+    return MAV.MAVLink_hil_state_quaternion_message(
+        s.time_usec, list(s.quaternion), w[0], w[1], w[2], 0, 0, int(round(-s.position_ned_m[2] * 1000)),
+        _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), 0, 0, 0, 0, 0, 0,
+    )  # fmt: skip
+
+
+def msg_to_truth_euler(msg) -> tuple[float, float, float]:
+    return quat_to_euler(tuple(msg.attitude_quaternion))  # type: ignore[arg-type]
+
+
+def command_to_msg(cmd: ActuatorCommand, target_system: int, target_component: int):
+    controls = list(cmd.controls) + [0.0] * (8 - len(cmd.controls))
+    return MAV.MAVLink_set_actuator_control_target_message(cmd.time_usec, OUTPUT_GROUP[cmd.output], target_system, target_component, controls)
+
+
+def msg_to_command(msg, output: str = "motors") -> ActuatorCommand:
+    return ActuatorCommand(int(msg.time_usec), tuple(msg.controls[:4]), output)  # type: ignore[arg-type]
+
+
+def _i16(v: float) -> int:
+    if not math.isfinite(v):
+        return 0
+    return max(-32768, min(32767, int(round(v))))
+
+
+@dataclass
+class ParseStats:
+    datagrams: int = 0
+    messages: int = 0
+    bad_datagrams: int = 0  # undecodable bytes, bad CRC, bad signature
+    errors: list[str] = field(default_factory=list)  # the last few reasons, for logs
+
+    def note(self, reason: str) -> None:
+        self.bad_datagrams += 1
+        self.errors = (self.errors + [reason])[-10:]
+
+
+class DatagramParser:
+    """Parses one whole UDP datagram at a time with a pymavlink MAVLink object.
+
+    The parser state is cleared before each datagram so a truncated or garbled one cannot leak bytes
+    into the next; bad bytes are counted, never raised.
+    """
+
+    def __init__(self, mav):
+        self.mav = mav
+        self.mav.robust_parsing = True
+        self.stats = ParseStats()
+
+    def parse(self, data: bytes) -> list:
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = MAV.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+        self.stats.datagrams += 1
+        try:
+            msgs = mav.parse_buffer(data) or []
+        except Exception as exc:  # pymavlink raises several types on malformed input
+            self.stats.note(f"{type(exc).__name__}: {exc}")
+            return []
+        good = []
+        for m in msgs:
+            if m.get_type() == "BAD_DATA":
+                self.stats.note(f"bad data: {getattr(m, 'reason', '')}")
+            else:
+                good.append(m)
+        if mav.buf_len() > 0:
+            self.stats.note(f"{mav.buf_len()} trailing bytes")
+        self.stats.messages += len(good)
+        return good
