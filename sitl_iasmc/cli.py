@@ -16,6 +16,10 @@ from sitl_iasmc.params import ParamError, Params, load_params, scenario_names
 EXIT_USAGE = 2
 
 
+class LinkSetupError(RuntimeError):
+    """A URL or port that cannot be used (raised with a message naming it)."""
+
+
 def _add_param_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="paper-attitude", help=f"shipped scenario ({', '.join(scenario_names())})")
     p.add_argument("--config", metavar="FILE", help="TOML file layered over the scenario")
@@ -45,6 +49,40 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", metavar="DIR", help="output folder (default: out/SCENARIO)")
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
+    veh = sub.add_parser("vehicle", help="the simulated quadrotor behind a PX4-like MAVLink face",
+                         description="The vehicle process: plant + sensors + PX4-like autopilot rules over MAVLink 2.")
+    _add_param_args(veh)
+    veh.add_argument("--offboard", default="udpout:127.0.0.1:14540", metavar="URL",
+                     help="where the companion controller listens (default: udpout:127.0.0.1:14540, as PX4 SITL)")
+    veh.add_argument("--gcs", default="udpout:127.0.0.1:14550", metavar="URL|none", help="ground station (default: udpout:127.0.0.1:14550)")
+    mode = veh.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="lockstep", action="store_true", default=True, help="advance only on each answer (default)")
+    mode.add_argument("--realtime", dest="lockstep", action="store_false", help="physics on the wall clock, latest command held")
+    veh.add_argument("--output", default="motors", choices=("motors", "torques"), help="how actuator controls are read")
+    veh.add_argument("--duration", type=float, metavar="S", help="seconds to fly (default: the scenario's; 0: until stopped)")
+    veh.add_argument("--out", metavar="DIR", help="write vehicle_record.npz and a truth-only metrics.json here")
+    veh.add_argument("-v", "--verbose", action="store_true")
+
+    ctl = sub.add_parser("controller", help="the companion controller: EKF + PD + IASMC over MAVLink",
+                         description="The companion-computer process. Point --connect at our vehicle or at PX4 SITL.")
+    _add_param_args(ctl)
+    ctl.add_argument("--connect", default="udpin:0.0.0.0:14540", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14540)")
+    ctl.add_argument("--gcs", default="udpout:127.0.0.1:14550", metavar="URL|none", help="ground station (default: udpout:127.0.0.1:14550)")
+    ctl.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid"))
+    ctl.add_argument("--output", default="motors", choices=("motors", "torques"),
+                     help="SET_ACTUATOR_CONTROL_TARGET format (PX4 <= 1.13; PX4 >= 1.14 and ArduPilot dropped the message)")
+    ctl.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
+    ctl.add_argument("-v", "--verbose", action="store_true")
+
+    run = sub.add_parser("run", help="the main job: vehicle and controller as separate processes on loopback",
+                         description="Fly vehicle and controller as separate processes over UDP loopback (lockstep by default).")
+    _add_param_args(run)
+    run.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid", "all"))
+    run.add_argument("--seeds", type=int, default=1, metavar="N")
+    run.add_argument("--realtime", action="store_true", help="real time instead of lockstep")
+    run.add_argument("--out", metavar="DIR", help="output folder (default: out/run-SCENARIO)")
+    run.add_argument("--no-figures", action="store_true")
+
     bench = sub.add_parser("bench", help="print benchmark numbers (not a test)",
                            description="Benchmarks: wall time, steps/s and real-time factor.")
     bench.add_argument("what", choices=("sim", "all"), help="sim: the in-process paper-attitude run with the EKF")
@@ -60,11 +98,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_sim(args)
         if args.command == "bench":
             return cmd_bench(args)
-    except ParamError as exc:
+        if args.command == "vehicle":
+            return cmd_vehicle(args)
+        if args.command == "controller":
+            return cmd_controller(args)
+        if args.command == "run":
+            return cmd_run(args)
+    except (ParamError, LinkSetupError) as exc:
         print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("sitl-iasmc: interrupted", file=sys.stderr)
+        print("sitl-iasmc: interrupted; child processes stopped", file=sys.stderr)
         return 130
     return EXIT_USAGE  # pragma: no cover - argparse rejects unknown commands
 
@@ -130,6 +174,99 @@ def _figures(records: list, out: Path) -> list[Path]:
     if len(records) > 1:
         paths += figures.comparison_figures(records, out)
     return paths
+
+
+# --- processes -------------------------------------------------------------------------------------
+
+
+def _logging(verbose: bool) -> None:
+    import logging
+
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(asctime)s %(name)s: %(message)s",
+                        datefmt="%H:%M:%S")  # fmt: skip
+
+
+def _url(value: str | None) -> str | None:
+    return None if value in (None, "none", "") else value
+
+
+def cmd_vehicle(args: argparse.Namespace) -> int:
+    from sitl_iasmc.link.endpoint import EndpointError
+    from vehicle.runner import VehicleOptions, VehicleProcess
+
+    _logging(args.verbose)
+    params = _params(args)
+    if args.duration is not None and args.duration < 0:
+        raise ParamError(f"--duration must be >= 0 (got {args.duration})")
+    opts = VehicleOptions(args.offboard, _url(args.gcs), args.lockstep, args.output,
+                          Path(args.out) if args.out else None, args.duration)  # fmt: skip
+    try:
+        return VehicleProcess(params, opts).run()
+    except EndpointError as exc:
+        raise LinkSetupError(str(exc)) from None
+
+
+def cmd_controller(args: argparse.Namespace) -> int:
+    from sitl_iasmc.controller import ControllerOptions, ControllerProcess
+    from sitl_iasmc.link.endpoint import EndpointError
+
+    _logging(args.verbose)
+    params = _params(args)
+    opts = ControllerOptions(args.connect, _url(args.gcs), args.controller, args.output, Path(args.out) if args.out else None)
+    try:
+        return ControllerProcess(params, opts).run()
+    except EndpointError as exc:
+        raise LinkSetupError(str(exc)) from None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from sitl_iasmc import claims, metrics
+    from sitl_iasmc.control.pipeline import CONTROLLERS
+    from sitl_iasmc.orchestra import RunError, fly_two_processes, merged_metrics
+    from sitl_iasmc.tables import claims_table, results_table
+
+    params = _params(args)
+    controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    seeds = list(range(params.scenario.seed, params.scenario.seed + max(1, args.seeds)))
+    out = Path(args.out or Path("out") / f"run-{params.scenario.name}")
+    mode = "realtime" if args.realtime else "lockstep"
+    console = Console()
+    runs, records = [], {}
+    for seed in seeds:
+        for controller in controllers:
+            flight_dir = out / "flights" / f"{controller}_seed{seed}"
+            common = [a for a in _param_argv(args)] + ["--seed", str(seed)]
+            console.print(f"flying {controller} seed {seed} ({mode}, two processes) ...")
+            try:
+                fly_two_processes(common, controller, flight_dir, args.realtime, timeout_s=60 + 20 * params.scenario.duration_s)
+            except RunError as exc:
+                print(f"sitl-iasmc run: {exc}", file=sys.stderr)
+                return 1
+            run, rec = merged_metrics(flight_dir, params, controller, seed, mode)
+            runs.append(run)
+            records.setdefault(controller, rec)
+    doc = metrics.document(runs)
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
+    figures = [] if args.no_figures else _figures(list(records.values()), out)
+    console.print(results_table(runs, params.scenario.name))
+    if params.scenario.name == "paper-attitude" and params.scenario.duration_s >= 12.0:
+        console.print(claims_table(claims.check(runs, params)))
+    link = runs[0].get("link", {})
+    console.print(f"link: turnaround p50 {link.get('turnaround_us_p50', float('nan')):.0f} us, "
+                  f"p99 {link.get('turnaround_us_p99', float('nan')):.0f} us, retransmits {link.get('retransmits')}")
+    console.print(f"metrics: {out / 'metrics.json'}" + (f"   figures: {len(figures)} PNGs in {out}" if figures else ""))
+    return 0
+
+
+def _param_argv(args: argparse.Namespace) -> list[str]:
+    argv = ["--scenario", args.scenario]
+    if args.config:
+        argv += ["--config", args.config]
+    for item in args.overrides:
+        argv += ["--set", item]
+    return argv
 
 
 # --- bench ------------------------------------------------------------------------------------------

@@ -81,11 +81,47 @@ def _estimate_errors(est: np.ndarray, truth: np.ndarray) -> dict[str, list[float
     }
 
 
+def angle_metrics(t: np.ndarray, eta_d: np.ndarray, eta_true: np.ndarray) -> dict[str, Any]:
+    ang_err = np.degrees(wrap(eta_d - eta_true))
+    after2 = t >= 2.0
+    return {
+        "rmse_deg": _list(_rms(ang_err)),
+        "rmse_after_2s_deg": _list(_rms(ang_err[after2])),
+        "max_abs_after_2s_deg": _list(_over(np.max, np.abs(ang_err[after2]))),
+        "settle_0p5deg_s": _list(settle_time(t, ang_err, ANGLE_BAND_DEG)),
+    }
+
+
+def timing(duration_s: float, steps: int, wall_s: float) -> dict[str, Any]:
+    return {
+        "wall_s": float(wall_s),
+        "steps": steps,
+        "steps_per_s": steps / wall_s if wall_s > 0 else None,
+        "realtime_factor": duration_s / wall_s if wall_s > 0 else None,
+    }
+
+
+def truth_metrics(data: dict[str, np.ndarray], params, mode: str, wall_s: float, link: dict[str, Any]) -> dict[str, Any]:
+    """What the vehicle can compute alone: angles against the scenario's reference, timing, link."""
+    t = data["t_s"]
+    dt = params.scenario.control_dt_s
+    return {
+        "scenario": params.scenario.name,
+        "controller": None,
+        "seed": int(params.scenario.seed),
+        "mode": mode,
+        "duration_s": float(len(t) * dt),
+        "control_dt_s": float(dt),
+        "angles": angle_metrics(t, data["eta_d"], data["eta_true"]),
+        "timing": timing(len(t) * dt, len(t), wall_s),
+        "link": link,
+    }
+
+
 def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None = None) -> dict[str, Any]:
     t = rec.t_s
     dt = rec.control_dt_s
     after2, after3 = t >= 2.0, t >= 3.0
-    ang_err = np.degrees(wrap(rec.eta_d - rec.eta_true))
     rate_err = np.degrees(rec.rate_d - rec.rate_true)
     tau = rec.torque_cmd[after3]
     window_s = len(tau) * dt
@@ -98,12 +134,7 @@ def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None
         "mode": mode or rec.mode,
         "duration_s": float(rec.duration_s),
         "control_dt_s": float(dt),
-        "angles": {
-            "rmse_deg": _list(_rms(ang_err)),
-            "rmse_after_2s_deg": _list(_rms(ang_err[after2])),
-            "max_abs_after_2s_deg": _list(_over(np.max, np.abs(ang_err[after2]))),
-            "settle_0p5deg_s": _list(settle_time(t, ang_err, ANGLE_BAND_DEG)),
-        },
+        "angles": angle_metrics(t, rec.eta_d, rec.eta_true),
         "rates": {
             "rmse_deg_s": _list(_rms(rate_err)),
             "rmse_after_2s_deg_s": _list(_rms(rate_err[after2])),
@@ -123,12 +154,7 @@ def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None
         "gyro_only": _estimate_errors(rec.eta_gyro, rec.eta_true),
     }
     if wall_s is not None:
-        run["timing"] = {
-            "wall_s": float(wall_s),
-            "steps": steps,
-            "steps_per_s": steps / wall_s if wall_s > 0 else math.inf,
-            "realtime_factor": rec.duration_s / wall_s if wall_s > 0 else math.inf,
-        }
+        run["timing"] = timing(rec.duration_s, steps, wall_s)
     return run
 
 

@@ -84,8 +84,13 @@ class FlightController:
         self._last_usec: int | None = None
         self.last_status: ControlStatus | None = None
 
-    def step(self, imu: ImuSample, attitude: AttitudeSample | None = None, truth_euler: Vec3 | None = None) -> ActuatorCommand:
-        """One control step on an IMU sample (and the attitude measurement, if one came with it)."""
+    def step(
+        self, imu: ImuSample, attitude: AttitudeSample | None = None, truth_euler: Vec3 | None = None,
+        thrust_n: float | None = None,
+    ) -> ActuatorCommand:  # fmt: skip
+        """One control step on an IMU sample (and the attitude measurement, if one came with it).
+
+        `thrust_n` replaces the hover feed-forward (the vehicle's failsafe descends with it)."""
         dt = self.nominal_dt if self._last_usec is None else (imu.time_usec - self._last_usec) * 1e-6
         first = self._last_usec is None
         self._last_usec = imu.time_usec
@@ -107,7 +112,8 @@ class FlightController:
 
         af = self.params.airframe
         tilt = math.cos(euler[0]) * math.cos(euler[1])
-        thrust = af.mass_kg * af.gravity_m_s2 / max(tilt, 0.5)
+        hover = af.mass_kg * af.gravity_m_s2 if thrust_n is None else thrust_n
+        thrust = hover / max(tilt, 0.5)
         controls = self._output(thrust, torque)
         self.last_status = ControlStatus(
             imu.time_usec, sp, euler, self.ekf.euler, self.gyro_only.euler, bias, rate_meas,

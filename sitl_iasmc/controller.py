@@ -1,0 +1,201 @@
+"""The companion-computer process: link + EKF + controller, nothing else.
+
+It listens where PX4 SITL sends offboard traffic (`udpin:0.0.0.0:14540`), heartbeats as an onboard
+controller (compid 191), waits for the autopilot's heartbeat, asks for the IMU and attitude streams,
+and answers every HIGHRES_IMU with a SET_ACTUATOR_CONTROL_TARGET echoing its `time_usec`. A repeated
+sample (a lockstep resend) is answered with the same bytes, without touching the controller's state.
+Once setpoints have streamed for longer than PX4 asks, it switches the autopilot to OFFBOARD and arms,
+retrying on refusals. Time going backwards means the vehicle rebooted: estimator and gains reset.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sitl_iasmc.control.pipeline import FlightController
+from sitl_iasmc.frames import euler_to_quat
+from sitl_iasmc.link import codec
+from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat
+from sitl_iasmc.link.mavlink import (
+    CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
+)  # fmt: skip
+from sitl_iasmc.params import Params
+from sitl_iasmc.record import CONTROLLER_COLUMNS, columns, controller_row
+
+log = logging.getLogger("controller")
+
+SIM_COMPLETE = "SIM COMPLETE"
+STREAM_BEFORE_OFFBOARD_S = 1.2  # PX4 wants >= 1 s of setpoints before OFFBOARD
+COMMAND_RETRY_S = 0.5
+
+
+@dataclasses.dataclass
+class ControllerOptions:
+    connect_url: str = "udpin:0.0.0.0:14540"
+    gcs_url: str | None = "udpout:127.0.0.1:14550"
+    controller: str = "iasmc"
+    output: str = "motors"
+    out_dir: Path | None = None
+    exit_on_complete: bool = True
+
+
+class ControllerProcess:
+    def __init__(self, params: Params, opts: ControllerOptions):
+        self.params, self.opts = params, opts
+        self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID)
+        self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID) if opts.gcs_url else None
+        self.fc = FlightController(params, opts.controller, opts.output)
+        self.use_truth = params.scenario.attitude_feedback == "truth"
+        self.target: tuple[int, int] | None = None
+        self.rows: list[tuple[float, ...]] = []
+        self.turnaround_us: list[float] = []
+        self.last_usec: int | None = None
+        self.last_reply: bytes = b""
+        self.repeats_answered = 0
+        self.resets = 0
+        self.stop = False
+        self.first_reply_at: float | None = None
+        self.vehicle_mode = (False, 0)  # armed, PX4 main mode
+        self.pending: dict[int, float] = {}  # command id -> last sent wall time
+        self.streams_requested = False
+        self._attitude = None
+        self._truth = None
+        self.heartbeat_every = Every(1.0)
+        self.gcs_every = max(1, int(round(0.02 / params.scenario.control_dt_s)))
+
+    # --- samples -----------------------------------------------------------------------------------
+
+    def on_sample(self, msg, received_at: float) -> None:
+        t = int(msg.time_usec)
+        if self.last_usec is not None and t == self.last_usec:
+            self.ep.write(self.last_reply)  # a resend: same answer, state untouched
+            self.repeats_answered += 1
+            return
+        if self.last_usec is not None and t < self.last_usec:
+            log.warning("vehicle time went back (%d -> %d us): vehicle restarted, resetting EKF and gains", self.last_usec, t)
+            self.fc.reset()
+            self.rows.clear()
+            self.resets += 1
+        imu = codec.msg_to_imu(msg)
+        att = self._attitude if self._attitude is not None and self._attitude.time_usec == (t // 1000) * 1000 else None
+        truth = self._truth if self.use_truth else None
+        cmd = self.fc.step(imu, att, truth)
+        target = self.target or (VEHICLE_SYSID, VEHICLE_COMPID)
+        self.last_reply = self.ep.pack(codec.command_to_msg(cmd, *target))
+        self.ep.write(self.last_reply)
+        self.turnaround_us.append((time.perf_counter() - received_at) * 1e6)
+        self.last_usec = t
+        self.rows.append(controller_row(imu, self.fc.last_status))
+        if self.first_reply_at is None:
+            self.first_reply_at = time.monotonic()
+        if self.gcs and len(self.rows) % self.gcs_every == 0:
+            self._telemetry()
+
+    def _telemetry(self) -> None:
+        st = self.fc.last_status
+        q = euler_to_quat(*st.setpoint.eta)
+        r = st.rate
+        att_target = MAV.MAVLink_attitude_target_message(
+            st.time_usec // 1000, 0, list(q), st.rate_sp[0], st.rate_sp[1], st.rate_sp[2], st.thrust_n / 40.0, [0.0] * 4
+        )
+        data = [*r.sliding, *r.gain, *r.torque_cmd_nm, *st.rate_sp, *st.euler_ekf, *st.bias_ekf,
+                self.turnaround_us[-1] if self.turnaround_us else 0.0]  # fmt: skip
+        debug = MAV.MAVLink_debug_float_array_message(st.time_usec, b"IASMC", 1, data + [0.0] * (58 - len(data)))
+        self.gcs.send(att_target, debug)
+
+    # --- the handshake -----------------------------------------------------------------------------
+
+    def _command(self, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        sysid, compid = self.target or (VEHICLE_SYSID, VEHICLE_COMPID)
+        self.ep.send(MAV.MAVLink_command_long_message(sysid, compid, command, 0, *p))
+        self.pending[command] = time.monotonic()
+
+    def _advance_handshake(self, now: float) -> None:
+        if self.target is None:
+            return
+        armed, mode = self.vehicle_mode
+        if not self.streams_requested:
+            dt_us = int(round(self.params.scenario.control_dt_s * 1e6))
+            att_us = int(round(1e6 / self.params.sensors.attitude_rate_hz))
+            self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_HIGHRES_IMU, dt_us)
+            self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, att_us)
+            self.streams_requested = True
+        if self.first_reply_at is None or now - self.first_reply_at < STREAM_BEFORE_OFFBOARD_S:
+            return
+        if mode != PX4_MAIN_MODE_OFFBOARD:
+            if now - self.pending.get(MAV.MAV_CMD_DO_SET_MODE, 0.0) >= COMMAND_RETRY_S:
+                log.info("asking for OFFBOARD")
+                self._command(MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD)
+        elif not armed and now - self.pending.get(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0.0) >= COMMAND_RETRY_S:
+            log.info("arming")
+            self._command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+
+    def _on_message(self, m, received_at: float) -> None:
+        kind = m.get_type()
+        if kind == "ATTITUDE":
+            self._attitude = codec.msg_to_attitude(m)
+        elif kind == "HIL_STATE_QUATERNION":
+            self._truth = codec.msg_to_truth_euler(m)
+        elif kind == "HIGHRES_IMU":
+            self.on_sample(m, received_at)
+        elif kind == "HEARTBEAT" and m.get_srcComponent() == VEHICLE_COMPID:
+            if self.target is None:
+                self.target = (m.get_srcSystem(), m.get_srcComponent())
+                log.info("autopilot found: system %d component %d (autopilot type %d)", *self.target, m.autopilot)
+            armed = bool(m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.vehicle_mode = (armed, px4_main_mode(m.custom_mode))
+        elif kind == "COMMAND_ACK":
+            self._on_ack(m)
+        elif kind == "STATUSTEXT":
+            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+            log.info("vehicle: %s", text)
+            if text.startswith(SIM_COMPLETE) and self.opts.exit_on_complete:
+                self.stop = True
+
+    def _on_ack(self, m) -> None:
+        names = {MAV.MAV_CMD_DO_SET_MODE: "OFFBOARD", MAV.MAV_CMD_COMPONENT_ARM_DISARM: "arm"}
+        ok = m.result == MAV.MAV_RESULT_ACCEPTED
+        if m.command == MAV.MAV_CMD_DO_SET_MODE and ok:
+            self.vehicle_mode = (self.vehicle_mode[0], PX4_MAIN_MODE_OFFBOARD)
+        if m.command == MAV.MAV_CMD_COMPONENT_ARM_DISARM and ok:
+            self.vehicle_mode = (True, self.vehicle_mode[1])
+        if m.command in names:
+            log.info("%s %s", names[m.command], "accepted" if ok else f"refused (result {m.result}), will retry")
+
+    # --- main loop ---------------------------------------------------------------------------------
+
+    def run(self) -> int:
+        signal.signal(signal.SIGTERM, lambda *_: setattr(self, "stop", True))
+        log.info("controller %s (%s output) listening on %s", self.opts.controller, self.opts.output, self.opts.connect_url)
+        try:
+            while not self.stop:
+                msgs = self.ep.receive(0.05)
+                received_at = time.perf_counter()
+                for m in msgs:
+                    self._on_message(m, received_at)
+                now = time.monotonic()
+                if self.heartbeat_every.due(now):
+                    self.ep.send(heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID))
+                self._advance_handshake(now)
+        except KeyboardInterrupt:
+            log.info("interrupted")
+        finally:
+            self._write()
+        return 0
+
+    def _write(self) -> None:
+        out = self.opts.out_dir
+        if out is None or not self.rows:
+            return
+        out.mkdir(parents=True, exist_ok=True)
+        data = columns(self.rows, CONTROLLER_COLUMNS)
+        data["turnaround_us"] = np.asarray(self.turnaround_us[-len(self.rows):], dtype=float)
+        np.savez_compressed(out / "controller_record.npz", **data)
+        log.info("wrote %s (%d steps, %d resends answered)", out / "controller_record.npz", len(self.rows), self.repeats_answered)

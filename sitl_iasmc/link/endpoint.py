@@ -1,0 +1,106 @@
+"""A MAVLink endpoint from any pymavlink URL (`udpin:`, `udpout:`, `udp:`, `tcp:`, `tcpin:`).
+
+pymavlink's mavutil is the transport and nothing more: we send packed frames (several per datagram when
+they belong together) and parse each received datagram whole with `DatagramParser`, never relying on
+`recv_match` timeouts for simulation time.
+"""
+
+from __future__ import annotations
+
+import select
+import time
+
+from sitl_iasmc.link.codec import DatagramParser
+from sitl_iasmc.link.mavlink import MAV, mavutil
+
+
+class EndpointError(RuntimeError):
+    """An endpoint URL that cannot be opened; the message names the URL."""
+
+
+class Endpoint:
+    def __init__(self, url: str, sysid: int, compid: int):
+        self.url = url
+        self.stream = url.startswith("tcp")  # a byte stream: keep the parser's state across reads
+        try:
+            self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid, dialect="common")
+        except (OSError, ValueError) as exc:
+            raise EndpointError(f"cannot open {url!r}: {exc}") from None
+        self.mav = self.conn.mav
+        self.parser = DatagramParser(self.mav)
+        self.sent_datagrams = 0
+
+    def fileno(self) -> int:
+        return self.conn.port.fileno()
+
+    def pack(self, *msgs) -> bytes:
+        """Frames for msgs, one sequence number each, concatenated (one datagram)."""
+        out = bytearray()
+        mav = self.mav
+        for m in msgs:
+            out += m.pack(mav)
+            mav.seq = (mav.seq + 1) % 256
+        return bytes(out)
+
+    def send(self, *msgs) -> bytes:
+        data = self.pack(*msgs)
+        self.write(data)
+        return data
+
+    def write(self, data: bytes) -> None:
+        self.conn.write(data)
+        self.sent_datagrams += 1
+
+    def receive(self, timeout_s: float = 0.0) -> list:
+        """Messages from every datagram waiting now, or arriving within timeout_s."""
+        fd = self.fileno()
+        ready, _, _ = select.select([fd], [], [], max(0.0, timeout_s))
+        if not ready:
+            return []
+        msgs = []
+        while True:
+            try:
+                data = self.conn.recv()
+            except OSError:
+                break
+            if not data:
+                break
+            if self.stream:
+                try:
+                    msgs += self.mav.parse_buffer(data) or []
+                except Exception as exc:  # noqa: BLE001 - count, never crash on network input
+                    self.parser.stats.note(str(exc))
+            else:
+                msgs += self.parser.parse(data)
+            if not select.select([fd], [], [], 0.0)[0]:
+                break
+        return msgs
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:
+            pass
+
+
+def heartbeat(mav_type: int, autopilot: int, base_mode: int = 0, custom_mode: int = 0, status: int = MAV.MAV_STATE_ACTIVE):
+    return MAV.MAVLink_heartbeat_message(mav_type, autopilot, base_mode, custom_mode, status, 3)
+
+
+def statustext(text: str, severity: int = MAV.MAV_SEVERITY_INFO):
+    return MAV.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0)
+
+
+class Every:
+    """A wall-clock cadence: `due()` is true once per period."""
+
+    def __init__(self, period_s: float):
+        self.period_s = period_s
+        self._next = 0.0
+
+    def due(self, now: float | None = None) -> bool:
+        now = time.monotonic() if now is None else now
+        if now >= self._next:
+            self._next = now + self.period_s
+            return True
+        return False

@@ -1,0 +1,115 @@
+"""`sitl-iasmc run`: vehicle and controller as separate OS processes on free loopback ports.
+
+Starts the controller, then the vehicle, waits for the scenario's end, and merges their flight records
+into one, from which the same metrics and figures as `sim` are made. Ctrl-C, or a child that dies,
+stops every child and says so.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sitl_iasmc import metrics
+from sitl_iasmc.record import FlightRecord
+
+
+class RunError(RuntimeError):
+    pass
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    log_path: Path
+
+    def tail(self, n: int = 15) -> str:
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-n:])
+        except OSError:
+            return ""
+
+
+def _spawn(name: str, args: list[str], out: Path) -> Child:
+    log_path = out / f"{name}.log"
+    fh = open(log_path, "w")  # noqa: SIM115 - closed with the process
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=fh, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    return Child(name, proc, log_path)
+
+
+def stop_all(children: list[Child], grace_s: float = 5.0) -> None:
+    for c in children:
+        if c.proc.poll() is None:
+            c.proc.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for c in children:
+        try:
+            c.proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            c.proc.kill()
+            c.proc.wait()
+
+
+def fly_two_processes(common: list[str], controller: str, out: Path, realtime: bool, timeout_s: float,
+                      output: str = "motors") -> None:
+    """Run one flight: controller and vehicle processes; raises RunError if either fails."""
+    out.mkdir(parents=True, exist_ok=True)
+    port = free_udp_port()
+    ctl = _spawn("controller", ["controller", *common, "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none",
+                                "--controller", controller, "--output", output, "--out", str(out)], out)  # fmt: skip
+    veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", "none",
+                             "--output", output, "--out", str(out), "--realtime" if realtime else "--lockstep"], out)  # fmt: skip
+    children = [ctl, veh]
+    try:
+        deadline = time.monotonic() + timeout_s
+        while veh.proc.poll() is None:
+            if ctl.proc.poll() is not None:
+                raise RunError(f"the controller exited early (status {ctl.proc.returncode}):\n{ctl.tail()}")
+            if time.monotonic() > deadline:
+                raise RunError(f"the flight did not finish within {timeout_s:.0f} s:\n{veh.tail()}")
+            time.sleep(0.05)
+        if veh.proc.returncode != 0:
+            raise RunError(f"the vehicle exited with status {veh.proc.returncode}:\n{veh.tail()}")
+        try:
+            ctl.proc.wait(10.0)
+        except subprocess.TimeoutExpired:
+            pass
+    finally:
+        stop_all(children)
+
+
+def merged_metrics(out: Path, params, controller: str, seed: int, mode: str) -> tuple[dict, FlightRecord]:
+    """One RUN from the two processes' records, with every group `sim` has plus `link`."""
+    veh = dict(np.load(out / "vehicle_record.npz"))
+    ctl = dict(np.load(out / "controller_record.npz"))
+    turnaround = ctl.pop("turnaround_us")
+    veh.pop("eta_d")
+    vmetrics = json.loads((out / "metrics.json").read_text())["runs"][0]
+    rec = FlightRecord.from_parts(
+        veh, ctl, scenario=params.scenario.name, controller=controller, seed=seed, mode=mode,
+        control_dt_s=params.scenario.control_dt_s, duration_s=len(veh["t_s"]) * params.scenario.control_dt_s,
+        torque_limit_nm=params.actuator.torque_limit_nm,
+    )  # fmt: skip
+    run = metrics.run_metrics(rec, vmetrics["timing"]["wall_s"], mode)
+    link = dict(vmetrics.get("link", {}))
+    if len(turnaround):
+        link["turnaround_us_p50"] = float(np.percentile(turnaround, 50))
+        link["turnaround_us_p99"] = float(np.percentile(turnaround, 99))
+    run["link"] = link
+    return run, rec

@@ -1,0 +1,201 @@
+"""The vehicle's autopilot face: PX4's arming, mode and offboard rules, and its command handling.
+
+No sockets and no clock: every handler takes the time `now_s` and returns the messages to send, so the
+rules are tested by calling them. The runner (vehicle/runner.py) owns the sockets and the clocks.
+
+Rules, as PX4 enforces them:
+- Actuator setpoints act only when armed, in OFFBOARD, not in failsafe, and addressed to us
+  (target system 1, component 1 or 0).
+- OFFBOARD is refused until setpoints have streamed at >= 2 Hz for >= 1 s.
+- In OFFBOARD, no setpoint for longer than COM_OF_LOSS_T engages the failsafe (level and descend,
+  PX4's AUTO.LAND), announced by STATUSTEXT; it holds until disarmed or OFFBOARD is asked for again.
+- NaN, inf and out-of-range controls are rejected and counted (SYS_STATUS errors_count1), never applied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sitl_iasmc.link.codec import msg_to_command
+from sitl_iasmc.link.endpoint import statustext
+from sitl_iasmc.link.mavlink import (
+    MAV, PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_MANUAL, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID,
+    px4_custom_mode, px4_main_mode,
+)  # fmt: skip
+from sitl_iasmc.samples import ActuatorCommand
+
+PX4_AUTO_SUB_MODE_LAND = 6
+STREAM_MIN_HZ = 2.0
+STREAM_MIN_S = 1.0
+# Streams a controller may set with SET_MESSAGE_INTERVAL / ask for with REQUEST_MESSAGE.
+STREAMS = {
+    "HIGHRES_IMU": MAV.MAVLINK_MSG_ID_HIGHRES_IMU,
+    "ATTITUDE": MAV.MAVLINK_MSG_ID_ATTITUDE,
+    "HIL_STATE_QUATERNION": MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
+    "LOCAL_POSITION_NED": MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "ATTITUDE_QUATERNION": MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    "SYS_STATUS": MAV.MAVLINK_MSG_ID_SYS_STATUS,
+}
+
+
+@dataclass
+class Counters:
+    rejected_setpoints: int = 0  # NaN / inf / out of range
+    ignored_setpoints: int = 0  # valid, but not armed + OFFBOARD, or not addressed to us
+    rejected_commands: int = 0  # COMMAND_LONG denied or unsupported
+    malformed_datagrams: int = 0
+    retransmits: int = 0
+
+
+@dataclass
+class Autopilot:
+    output: str = "motors"  # how SET_ACTUATOR_CONTROL_TARGET controls are read
+    offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
+    armed: bool = False
+    main_mode: int = PX4_MAIN_MODE_MANUAL
+    sub_mode: int = 0
+    failsafe: bool = False
+    intervals_us: dict[int, int] = field(default_factory=dict)  # msg id -> interval, set by commands
+    counters: Counters = field(default_factory=Counters)
+    _stream_start_s: float | None = None
+    _last_setpoint_s: float | None = None
+
+    # --- state ----------------------------------------------------------------------------------
+
+    @property
+    def offboard(self) -> bool:
+        return self.main_mode == PX4_MAIN_MODE_OFFBOARD
+
+    @property
+    def flying_offboard(self) -> bool:
+        return self.armed and self.offboard and not self.failsafe
+
+    def base_mode(self) -> int:
+        mode = MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.armed:
+            mode |= MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        return mode
+
+    def custom_mode(self) -> int:
+        return px4_custom_mode(self.main_mode, self.sub_mode)
+
+    def system_status(self) -> int:
+        if self.failsafe:
+            return MAV.MAV_STATE_CRITICAL
+        return MAV.MAV_STATE_ACTIVE if self.armed else MAV.MAV_STATE_STANDBY
+
+    def streaming(self, now_s: float) -> bool:
+        """Setpoints have arrived at >= 2 Hz without a gap for >= 1 s."""
+        if self._stream_start_s is None or self._last_setpoint_s is None:
+            return False
+        fresh = now_s - self._last_setpoint_s <= 1.0 / STREAM_MIN_HZ
+        return fresh and self._last_setpoint_s - self._stream_start_s >= STREAM_MIN_S
+
+    # --- inputs ---------------------------------------------------------------------------------
+
+    def on_setpoint(self, msg, now_s: float) -> ActuatorCommand | None:
+        """A SET_ACTUATOR_CONTROL_TARGET: the command to apply now, or None (counted)."""
+        if msg.target_system not in (VEHICLE_SYSID, 0) or msg.target_component not in (VEHICLE_COMPID, 0):
+            self.counters.ignored_setpoints += 1
+            return None
+        cmd = msg_to_command(msg, self.output)
+        if not _valid(cmd):
+            self.counters.rejected_setpoints += 1
+            return None
+        last = self._last_setpoint_s
+        if last is None or now_s - last > 1.0 / STREAM_MIN_HZ:
+            self._stream_start_s = now_s  # a new stream begins
+        self._last_setpoint_s = now_s
+        if not self.flying_offboard:
+            self.counters.ignored_setpoints += 1
+            return None
+        return cmd
+
+    def check_offboard_loss(self, now_s: float) -> list:
+        """Engage the failsafe if OFFBOARD setpoints stopped for longer than COM_OF_LOSS_T."""
+        if not self.flying_offboard or self._last_setpoint_s is None:
+            return []
+        if now_s - self._last_setpoint_s <= self.offboard_loss_timeout_s:
+            return []
+        self.failsafe = True
+        self.main_mode, self.sub_mode = PX4_MAIN_MODE_AUTO, PX4_AUTO_SUB_MODE_LAND
+        gap = now_s - self._last_setpoint_s
+        return [statustext(f"Failsafe: offboard lost {gap:.2f}s, level+descend", MAV.MAV_SEVERITY_CRITICAL)]
+
+    def on_command_long(self, msg, now_s: float) -> list:
+        """COMMAND_LONG -> [COMMAND_ACK, (STATUSTEXT), (requested message)]."""
+        if msg.target_system not in (VEHICLE_SYSID, 0) or msg.target_component not in (VEHICLE_COMPID, 0):
+            return []  # for someone else: a real autopilot stays silent
+        cmd = msg.command
+        out: list = []
+        if cmd == MAV.MAV_CMD_COMPONENT_ARM_DISARM:
+            result = self._arm(msg.param1 >= 0.5, out)
+        elif cmd == MAV.MAV_CMD_DO_SET_MODE:
+            result = self._set_mode(int(msg.param1), int(msg.param2), now_s, out)
+        elif cmd == MAV.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_interval(int(msg.param1), msg.param2)
+        elif cmd == MAV.MAV_CMD_REQUEST_MESSAGE:
+            result = self._request(int(msg.param1), out)
+        else:
+            result = MAV.MAV_RESULT_UNSUPPORTED
+        if result != MAV.MAV_RESULT_ACCEPTED:
+            self.counters.rejected_commands += 1
+        ack = MAV.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        return [ack, *out]
+
+    def _arm(self, arm: bool, out: list) -> int:
+        if arm == self.armed:
+            return MAV.MAV_RESULT_ACCEPTED
+        self.armed = arm
+        if not arm:
+            self.failsafe = False
+            self.main_mode, self.sub_mode = PX4_MAIN_MODE_MANUAL, 0
+        out.append(statustext("Armed" if arm else "Disarmed"))
+        return MAV.MAV_RESULT_ACCEPTED
+
+    def _set_mode(self, base_mode: int, main_mode: int, now_s: float, out: list) -> int:
+        if not base_mode & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            out.append(statustext("Mode change refused: only PX4 custom modes", MAV.MAV_SEVERITY_WARNING))
+            return MAV.MAV_RESULT_DENIED
+        if main_mode == PX4_MAIN_MODE_OFFBOARD and not self.streaming(now_s):
+            out.append(statustext("OFFBOARD refused: no setpoint stream >= 2 Hz for 1 s", MAV.MAV_SEVERITY_WARNING))
+            return MAV.MAV_RESULT_TEMPORARILY_REJECTED
+        if main_mode not in (1, 2, 3, 4, 5, 6, 7, 8):
+            return MAV.MAV_RESULT_DENIED
+        if self.main_mode != main_mode or self.failsafe:
+            self.main_mode, self.sub_mode, self.failsafe = main_mode, 0, False
+            out.append(statustext(f"Mode {'OFFBOARD' if main_mode == PX4_MAIN_MODE_OFFBOARD else main_mode}"))
+        return MAV.MAV_RESULT_ACCEPTED
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> int:
+        if msg_id not in STREAMS.values():
+            return MAV.MAV_RESULT_UNSUPPORTED
+        if interval_us < -1:
+            return MAV.MAV_RESULT_DENIED
+        self.intervals_us[msg_id] = int(interval_us)  # -1 off, 0 default
+        return MAV.MAV_RESULT_ACCEPTED
+
+    def _request(self, msg_id: int, out: list) -> int:
+        if msg_id == MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            out.append(autopilot_version())
+            return MAV.MAV_RESULT_ACCEPTED
+        if msg_id == MAV.MAVLINK_MSG_ID_HEARTBEAT:
+            return MAV.MAV_RESULT_ACCEPTED  # the runner sends heartbeats anyway
+        return MAV.MAV_RESULT_UNSUPPORTED
+
+
+def _valid(cmd: ActuatorCommand) -> bool:
+    c = cmd.controls
+    if not all(v == v and abs(v) != float("inf") for v in c):
+        return False
+    if cmd.output == "torques":
+        return all(-1.0 <= v <= 1.0 for v in c[:3]) and 0.0 <= c[3] <= 1.0
+    return all(0.0 <= v <= 1.0 for v in c)
+
+
+def autopilot_version():
+    caps = (MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | MAV.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+            | MAV.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2)  # fmt: skip
+    return MAV.MAVLink_autopilot_version_message(
+        caps, 0x01000000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5349544C, [0] * 18,
+    )

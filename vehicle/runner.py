@@ -1,0 +1,290 @@
+"""The vehicle process: the vehicle core behind the autopilot face, on real UDP sockets.
+
+Lockstep (default): the vehicle sends the samples for time t and advances one control period only
+when the SET_ACTUATOR_CONTROL_TARGET echoing t arrives; a sample that gets no answer is resent (the
+same bytes). Before the flight (not yet armed in OFFBOARD) the clock is held at t = 0 and the first
+sample is repeated at 50 Hz, so the controller can stream setpoints, switch to OFFBOARD and arm by the
+PX4 rules; the flight then starts from t = 0 exactly as `sitl-iasmc sim` does.
+
+Real time: the same hold before the flight, then physics advances one control period per control period
+of wall clock, with the latest accepted command held.
+
+The autopilot's rules (streaming, COM_OF_LOSS_T) run on the wall clock in both modes. In failsafe the
+vehicle flies itself: level attitude, descending at 1 m/s, with its own rate loop (PID) on truth.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sitl_iasmc import metrics
+from sitl_iasmc.control.pipeline import FlightController
+from sitl_iasmc.link import codec, wire
+from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
+from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
+from sitl_iasmc.params import Params
+from sitl_iasmc.record import VEHICLE_COLUMNS, columns, vehicle_row
+from sitl_iasmc.reference import HarmonicReference
+from vehicle.autopilot import Autopilot
+from vehicle.model import VehicleModel
+
+log = logging.getLogger("vehicle")
+
+SIM_COMPLETE = "SIM COMPLETE"
+PREFLIGHT_REPEAT_S = 0.02
+LOCKSTEP_RESEND_S = 0.02
+DESCENT_RATE_M_S = 1.0
+
+
+@dataclasses.dataclass
+class VehicleOptions:
+    offboard_url: str = "udpout:127.0.0.1:14540"
+    gcs_url: str | None = "udpout:127.0.0.1:14550"
+    lockstep: bool = True
+    output: str = "motors"
+    out_dir: Path | None = None
+    duration_s: float | None = None  # None: the scenario's; 0: until stopped
+    offboard_loss_timeout_s: float = 1.0
+
+
+class VehicleProcess:
+    def __init__(self, params: Params, opts: VehicleOptions):
+        self.params, self.opts = params, opts
+        self.model = VehicleModel(params)
+        self.autopilot = Autopilot(output=opts.output, offboard_loss_timeout_s=opts.offboard_loss_timeout_s)
+        self.offboard = Endpoint(opts.offboard_url, VEHICLE_SYSID, VEHICLE_COMPID)
+        self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, VEHICLE_COMPID) if opts.gcs_url else None
+        self.reference = HarmonicReference(params.reference)
+        self.failsafe_fc = _failsafe_controller(params)
+        sc = params.scenario
+        self.duration_s = sc.duration_s if opts.duration_s is None else opts.duration_s
+        self.dt_s = sc.control_dt_s
+        self.steps_total = int(round(self.duration_s / self.dt_s)) if self.duration_s > 0 else None
+        self.send_truth = sc.attitude_feedback == "truth"
+        self.rows: list[tuple[float, ...]] = []
+        self.eta_d: list[tuple[float, float, float]] = []
+        self.stop = False
+        self.heartbeat_every = Every(1.0)
+        self.status_every = Every(0.5)
+        self.flight_wall_s = 0.0
+        self._sample = self._sense()
+
+    # --- messages ----------------------------------------------------------------------------------
+
+    def _sense(self):
+        imu, attitude, truth = self.model.sense()
+        self._bias_true = self.model.gyro.total_bias
+        self._truth = truth
+        msgs = []
+        if attitude is not None:
+            msgs.append(codec.attitude_to_msg(attitude, truth.rates_rad_s))
+        msgs.append(codec.imu_to_msg(imu))
+        if self.send_truth:
+            msgs.append(codec.truth_to_msg(truth))
+        return self.offboard.pack(*msgs)
+
+    def _heartbeat(self):
+        ap = self.autopilot
+        return heartbeat(MAV.MAV_TYPE_QUADROTOR, MAV.MAV_AUTOPILOT_PX4, ap.base_mode(), ap.custom_mode(), ap.system_status())
+
+    def _sys_status(self):
+        c = self.autopilot.counters
+        sensors = MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL | MAV.MAV_SYS_STATUS_SENSOR_3D_MAG
+        drops = self.offboard.parser.stats.bad_datagrams + (self.gcs.parser.stats.bad_datagrams if self.gcs else 0)
+        return MAV.MAVLink_sys_status_message(
+            sensors, sensors, sensors, 0, 12600, -1, -1, min(drops, 65535), 0,
+            min(c.rejected_setpoints, 65535), min(c.rejected_commands, 65535), min(c.retransmits, 65535), 0,
+        )  # fmt: skip
+
+    def broadcast(self, *msgs) -> None:
+        self.offboard.send(*msgs)
+        if self.gcs:
+            self.gcs.send(*msgs)
+
+    def _gcs_telemetry(self) -> None:
+        if not self.gcs:
+            return
+        t = self._truth
+        self.gcs.send(codec.truth_to_msg(t))
+
+    def _service(self, now: float) -> None:
+        if self.heartbeat_every.due(now):
+            self.broadcast(self._heartbeat())
+        if self.status_every.due(now):
+            self.broadcast(self._sys_status())
+        for text in self.autopilot.check_offboard_loss(now):
+            log.warning("%s", text.text)
+            self.broadcast(text)
+
+    def _handle(self, msgs, now: float):
+        """Dispatch received messages; returns the newest accepted setpoint (or None)."""
+        accepted = None
+        for m in msgs:
+            kind = m.get_type()
+            if kind == "SET_ACTUATOR_CONTROL_TARGET":
+                cmd = self.autopilot.on_setpoint(m, now)
+                if cmd is not None:
+                    accepted = cmd
+            elif kind == "COMMAND_LONG":
+                replies = self.autopilot.on_command_long(m, now)
+                for r in replies:
+                    if r.get_type() == "STATUSTEXT":
+                        log.info("%s", r.text)
+                if replies:
+                    self.broadcast(*replies)
+        return accepted
+
+    # --- the loops ---------------------------------------------------------------------------------
+
+    def _done(self) -> bool:
+        return self.stop or (self.steps_total is not None and len(self.rows) >= self.steps_total)
+
+    def _step(self, cmd) -> None:
+        """Apply cmd (None: hold the last), advance one control period, record, sense the next sample."""
+        m = self.model
+        if cmd is not None:
+            m.actuate(wire.command(cmd))
+        m.advance()
+        self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
+        self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
+        if len(self.rows) % max(1, int(round(0.02 / self.dt_s))) == 0:
+            self._gcs_telemetry()
+        self._sample = self._sense()
+
+    def _failsafe_step(self) -> None:
+        """The vehicle's own controller: level, descending (PX4 AUTO.LAND, roughly)."""
+        t = self._truth
+        af = self.params.airframe
+        vz = t.velocity_ned_m_s[2]
+        thrust = af.mass_kg * (af.gravity_m_s2 - 2.0 * (DESCENT_RATE_M_S - vz))
+        cmd = self.failsafe_fc.step(_imu_from_truth(t), None, t.euler_rad, thrust_n=thrust)
+        self._step(cmd)
+
+    def run(self) -> int:
+        signal.signal(signal.SIGTERM, self._on_signal)
+        mode = "lockstep" if self.opts.lockstep else "realtime"
+        log.info("vehicle up (%s): offboard %s, gcs %s, %s", mode, self.opts.offboard_url, self.opts.gcs_url or "none",
+                 f"{self.duration_s:g} s" if self.steps_total else "until stopped")
+        self.broadcast(self._heartbeat())
+        try:
+            self._preflight()
+            start = time.monotonic()
+            if self.opts.lockstep:
+                self._lockstep()
+            else:
+                self._realtime()
+            self.flight_wall_s = time.monotonic() - start
+        except KeyboardInterrupt:
+            log.info("interrupted")
+        finally:
+            self.broadcast(statustext(SIM_COMPLETE))
+            self._write()
+        return 0
+
+    def _on_signal(self, *_):
+        self.stop = True
+
+    def _preflight(self) -> None:
+        """Hold t = 0, repeat the first sample, until armed in OFFBOARD."""
+        last_sent = 0.0
+        while not self.stop and not self.autopilot.flying_offboard:
+            now = time.monotonic()
+            if now - last_sent >= PREFLIGHT_REPEAT_S:
+                self.offboard.write(self._sample)
+                last_sent = now
+            self._service(now)
+            self._pending = self._handle(self.offboard.receive(PREFLIGHT_REPEAT_S / 2), time.monotonic())
+        log.info("armed in OFFBOARD: flight starts")
+
+    def _lockstep(self) -> None:
+        t_usec = self.model.time_usec
+        cmd = self._pending if (self._pending is not None and self._pending.time_usec == t_usec) else None
+        sent_at = time.monotonic()
+        if cmd is None:
+            self.offboard.write(self._sample)
+        while not self._done():
+            if cmd is not None:
+                self._step(cmd)
+                cmd = None
+                t_usec = self.model.time_usec
+                self.offboard.write(self._sample)
+                sent_at = time.monotonic()
+                continue
+            if self.autopilot.failsafe:
+                self._failsafe_step()
+                time.sleep(self.dt_s)  # fly the failsafe at the wall-clock pace
+                self._handle(self.offboard.receive(0.0), time.monotonic())
+                self._service(time.monotonic())
+                continue
+            msgs = self.offboard.receive(LOCKSTEP_RESEND_S)
+            now = time.monotonic()
+            got = self._handle(msgs, now)
+            if got is not None and got.time_usec == t_usec:
+                cmd = got
+            elif now - sent_at >= LOCKSTEP_RESEND_S:
+                self.offboard.write(self._sample)
+                self.autopilot.counters.retransmits += 1
+                sent_at = now
+            self._service(now)
+
+    def _realtime(self) -> None:
+        latest = self._pending
+        start = time.monotonic()
+        k = 0
+        while not self._done():
+            k += 1
+            deadline = start + k * self.dt_s
+            while True:
+                now = time.monotonic()
+                got = self._handle(self.offboard.receive(max(0.0, deadline - now)), now)
+                if got is not None:
+                    latest = got
+                if time.monotonic() >= deadline:
+                    break
+            self._service(time.monotonic())
+            if self.autopilot.failsafe:
+                self._failsafe_step()
+            else:
+                self._step(latest)
+                latest = None  # held by the rotors until a new one arrives
+            self.offboard.write(self._sample)
+
+    # --- outputs -----------------------------------------------------------------------------------
+
+    def _write(self) -> None:
+        out = self.opts.out_dir
+        if out is None or not self.rows:
+            return
+        out.mkdir(parents=True, exist_ok=True)
+        data = columns(self.rows, VEHICLE_COLUMNS)
+        data["eta_d"] = np.asarray(self.eta_d, dtype=float)
+        np.savez_compressed(out / "vehicle_record.npz", **data)
+        c = self.autopilot.counters
+        link = {
+            "retransmits": c.retransmits,
+            "rejected_messages": c.rejected_setpoints + c.rejected_commands + self.offboard.parser.stats.bad_datagrams,
+            "ignored_setpoints": c.ignored_setpoints,
+        }
+        mode = "lockstep" if self.opts.lockstep else "realtime"
+        run = metrics.truth_metrics(data, self.params, mode, self.flight_wall_s, link)
+        (out / "metrics.json").write_text(json.dumps(metrics.document([run]), indent=2) + "\n")
+        log.info("wrote %s", out / "metrics.json")
+
+
+def _failsafe_controller(params: Params) -> FlightController:
+    level = dataclasses.replace(params.reference, kind="sinusoid", amplitude_deg=(0.0, 0.0, 0.0))
+    sc = dataclasses.replace(params.scenario, attitude_feedback="truth")
+    return FlightController(params.replace(reference=level, scenario=sc), "pid")
+
+
+def _imu_from_truth(t):
+    from sitl_iasmc.samples import ImuSample
+
+    return ImuSample(t.time_usec, t.rates_rad_s, (0.0, 0.0, -9.81), (0.0, 0.0, 0.0))
