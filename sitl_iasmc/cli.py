@@ -80,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid", "all"))
     run.add_argument("--seeds", type=int, default=1, metavar="N")
     run.add_argument("--realtime", action="store_true", help="real time instead of lockstep")
+    run.add_argument("--output", default="motors", choices=("motors", "torques"), help="controller output format")
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/run-SCENARIO)")
     run.add_argument("--no-figures", action="store_true")
 
@@ -240,7 +241,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             common = [a for a in _param_argv(args)] + ["--seed", str(seed)]
             console.print(f"flying {controller} seed {seed} ({mode}, two processes) ...")
             try:
-                fly_two_processes(common, controller, flight_dir, args.realtime, timeout_s=60 + 20 * params.scenario.duration_s)
+                fly_two_processes(common, controller, flight_dir, args.realtime, timeout_s=60 + 20 * params.scenario.duration_s,
+                                  output=args.output)
             except RunError as exc:
                 print(f"sitl-iasmc run: {exc}", file=sys.stderr)
                 return 1

@@ -59,6 +59,7 @@ class ControllerProcess:
         self.last_reply: bytes = b""
         self.repeats_answered = 0
         self.resets = 0
+        self.bad_messages = 0
         self.stop = False
         self.first_reply_at: float | None = None
         self.vehicle_mode = (False, 0)  # armed, PX4 main mode
@@ -179,7 +180,11 @@ class ControllerProcess:
                 msgs = self.ep.receive(0.05)
                 received_at = time.perf_counter()
                 for m in msgs:
-                    self._on_message(m, received_at)
+                    try:
+                        self._on_message(m, received_at)
+                    except Exception:  # noqa: BLE001 - input from the network never stops the controller
+                        self.bad_messages += 1
+                        log.exception("could not handle %s", m.get_type())
                 now = time.monotonic()
                 if self.heartbeat_every.due(now):
                     self.ep.send(heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID))

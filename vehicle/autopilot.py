@@ -194,8 +194,8 @@ def _valid(cmd: ActuatorCommand) -> bool:
 
 
 def autopilot_version():
-    caps = (MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | MAV.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
-            | MAV.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2)  # fmt: skip
+    # RESERVED2 is the bit the SET_ACTUATOR_TARGET capability had before MAVLink retired it.
+    caps = MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | MAV.MAV_PROTOCOL_CAPABILITY_RESERVED2
     return MAV.MAVLink_autopilot_version_message(
         caps, 0x01000000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5349544C, [0] * 18,
     )

@@ -95,12 +95,15 @@ class VehicleProcess:
         return heartbeat(MAV.MAV_TYPE_QUADROTOR, MAV.MAV_AUTOPILOT_PX4, ap.base_mode(), ap.custom_mode(), ap.system_status())
 
     def _sys_status(self):
+        """Link health: errors_comm = undecodable datagrams; errors_count1..4 = rejected setpoints,
+        rejected commands, lockstep retransmits, ignored setpoints (valid, but not armed in OFFBOARD)."""
         c = self.autopilot.counters
         sensors = MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL | MAV.MAV_SYS_STATUS_SENSOR_3D_MAG
         drops = self.offboard.parser.stats.bad_datagrams + (self.gcs.parser.stats.bad_datagrams if self.gcs else 0)
         return MAV.MAVLink_sys_status_message(
-            sensors, sensors, sensors, 0, 12600, -1, -1, min(drops, 65535), 0,
-            min(c.rejected_setpoints, 65535), min(c.rejected_commands, 65535), min(c.retransmits, 65535), 0,
+            sensors, sensors, sensors, 0, 12600, -1, -1, 0, min(drops, 65535),
+            min(c.rejected_setpoints, 65535), min(c.rejected_commands, 65535), min(c.retransmits, 65535),
+            min(c.ignored_setpoints, 65535),
         )  # fmt: skip
 
     def broadcast(self, *msgs) -> None:
@@ -127,19 +130,29 @@ class VehicleProcess:
         """Dispatch received messages; returns the newest accepted setpoint (or None)."""
         accepted = None
         for m in msgs:
-            kind = m.get_type()
-            if kind == "SET_ACTUATOR_CONTROL_TARGET":
-                cmd = self.autopilot.on_setpoint(m, now)
-                if cmd is not None:
-                    accepted = cmd
-            elif kind == "COMMAND_LONG":
-                replies = self.autopilot.on_command_long(m, now)
-                for r in replies:
-                    if r.get_type() == "STATUSTEXT":
-                        log.info("%s", r.text)
-                if replies:
-                    self.broadcast(*replies)
+            try:
+                got = self._dispatch(m, now)
+            except Exception:  # noqa: BLE001 - input from the network never stops the vehicle
+                self.autopilot.counters.rejected_commands += 1
+                log.exception("could not handle %s", m.get_type())
+                continue
+            if got is not None:
+                accepted = got
         return accepted
+
+    def _dispatch(self, m, now: float):
+        """One message; returns an accepted setpoint, if it was one."""
+        kind = m.get_type()
+        if kind == "SET_ACTUATOR_CONTROL_TARGET":
+            return self.autopilot.on_setpoint(m, now)
+        if kind == "COMMAND_LONG":
+            replies = self.autopilot.on_command_long(m, now)
+            for r in replies:
+                if r.get_type() == "STATUSTEXT":
+                    log.info("%s", r.text)
+            if replies:
+                self.broadcast(*replies)
+        return None
 
     # --- the loops ---------------------------------------------------------------------------------
 

@@ -48,7 +48,7 @@ def truth_to_msg(s: TruthState, accel=(0.0, 0.0, 0.0)):
     w = s.rates_rad_s
     return MAV.MAVLink_hil_state_quaternion_message(
         s.time_usec, list(s.quaternion), w[0], w[1], w[2], 0, 0, int(round(-s.position_ned_m[2] * 1000)),
-        _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), 0, 0, 0, 0, 0, 0,
+        _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), 0, 0, 0, 0, 0,
     )  # fmt: skip
 
 

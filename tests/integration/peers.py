@@ -1,0 +1,69 @@
+"""Helpers for loopback integration tests: real processes on ephemeral ports, a raw pymavlink peer."""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import subprocess
+import sys
+import time
+
+from sitl_iasmc.link.endpoint import Endpoint
+from sitl_iasmc.orchestra import free_udp_port
+
+
+@contextlib.contextmanager
+def processes():
+    """Yields a spawn(args) function; every process it started is stopped on exit, pass or fail."""
+    started: list[subprocess.Popen] = []
+
+    def spawn(*args: str, log=None) -> subprocess.Popen:
+        p = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=log or subprocess.DEVNULL,
+                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+        started.append(p)
+        return p
+
+    try:
+        yield spawn
+    finally:
+        for p in started:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in started:
+            try:
+                p.wait(5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+class Peer:
+    """A listening pymavlink endpoint that collects everything it receives, with arrival times."""
+
+    def __init__(self, sysid: int = 255, compid: int = 190):
+        self.port = free_udp_port()
+        self.ep = Endpoint(f"udpin:127.0.0.1:{self.port}", sysid, compid)
+        self.log: list[tuple[float, object]] = []
+
+    def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            for m in self.ep.receive(0.01):
+                self.log.append((time.monotonic(), m))
+
+    def wait_for(self, predicate, timeout_s: float):
+        end = time.monotonic() + timeout_s
+        seen = len(self.log)
+        while time.monotonic() < end:
+            self.pump(0.02)
+            for t, m in self.log[seen:]:
+                if predicate(m):
+                    return t, m
+            seen = len(self.log)
+        raise AssertionError(f"no matching message within {timeout_s} s")
+
+    def of(self, kind: str) -> list:
+        return [m for _, m in self.log if m.get_type() == kind]
+
+    def texts(self) -> list[str]:
+        return [m.text for m in self.of("STATUSTEXT")]

@@ -1,0 +1,131 @@
+"""The MAVLink bridge with real processes over UDP loopback (DESIGN.md sections 7 and 7a)."""
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from sitl_iasmc.link.mavlink import MAV, PX4_MAIN_MODE_OFFBOARD, px4_main_mode
+from tests.integration.peers import Peer, processes
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def cli(*args, timeout=240):
+    return subprocess.run([sys.executable, "-m", "sitl_iasmc", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_lockstep_two_processes_equal_the_in_process_sim_bit_for_bit(tmp_path):
+    proc = cli("run", "--out", str(tmp_path / "run"), "--no-figures")
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    proc = cli("sim", "--out", str(tmp_path / "sim"), "--no-figures")
+    assert proc.returncode == 0, proc.stderr
+    net = json.loads((tmp_path / "run" / "metrics.json").read_text())["runs"][0]
+    ref = json.loads((tmp_path / "sim" / "metrics.json").read_text())["runs"][0]
+    assert net["mode"] == "lockstep" and ref["mode"] == "inprocess"
+    for key in ("scenario", "controller", "seed", "duration_s", "angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only"):
+        assert net[key] == ref[key], key
+    assert net["timing"]["steps"] == 2400
+    link = net["link"]
+    assert link["rejected_messages"] == 0 and link["turnaround_us_p99"] > 0
+
+
+def test_realtime_at_200_hz_tracks_within_a_degree(tmp_path):
+    proc = cli("run", "--realtime", "--set", "scenario.duration_s=5", "--out", str(tmp_path), "--no-figures")
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
+    assert run["mode"] == "realtime"
+    assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
+    assert 0.7 < run["timing"]["realtime_factor"] < 1.3  # it really ran on the wall clock
+
+
+def _vehicle(spawn, peer, *extra):
+    return spawn("vehicle", "--offboard", f"udpout:127.0.0.1:{peer.port}", "--gcs", "none", *extra)
+
+
+def _command(peer, command, *params):
+    p = list(params) + [0.0] * (7 - len(params))
+    peer.ep.send(MAV.MAVLink_command_long_message(1, 1, command, 0, *p))
+
+
+def test_offboard_is_refused_without_a_setpoint_stream_and_granted_with_one():
+    peer = Peer(sysid=1, compid=191)
+    with processes() as spawn:
+        _vehicle(spawn, peer, "--duration", "0")
+        peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
+        _command(peer, MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD)
+        _, ack = peer.wait_for(lambda m: m.get_type() == "COMMAND_ACK", 5)
+        assert ack.command == MAV.MAV_CMD_DO_SET_MODE and ack.result == MAV.MAV_RESULT_TEMPORARILY_REJECTED
+        peer.pump(0.2)
+        assert any("OFFBOARD refused" in t for t in peer.texts()), peer.texts()
+        # now stream setpoints at 50 Hz for 1.2 s, then ask again
+        end = time.monotonic() + 1.3
+        while time.monotonic() < end:
+            peer.ep.send(MAV.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.3] * 4 + [0.0] * 4))
+            peer.pump(0.02)
+        _command(peer, MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD)
+        _, ack = peer.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.command == MAV.MAV_CMD_DO_SET_MODE, 5)
+        assert ack.result == MAV.MAV_RESULT_ACCEPTED
+        _, hb = peer.wait_for(lambda m: m.get_type() == "HEARTBEAT" and px4_main_mode(m.custom_mode) == PX4_MAIN_MODE_OFFBOARD, 5)
+        assert hb.type == MAV.MAV_TYPE_QUADROTOR and hb.get_srcComponent() == 1
+
+
+def test_bad_commands_are_counted_in_sys_status_and_autopilot_version_answers():
+    peer = Peer(sysid=1, compid=191)
+    with processes() as spawn:
+        _vehicle(spawn, peer, "--duration", "0")
+        peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
+        for bad in ([float("nan")] * 4, [float("inf"), 0.3, 0.3, 0.3], [2.0, 0.3, 0.3, 0.3], [-0.5, 0.3, 0.3, 0.3]):
+            peer.ep.send(MAV.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, bad + [0.0] * 4))
+        for junk in (b"\x00" * 10, b"\xfd\x09garbage", bytes(range(256))):
+            peer.ep.write(junk)
+        _command(peer, 12345)  # unknown command: UNSUPPORTED, counted
+        _command(peer, MAV.MAV_CMD_REQUEST_MESSAGE, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        _, ver = peer.wait_for(lambda m: m.get_type() == "AUTOPILOT_VERSION", 5)
+        assert ver.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        _, st = peer.wait_for(lambda m: m.get_type() == "SYS_STATUS" and m.errors_count1 >= 4 and m.errors_comm >= 2, 5)
+        assert st.errors_count1 == 4 and st.errors_count2 >= 1
+
+
+def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tmp_path):
+    ctl_port_peer = Peer()  # the ground station's port, where truth and STATUSTEXT arrive
+    gcs = ctl_port_peer
+    from sitl_iasmc.orchestra import free_udp_port
+
+    port = free_udp_port()
+    with processes() as spawn:
+        ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none")
+        spawn("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}",
+              "--gcs", f"udpout:127.0.0.1:{gcs.port}")  # fmt: skip
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 30)
+        gcs.pump(2.0)  # fly a little
+        killed_at = time.monotonic()
+        ctl.send_signal(signal.SIGKILL)
+        t, text = gcs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 5)
+        assert t - killed_at <= 1.0 + 0.005 + 0.1  # COM_OF_LOSS_T + one control period (+ scheduling)
+        assert t - killed_at >= 0.9
+        gcs.log.clear()
+        gcs.pump(4.0)  # the rotors held the last command for COM_OF_LOSS_T, as PX4 does: let it recover
+        states = gcs.of("HIL_STATE_QUATERNION")
+        assert len(states) > 100
+        from sitl_iasmc.frames import quat_to_euler
+
+        late = states[3 * len(states) // 4:]  # the last second
+        euler = [quat_to_euler(tuple(s.attitude_quaternion)) for s in late]
+        assert max(abs(math.degrees(a)) for e in euler for a in e[:2]) < 2.0  # level
+        vz = [s.vz / 100.0 for s in late]
+        assert 0.5 < np.mean(vz) < 1.5  # descending at about 1 m/s (NED: down positive)
+        _, hb = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", 3)
+        assert hb.system_status == MAV.MAV_STATE_CRITICAL and px4_main_mode(hb.custom_mode) == 4
+
+
+def test_torques_output_drives_the_vehicle(tmp_path):
+    proc = cli("run", "--set", "scenario.duration_s=4", "--out", str(tmp_path), "--no-figures", "--output", "torques")
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
+    assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
