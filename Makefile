@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 run: venv
-	$(VENV)/bin/sitl-iasmc sim --scenario paper-attitude --controller all --out out/paper-attitude
+	$(VENV)/bin/sitl-iasmc run --scenario paper-attitude --controller all --out out/paper-attitude
 
 test: venv
 	$(PY) -m pytest -q
