@@ -103,7 +103,7 @@ class ControllerProcess:
         q = euler_to_quat(*st.setpoint.eta)
         r = st.rate
         att_target = MAV.MAVLink_attitude_target_message(
-            st.time_usec // 1000, 0, list(q), st.rate_sp[0], st.rate_sp[1], st.rate_sp[2], st.thrust_n / 40.0, [0.0] * 4
+            st.time_usec // 1000, 0, list(q), st.rate_sp[0], st.rate_sp[1], st.rate_sp[2], st.thrust_n / 40.0
         )
         data = [*r.sliding, *r.gain, *r.torque_cmd_nm, *st.rate_sp, *st.euler_ekf, *st.bias_ekf,
                 self.turnaround_us[-1] if self.turnaround_us else 0.0]  # fmt: skip
@@ -184,7 +184,8 @@ class ControllerProcess:
                         self._on_message(m, received_at)
                     except Exception:  # noqa: BLE001 - input from the network never stops the controller
                         self.bad_messages += 1
-                        log.exception("could not handle %s", m.get_type())
+                        if self.bad_messages <= 5:  # the first few in full, then only counted
+                            log.exception("could not handle %s (%d so far)", m.get_type(), self.bad_messages)
                 now = time.monotonic()
                 if self.heartbeat_every.due(now):
                     self.ep.send(heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID))

@@ -74,6 +74,7 @@ class VehicleProcess:
         self.heartbeat_every = Every(1.0)
         self.status_every = Every(0.5)
         self.flight_wall_s = 0.0
+        self.handler_errors = 0
         self._sample = self._sense()
 
     # --- messages ----------------------------------------------------------------------------------
@@ -134,7 +135,9 @@ class VehicleProcess:
                 got = self._dispatch(m, now)
             except Exception:  # noqa: BLE001 - input from the network never stops the vehicle
                 self.autopilot.counters.rejected_commands += 1
-                log.exception("could not handle %s", m.get_type())
+                self.handler_errors += 1
+                if self.handler_errors <= 5:  # the first few in full, then only counted
+                    log.exception("could not handle %s (%d so far)", m.get_type(), self.handler_errors)
                 continue
             if got is not None:
                 accepted = got

@@ -99,11 +99,17 @@ def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tm
 
     port = free_udp_port()
     with processes() as spawn:
-        ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none")
+        ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
         spawn("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}",
               "--gcs", f"udpout:127.0.0.1:{gcs.port}")  # fmt: skip
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 30)
         gcs.pump(2.0)  # fly a little
+        # the controller's telemetry reaches the ground station: setpoints and IASMC internals
+        assert len(gcs.of("ATTITUDE_TARGET")) > 20
+        debug = gcs.of("DEBUG_FLOAT_ARRAY")
+        assert len(debug) > 20 and debug[-1].name == "IASMC"
+        k = debug[-1].data[3:6]
+        assert all(0.0 <= v <= kmax for v, kmax in zip(k, (2.0, 2.0, 3.0)))
         killed_at = time.monotonic()
         ctl.send_signal(signal.SIGKILL)
         t, text = gcs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 5)
