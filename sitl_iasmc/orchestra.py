@@ -78,9 +78,13 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
     children = [ctl, veh]
     try:
         deadline = time.monotonic() + timeout_s
+        ctl_gone_at = None
         while veh.proc.poll() is None:
             if ctl.proc.poll() is not None:
-                raise RunError(f"the controller exited early (status {ctl.proc.returncode}):\n{ctl.tail()}")
+                # 0 after the vehicle's SIM COMPLETE is the normal end: give the vehicle time to write.
+                ctl_gone_at = ctl_gone_at or time.monotonic()
+                if ctl.proc.returncode != 0 or time.monotonic() - ctl_gone_at > 10.0:
+                    raise RunError(f"the controller exited early (status {ctl.proc.returncode}):\n{ctl.tail()}")
             if time.monotonic() > deadline:
                 raise RunError(f"the flight did not finish within {timeout_s:.0f} s:\n{veh.tail()}")
             time.sleep(0.05)
