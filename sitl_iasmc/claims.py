@@ -25,7 +25,12 @@ class Claim:
 
 
 def _mean(runs: list[dict[str, Any]], group: str, key: str) -> np.ndarray:
-    return np.mean([np.asarray(r[group][key] if r[group][key] is not None else np.nan, dtype=float) for r in runs], axis=0)
+    return np.mean([np.asarray(_get(r, group, key), dtype=float) for r in runs], axis=0)
+
+
+def _get(run: dict[str, Any], group: str, key: str) -> Any:
+    value = (run.get(group) or {}).get(key)
+    return np.nan if value is None else value
 
 
 def _fmt(v: np.ndarray, digits: int = 2) -> str:

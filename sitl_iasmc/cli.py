@@ -69,8 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("--connect", default="udpin:0.0.0.0:14540", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14540)")
     ctl.add_argument("--gcs", default="udpout:127.0.0.1:14550", metavar="URL|none", help="ground station (default: udpout:127.0.0.1:14550)")
     ctl.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid"))
-    ctl.add_argument("--output", default="motors", choices=("motors", "torques"),
-                     help="SET_ACTUATOR_CONTROL_TARGET format (PX4 <= 1.13; PX4 >= 1.14 and ArduPilot dropped the message)")
+    ctl.add_argument("--output", default="motors", choices=("motors", "torques", "attitude-target"),
+                     help="motors | torques: SET_ACTUATOR_CONTROL_TARGET (this vehicle; torques for PX4 <= 1.13); "
+                          "attitude-target: SET_ATTITUDE_TARGET body rates + thrust, for PX4 >= 1.14 and ArduPilot")
     ctl.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
     ctl.add_argument("-v", "--verbose", action="store_true")
 
@@ -80,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid", "all"))
     run.add_argument("--seeds", type=int, default=1, metavar="N")
     run.add_argument("--realtime", action="store_true", help="real time instead of lockstep")
-    run.add_argument("--output", default="motors", choices=("motors", "torques"), help="controller output format")
+    run.add_argument("--output", default="motors", choices=("motors", "torques", "attitude-target"), help="controller output format")
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/run-SCENARIO)")
     run.add_argument("--no-figures", action="store_true")
 
@@ -246,7 +247,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             except RunError as exc:
                 print(f"sitl-iasmc run: {exc}", file=sys.stderr)
                 return 1
-            run, rec = merged_metrics(flight_dir, params, controller, seed, mode)
+            run, rec = merged_metrics(flight_dir, params, controller, seed, mode, args.output)
             runs.append(run)
             records.setdefault(controller, rec)
     doc = metrics.document(runs)

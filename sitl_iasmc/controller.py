@@ -27,6 +27,7 @@ from sitl_iasmc.link.mavlink import (
 )  # fmt: skip
 from sitl_iasmc.params import Params
 from sitl_iasmc.record import CONTROLLER_COLUMNS, columns, controller_row
+from sitl_iasmc.samples import RateTarget
 
 log = logging.getLogger("controller")
 
@@ -50,7 +51,9 @@ class ControllerProcess:
         self.params, self.opts = params, opts
         self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID)
         self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID) if opts.gcs_url else None
-        self.fc = FlightController(params, opts.controller, opts.output)
+        # attitude-target: the autopilot runs its own rate loop on our body-rate setpoints
+        self.fc = FlightController(params, opts.controller, "motors" if opts.output == "attitude-target" else opts.output)
+        self.full_thrust_n = 4.0 * params.airframe.thrust_coeff_n_s2 * params.rotor.speed_max_rad_s**2
         self.use_truth = params.scenario.attitude_feedback == "truth"
         self.target: tuple[int, int] | None = None
         self.rows: list[tuple[float, ...]] = []
@@ -60,6 +63,9 @@ class ControllerProcess:
         self.repeats_answered = 0
         self.resets = 0
         self.bad_messages = 0
+        self.timesync_rtt_us: list[float] = []
+        self.clock_offset_ns: int | None = None
+        self._timesync_sent: set[int] = set()
         self.stop = False
         self.first_reply_at: float | None = None
         self.vehicle_mode = (False, 0)  # armed, PX4 main mode
@@ -80,15 +86,18 @@ class ControllerProcess:
             return
         if self.last_usec is not None and t < self.last_usec:
             log.warning("vehicle time went back (%d -> %d us): vehicle restarted, resetting EKF and gains", self.last_usec, t)
-            self.fc.reset()
-            self.rows.clear()
-            self.resets += 1
+            self._reset_for_new_flight()
         imu = codec.msg_to_imu(msg)
         att = self._attitude if self._attitude is not None and self._attitude.time_usec == (t // 1000) * 1000 else None
         truth = self._truth if self.use_truth else None
         cmd = self.fc.step(imu, att, truth)
         target = self.target or (VEHICLE_SYSID, VEHICLE_COMPID)
-        self.last_reply = self.ep.pack(codec.command_to_msg(cmd, *target))
+        if self.opts.output == "attitude-target":
+            st = self.fc.last_status
+            reply = codec.rate_target_to_msg(RateTarget(t, st.rate_sp, min(1.0, st.thrust_n / self.full_thrust_n)), *target)
+        else:
+            reply = codec.command_to_msg(cmd, *target)
+        self.last_reply = self.ep.pack(reply)
         self.ep.write(self.last_reply)
         self.turnaround_us.append((time.perf_counter() - received_at) * 1e6)
         self.last_usec = t
@@ -97,6 +106,18 @@ class ControllerProcess:
             self.first_reply_at = time.monotonic()
         if self.gcs and len(self.rows) % self.gcs_every == 0:
             self._telemetry()
+
+    def _reset_for_new_flight(self) -> None:
+        """Fresh estimator, gains and handshake: streams, OFFBOARD and arming are asked for again."""
+        self.fc.reset()
+        self.rows.clear()
+        self.turnaround_us.clear()
+        self.resets += 1
+        self.first_reply_at = None
+        self.vehicle_mode = (False, 0)
+        self.streams_requested = False
+        self.pending.clear()
+        self._attitude = self._truth = None
 
     def _telemetry(self) -> None:
         st = self.fc.last_status
@@ -152,6 +173,12 @@ class ControllerProcess:
                 log.info("autopilot found: system %d component %d (autopilot type %d)", *self.target, m.autopilot)
             armed = bool(m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
             self.vehicle_mode = (armed, px4_main_mode(m.custom_mode))
+        elif kind == "TIMESYNC" and m.tc1 != 0 and m.ts1 in self._timesync_sent:
+            now_ns = time.monotonic_ns()
+            rtt_ns = now_ns - m.ts1
+            self.timesync_rtt_us.append(rtt_ns / 1000.0)
+            self.clock_offset_ns = m.tc1 - (m.ts1 + now_ns) // 2  # vehicle clock minus ours
+            self._timesync_sent.discard(m.ts1)
         elif kind == "COMMAND_ACK":
             self._on_ack(m)
         elif kind == "STATUSTEXT":
@@ -189,6 +216,10 @@ class ControllerProcess:
                 now = time.monotonic()
                 if self.heartbeat_every.due(now):
                     self.ep.send(heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID))
+                    if self.target is not None:  # TIMESYNC: clock offset and round trip, once a second
+                        ts1 = time.monotonic_ns()
+                        self._timesync_sent = {t for t in self._timesync_sent if ts1 - t < 5_000_000_000} | {ts1}
+                        self.ep.send(MAV.MAVLink_timesync_message(0, ts1))
                 self._advance_handshake(now)
         except KeyboardInterrupt:
             log.info("interrupted")
@@ -203,5 +234,6 @@ class ControllerProcess:
         out.mkdir(parents=True, exist_ok=True)
         data = columns(self.rows, CONTROLLER_COLUMNS)
         data["turnaround_us"] = np.asarray(self.turnaround_us[-len(self.rows):], dtype=float)
+        data["timesync_rtt_us"] = np.asarray(self.timesync_rtt_us, dtype=float)
         np.savez_compressed(out / "controller_record.npz", **data)
         log.info("wrote %s (%d steps, %d resends answered)", out / "controller_record.npz", len(self.rows), self.repeats_answered)

@@ -74,7 +74,8 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
     ctl = _spawn("controller", ["controller", *common, "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none",
                                 "--controller", controller, "--output", output, "--out", str(out)], out)  # fmt: skip
     veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", "none",
-                             "--output", output, "--out", str(out), "--realtime" if realtime else "--lockstep"], out)  # fmt: skip
+                             "--output", "motors" if output == "attitude-target" else output,
+                             "--out", str(out), "--realtime" if realtime else "--lockstep"], out)  # fmt: skip
     children = [ctl, veh]
     try:
         deadline = time.monotonic() + timeout_s
@@ -98,11 +99,15 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
         stop_all(children)
 
 
-def merged_metrics(out: Path, params, controller: str, seed: int, mode: str) -> tuple[dict, FlightRecord]:
-    """One RUN from the two processes' records, with every group `sim` has plus `link`."""
+def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, output: str = "motors") -> tuple[dict, FlightRecord]:
+    """One RUN from the two processes' records, with every group `sim` has plus `link`.
+
+    With `attitude-target` the vehicle's own rate loop made the torques: the controller's inner-loop
+    internals (commanded torque, s, k) were never applied, so those metrics are null, not misleading."""
     veh = dict(np.load(out / "vehicle_record.npz"))
     ctl = dict(np.load(out / "controller_record.npz"))
     turnaround = ctl.pop("turnaround_us")
+    rtt = ctl.pop("timesync_rtt_us", np.zeros(0))
     veh.pop("eta_d")
     vmetrics = json.loads((out / "metrics.json").read_text())["runs"][0]
     rec = FlightRecord.from_parts(
@@ -111,9 +116,15 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str) -> 
         torque_limit_nm=params.actuator.torque_limit_nm,
     )  # fmt: skip
     run = metrics.run_metrics(rec, vmetrics["timing"]["wall_s"], mode)
+    if output == "attitude-target":
+        run["sliding"] = run["gains"] = None
+        for key in ("tv_nm_s", "hf_share_20hz", "saturated_fraction"):
+            run["torque"][key] = None
     link = dict(vmetrics.get("link", {}))
     if len(turnaround):
         link["turnaround_us_p50"] = float(np.percentile(turnaround, 50))
         link["turnaround_us_p99"] = float(np.percentile(turnaround, 99))
+    if len(rtt):
+        link["timesync_rtt_us_p50"] = float(np.percentile(rtt, 50))
     run["link"] = link
     return run, rec

@@ -44,3 +44,13 @@ class ActuatorCommand:
     time_usec: int  # echoes the IMU sample this command answers
     controls: Vec4
     output: str = "motors"
+
+
+@dataclass(frozen=True, slots=True)
+class RateTarget:
+    """SET_ATTITUDE_TARGET with the attitude ignored: body rates and collective thrust for the
+    autopilot's own rate loop (the only low-level offboard path PX4 >= 1.14 and ArduPilot accept)."""
+
+    time_usec: int  # echoes the IMU sample (the message carries whole milliseconds)
+    rates_rad_s: Vec3
+    thrust: float  # collective, 0..1 of full thrust (4 b w_max^2)

@@ -35,6 +35,11 @@ ROWS = (  # (label, group, key, digits)
 )
 
 
+def _get(run: dict[str, Any], group: str, key: str) -> Any:
+    value = (run.get(group) or {}).get(key)
+    return np.nan if value is None else value
+
+
 def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
     """One column per controller, one row per metric; 3-lists read [roll pitch yaw] or [p q r]."""
     controllers = list(dict.fromkeys(r["controller"] for r in runs))
@@ -46,7 +51,7 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
     for c in controllers:
         table.add_column(c.upper(), justify="right")
     for label, group, key, digits in ROWS:
-        cells = [_v(np.mean([np.asarray(r[group][key] if r[group][key] is not None else np.nan, dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
+        cells = [_v(np.mean([np.asarray(_get(r, group, key), dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
         table.add_row(label, *cells)
     rtf = [np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan]) for c in controllers]
     table.add_row("real-time factor", *(f"{v:.1f}x" for v in rtf))

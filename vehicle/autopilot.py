@@ -16,13 +16,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sitl_iasmc.link.codec import msg_to_command
+from sitl_iasmc.link.codec import ATTITUDE_IGNORE, msg_to_command, msg_to_rate_target
 from sitl_iasmc.link.endpoint import statustext
 from sitl_iasmc.link.mavlink import (
     MAV, PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_MANUAL, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID,
     px4_custom_mode, px4_main_mode,
 )  # fmt: skip
-from sitl_iasmc.samples import ActuatorCommand
+from sitl_iasmc.samples import ActuatorCommand, RateTarget
 
 PX4_AUTO_SUB_MODE_LAND = 6
 STREAM_MIN_HZ = 2.0
@@ -93,13 +93,18 @@ class Autopilot:
 
     # --- inputs ---------------------------------------------------------------------------------
 
-    def on_setpoint(self, msg, now_s: float) -> ActuatorCommand | None:
-        """A SET_ACTUATOR_CONTROL_TARGET: the command to apply now, or None (counted)."""
+    def on_setpoint(self, msg, now_s: float) -> ActuatorCommand | RateTarget | None:
+        """SET_ACTUATOR_CONTROL_TARGET or SET_ATTITUDE_TARGET: what to apply now, or None (counted)."""
         if msg.target_system not in (VEHICLE_SYSID, 0) or msg.target_component not in (VEHICLE_COMPID, 0):
             self.counters.ignored_setpoints += 1
             return None
-        cmd = msg_to_command(msg, self.output)
-        if not _valid(cmd):
+        if msg.get_type() == "SET_ATTITUDE_TARGET":
+            cmd = msg_to_rate_target(msg)
+            ok = bool(msg.type_mask & ATTITUDE_IGNORE) and _finite(*cmd.rates_rad_s, cmd.thrust) and 0.0 <= cmd.thrust <= 1.0
+        else:
+            cmd = msg_to_command(msg, self.output)
+            ok = _valid(cmd)
+        if not ok:
             self.counters.rejected_setpoints += 1
             return None
         last = self._last_setpoint_s
@@ -184,9 +189,13 @@ class Autopilot:
         return MAV.MAV_RESULT_UNSUPPORTED
 
 
+def _finite(*values: float) -> bool:
+    return all(v == v and abs(v) != float("inf") for v in values)
+
+
 def _valid(cmd: ActuatorCommand) -> bool:
     c = cmd.controls
-    if not all(v == v and abs(v) != float("inf") for v in c):
+    if not _finite(*c):
         return False
     if cmd.output == "torques":
         return all(-1.0 <= v <= 1.0 for v in c[:3]) and 0.0 <= c[3] <= 1.0

@@ -25,12 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from sitl_iasmc import metrics
+from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.link import codec, wire
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.params import Params
 from sitl_iasmc.record import VEHICLE_COLUMNS, columns, vehicle_row
+from sitl_iasmc.samples import ActuatorCommand, RateTarget
 from sitl_iasmc.reference import HarmonicReference
 from vehicle.autopilot import Autopilot
 from vehicle.model import VehicleModel
@@ -75,12 +77,16 @@ class VehicleProcess:
         self.status_every = Every(0.5)
         self.flight_wall_s = 0.0
         self.handler_errors = 0
+        self.boot_ns = time.monotonic_ns()
+        self.rate_target: RateTarget | None = None
+        self.rate_loop = RatePID(params.pid, params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
         self._sample = self._sense()
 
     # --- messages ----------------------------------------------------------------------------------
 
     def _sense(self):
         imu, attitude, truth = self.model.sense()
+        self._gyro = imu.gyro_rad_s
         self._bias_true = self.model.gyro.total_bias
         self._truth = truth
         msgs = []
@@ -146,8 +152,11 @@ class VehicleProcess:
     def _dispatch(self, m, now: float):
         """One message; returns an accepted setpoint, if it was one."""
         kind = m.get_type()
-        if kind == "SET_ACTUATOR_CONTROL_TARGET":
+        if kind in ("SET_ACTUATOR_CONTROL_TARGET", "SET_ATTITUDE_TARGET"):
             return self.autopilot.on_setpoint(m, now)
+        if kind == "TIMESYNC" and m.tc1 == 0:  # a request: answer with our clock (ns since boot)
+            self.broadcast(MAV.MAVLink_timesync_message(time.monotonic_ns() - self.boot_ns, m.ts1))
+            return None
         if kind == "COMMAND_LONG":
             replies = self.autopilot.on_command_long(m, now)
             for r in replies:
@@ -163,16 +172,30 @@ class VehicleProcess:
         return self.stop or (self.steps_total is not None and len(self.rows) >= self.steps_total)
 
     def _step(self, cmd) -> None:
-        """Apply cmd (None: hold the last), advance one control period, record, sense the next sample."""
+        """Apply cmd (None: hold the last), advance one control period, record, sense the next sample.
+
+        A RateTarget (SET_ATTITUDE_TARGET) is held and tracked by the vehicle's own rate loop, a PX4-style
+        PID on its gyro, every control period until an actuator command replaces it."""
         m = self.model
-        if cmd is not None:
+        if isinstance(cmd, RateTarget):
+            self.rate_target = cmd
+        elif cmd is not None:
+            self.rate_target = None
             m.actuate(wire.command(cmd))
+        if self.rate_target is not None:
+            m.actuate(self._own_rate_loop(self.rate_target))
         m.advance()
         self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
         self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
         if len(self.rows) % max(1, int(round(0.02 / self.dt_s))) == 0:
             self._gcs_telemetry()
         self._sample = self._sense()
+
+    def _own_rate_loop(self, rt: RateTarget) -> ActuatorCommand:
+        torque = self.rate_loop.update(self._gyro, rt.rates_rad_s, (0.0, 0.0, 0.0), self.dt_s)
+        mixer = self.model.mixer
+        thrust = rt.thrust * 4.0 * self.params.airframe.thrust_coeff_n_s2 * mixer.speed_sq_max
+        return ActuatorCommand(self.model.time_usec, mixer.to_fractions(mixer.allocate((thrust, *torque))))
 
     def _failsafe_step(self) -> None:
         """The vehicle's own controller: level, descending (PX4 AUTO.LAND, roughly)."""

@@ -130,8 +130,36 @@ def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tm
         assert hb.system_status == MAV.MAV_STATE_CRITICAL and px4_main_mode(hb.custom_mode) == 4
 
 
-def test_torques_output_drives_the_vehicle(tmp_path):
-    proc = cli("run", "--set", "scenario.duration_s=4", "--out", str(tmp_path), "--no-figures", "--output", "torques")
+@pytest.mark.parametrize("output", ["torques", "attitude-target"])
+def test_each_output_format_drives_the_vehicle(tmp_path, output):
+    proc = cli("run", "--set", "scenario.duration_s=4", "--out", str(tmp_path), "--no-figures", "--output", output)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
     assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
+
+
+def test_the_controller_notices_a_vehicle_restart_and_flies_the_new_one(tmp_path):
+    from sitl_iasmc.orchestra import free_udp_port
+
+    gcs = Peer()
+    port = free_udp_port()
+    ctl_log = open(tmp_path / "controller.log", "w")
+    armed = lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # noqa: E731
+    with processes() as spawn:
+        spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", log=ctl_log)
+        vehicle_args = ("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+        first = spawn(*vehicle_args)
+        gcs.wait_for(armed, 30)
+        gcs.pump(1.0)
+        first.send_signal(signal.SIGKILL)
+        first.wait(5)
+        gcs.log.clear()
+        spawn(*vehicle_args)
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 20)
+        gcs.wait_for(armed, 30)  # re-armed by the same controller, after a fresh handshake
+        gcs.pump(1.0)
+        states = gcs.of("HIL_STATE_QUATERNION")
+        assert len(states) > 20 and all(math.isfinite(s.rollspeed) for s in states)
+    log = (tmp_path / "controller.log").read_text()
+    assert "vehicle restarted, resetting EKF and gains" in log
+    assert log.count("arm accepted") >= 2
