@@ -87,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="print benchmark numbers (not a test)",
                            description="Benchmarks: wall time, steps/s and real-time factor.")
-    bench.add_argument("what", choices=("sim", "all"), help="sim: the in-process paper-attitude run with the EKF")
+    bench.add_argument("what", choices=("sim", "link", "all"),
+                       help="sim: the in-process paper-attitude run with the EKF; link: the two-process bridge")
     bench.add_argument("--repeat", type=int, default=5, metavar="N", help="timed runs; the median is reported")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
@@ -254,7 +255,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
     figures = [] if args.no_figures else _figures(list(records.values()), out)
     console.print(results_table(runs, params.scenario.name))
-    if params.scenario.name == "paper-attitude" and params.scenario.duration_s >= 12.0:
+    if params.scenario.name == "paper-attitude" and params.scenario.duration_s >= 12.0 and args.output != "attitude-target":
         console.print(claims_table(claims.check(runs, params)))
     link = runs[0].get("link", {})
     console.print(f"link: turnaround p50 {link.get('turnaround_us_p50', float('nan')):.0f} us, "
@@ -300,15 +301,24 @@ def bench_sim(repeat: int) -> dict[str, Any]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    result = {"sim": bench_sim(args.repeat)}
+    from sitl_iasmc import bench_link
+
+    result: dict[str, Any] = {}
+    if args.what in ("sim", "all"):
+        result["sim"] = bench_sim(args.repeat)
+    if args.what in ("link", "all"):
+        result["link"] = bench_link.bench_link()
     if args.json:
-        print(json.dumps(result["sim"] if args.what == "sim" else result, indent=2))
+        print(json.dumps(result[args.what] if args.what != "all" else result, indent=2))
+        return 0
+    if "link" in result and "sim" not in result:
+        print(bench_link.describe(result["link"]))
         return 0
     s = result["sim"]
     print(f"bench sim: paper-attitude, IASMC + EKF, {s['simulated_s']:.0f} s simulated, median of {s['runs']} runs")
     print(f"  wall {s['wall_s']:.3f} s (min {s['wall_s_min']:.3f}, max {s['wall_s_max']:.3f})")
     print(f"  {s['steps_per_s']:,.0f} control steps/s, {s['physics_steps_per_s']:,.0f} physics steps/s")
     print(f"  real-time factor {s['realtime_factor']:.1f}x")
-    if args.what == "all":
-        print("bench link: arrives with the MAVLink bridge (issue 3)")
+    if "link" in result:
+        print(bench_link.describe(result["link"]))
     return 0

@@ -67,6 +67,7 @@ class ControllerProcess:
         self.clock_offset_ns: int | None = None
         self._timesync_sent: set[int] = set()
         self.stop = False
+        self.started = time.monotonic()
         self.first_reply_at: float | None = None
         self.vehicle_mode = (False, 0)  # armed, PX4 main mode
         self.pending: dict[int, float] = {}  # command id -> last sent wall time
@@ -235,5 +236,9 @@ class ControllerProcess:
         data = columns(self.rows, CONTROLLER_COLUMNS)
         data["turnaround_us"] = np.asarray(self.turnaround_us[-len(self.rows):], dtype=float)
         data["timesync_rtt_us"] = np.asarray(self.timesync_rtt_us, dtype=float)
+        import resource
+
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        data["process"] = np.array([ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0, time.monotonic() - self.started])
         np.savez_compressed(out / "controller_record.npz", **data)
         log.info("wrote %s (%d steps, %d resends answered)", out / "controller_record.npz", len(self.rows), self.repeats_answered)

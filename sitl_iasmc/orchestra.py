@@ -108,6 +108,7 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, out
     ctl = dict(np.load(out / "controller_record.npz"))
     turnaround = ctl.pop("turnaround_us")
     rtt = ctl.pop("timesync_rtt_us", np.zeros(0))
+    ctl_process = ctl.pop("process", None)
     veh.pop("eta_d")
     vmetrics = json.loads((out / "metrics.json").read_text())["runs"][0]
     rec = FlightRecord.from_parts(
@@ -127,4 +128,8 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, out
     if len(rtt):
         link["timesync_rtt_us_p50"] = float(np.percentile(rtt, 50))
     run["link"] = link
+    run["processes"] = {"vehicle": vmetrics.get("process")}
+    if ctl_process is not None:
+        cpu_s, rss_mb, wall_s = (float(v) for v in ctl_process)
+        run["processes"]["controller"] = {"cpu_s": cpu_s, "rss_mb": rss_mb, "wall_s": wall_s}
     return run, rec

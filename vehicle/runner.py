@@ -78,6 +78,7 @@ class VehicleProcess:
         self.flight_wall_s = 0.0
         self.handler_errors = 0
         self.boot_ns = time.monotonic_ns()
+        self.deadline_misses = 0
         self.rate_target: RateTarget | None = None
         self.rate_loop = RatePID(params.pid, params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
         self._sample = self._sense()
@@ -274,19 +275,25 @@ class VehicleProcess:
             self._service(now)
 
     def _realtime(self) -> None:
+        """A deadline miss: the answer to a sample had not arrived when the next step was due."""
         latest = self._pending
         start = time.monotonic()
         k = 0
         while not self._done():
             k += 1
             deadline = start + k * self.dt_s
+            awaited = self.model.time_usec
+            answered = False
             while True:
                 now = time.monotonic()
                 got = self._handle(self.offboard.receive(max(0.0, deadline - now)), now)
                 if got is not None:
                     latest = got
+                    answered = answered or got.time_usec == awaited
                 if time.monotonic() >= deadline:
                     break
+            if not answered and self.autopilot.flying_offboard:
+                self.deadline_misses += 1
             self._service(time.monotonic())
             if self.autopilot.failsafe:
                 self._failsafe_step()
@@ -310,11 +317,24 @@ class VehicleProcess:
             "retransmits": c.retransmits,
             "rejected_messages": c.rejected_setpoints + c.rejected_commands + self.offboard.parser.stats.bad_datagrams,
             "ignored_setpoints": c.ignored_setpoints,
+            "deadline_misses": self.deadline_misses if not self.opts.lockstep else 0,
         }
         mode = "lockstep" if self.opts.lockstep else "realtime"
         run = metrics.truth_metrics(data, self.params, mode, self.flight_wall_s, link)
+        run["process"] = process_usage()
         (out / "metrics.json").write_text(json.dumps(metrics.document([run]), indent=2) + "\n")
         log.info("wrote %s", out / "metrics.json")
+
+
+def process_usage() -> dict[str, float]:
+    """CPU time and peak RSS of this process so far."""
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return {"cpu_s": ru.ru_utime + ru.ru_stime, "rss_mb": ru.ru_maxrss / 1024.0, "wall_s": time.monotonic() - _STARTED}
+
+
+_STARTED = time.monotonic()
 
 
 def _failsafe_controller(params: Params) -> FlightController:

@@ -1,0 +1,151 @@
+"""`sitl-iasmc bench link`: what the bridge costs, against the floor of pymavlink itself.
+
+- floor: a raw round trip between two processes over loopback, HIGHRES_IMU out, parsed, a
+  SET_ACTUATOR_CONTROL_TARGET back, parsed; no estimation, no control, no physics.
+- lockstep: the real vehicle and controller processes flying paper-attitude (EKF + IASMC) in lockstep.
+- realtime: the same at 200, 500 and 1000 Hz on the wall clock: controller turnaround (IMU datagram read
+  to command sent), deadline misses (an answer not there when the next step is due), CPU and RSS of
+  each process.
+Benchmarks print numbers; no test asserts them.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ECHO_CODE = """
+import sys
+from sitl_iasmc.link import codec
+from sitl_iasmc.link.endpoint import Endpoint
+from sitl_iasmc.samples import ActuatorCommand
+ep = Endpoint(sys.argv[1], 1, 191)
+while True:
+    for m in ep.receive(1.0):
+        if m.get_type() == "HIGHRES_IMU":
+            if m.time_usec == 0:
+                sys.exit(0)
+            ep.send(codec.command_to_msg(ActuatorCommand(m.time_usec, (0.3, 0.3, 0.3, 0.3)), 1, 1))
+"""
+
+
+def _port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def floor(round_trips: int = 5000) -> dict[str, Any]:
+    from sitl_iasmc.link import codec
+    from sitl_iasmc.link.endpoint import Endpoint
+    from sitl_iasmc.samples import ImuSample
+
+    port = _port()
+    echo = subprocess.Popen([sys.executable, "-c", ECHO_CODE, f"udpin:127.0.0.1:{port}"])
+    try:
+        ep = Endpoint(f"udpout:127.0.0.1:{port}", 1, 1)
+        sample = ImuSample(1, (0.01, 0.02, 0.03), (0.0, 0.0, -9.81), (0.2, 0.0, 0.4))
+        # wait for the echo process to be up
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            ep.send(codec.imu_to_msg(sample))
+            if any(m.get_type() == "SET_ACTUATOR_CONTROL_TARGET" for m in ep.receive(0.1)):
+                break
+        start = time.perf_counter()
+        done = 0
+        for k in range(1, round_trips + 1):
+            ep.send(codec.imu_to_msg(ImuSample(k * 5000, sample.gyro_rad_s, sample.accel_m_s2, sample.mag_gauss)))
+            while True:
+                msgs = ep.receive(0.5)
+                if not msgs:
+                    break  # lost: go on (loopback does not lose in practice)
+                if any(m.get_type() == "SET_ACTUATOR_CONTROL_TARGET" and m.time_usec == k * 5000 for m in msgs):
+                    done += 1
+                    break
+        wall = time.perf_counter() - start
+        ep.send(codec.imu_to_msg(ImuSample(0, sample.gyro_rad_s, sample.accel_m_s2, sample.mag_gauss)))
+    finally:
+        try:
+            echo.wait(5)
+        except subprocess.TimeoutExpired:
+            echo.kill()
+    return {"round_trips": done, "wall_s": wall, "steps_per_s": done / wall}
+
+
+def _fly(overrides: list[str], realtime: bool) -> dict[str, Any]:
+    from sitl_iasmc.orchestra import fly_two_processes, merged_metrics
+    from sitl_iasmc.params import load_params
+
+    params = load_params("paper-attitude", overrides=overrides)
+    argv = ["--scenario", "paper-attitude"] + [x for o in overrides for x in ("--set", o)]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        fly_two_processes(argv, "iasmc", out, realtime, timeout_s=120 + 20 * params.scenario.duration_s)
+        run, _ = merged_metrics(out, params, "iasmc", params.scenario.seed, "realtime" if realtime else "lockstep")
+    return run
+
+
+def lockstep() -> dict[str, Any]:
+    run = _fly([], realtime=False)
+    t = run["timing"]
+    return {"steps": t["steps"], "wall_s": t["wall_s"], "steps_per_s": t["steps_per_s"], "realtime_factor": t["realtime_factor"],
+            "turnaround_us_p50": run["link"]["turnaround_us_p50"], "turnaround_us_p99": run["link"]["turnaround_us_p99"]}  # fmt: skip
+
+
+def realtime(rate_hz: int, seconds: float = 5.0) -> dict[str, Any]:
+    dt = 1.0 / rate_hz
+    run = _fly([f"scenario.control_dt_s={dt}", f"scenario.duration_s={seconds}"], realtime=True)
+    steps = run["timing"]["steps"]
+    link, procs = run["link"], run["processes"]
+    return {
+        "rate_hz": rate_hz,
+        "turnaround_us_p50": link["turnaround_us_p50"],
+        "turnaround_us_p99": link["turnaround_us_p99"],
+        "timesync_rtt_us_p50": link.get("timesync_rtt_us_p50"),
+        "deadline_misses": link["deadline_misses"],
+        "deadline_miss_fraction": link["deadline_misses"] / steps if steps else None,
+        "angle_rmse_after_2s_deg": run["angles"]["rmse_after_2s_deg"],
+        "processes": {
+            name: {"cpu_percent": 100.0 * p["cpu_s"] / p["wall_s"], "rss_mb": p["rss_mb"]} for name, p in procs.items() if p
+        },
+    }
+
+
+def bench_link(floor_round_trips: int = 5000) -> dict[str, Any]:
+    f = floor(floor_round_trips)
+    lock = lockstep()
+    rt = [realtime(hz) for hz in (200, 500, 1000)]
+    return {
+        "floor_steps_per_s": f["steps_per_s"],
+        "lockstep_steps_per_s": lock["steps_per_s"],
+        "ratio": lock["steps_per_s"] / f["steps_per_s"],
+        "lockstep_realtime_factor": lock["realtime_factor"],
+        "lockstep": lock,
+        "realtime": rt,
+    }
+
+
+def describe(r: dict[str, Any]) -> str:
+    lines = [
+        "bench link: vehicle and controller processes over UDP loopback",
+        f"  floor (pymavlink round trip, no control): {r['floor_steps_per_s']:,.0f} round trips/s",
+        f"  lockstep closed loop (EKF + IASMC + plant): {r['lockstep_steps_per_s']:,.0f} steps/s "
+        f"= {100 * r['ratio']:.0f}% of the floor, {r['lockstep_realtime_factor']:.1f}x real time",
+    ]
+    for x in r["realtime"]:
+        procs = ", ".join(f"{n} {p['cpu_percent']:.0f}% CPU {p['rss_mb']:.0f} MB" for n, p in x["processes"].items())
+        lines.append(
+            f"  real time {x['rate_hz']:>4} Hz: turnaround p50 {x['turnaround_us_p50']:.0f} us p99 {x['turnaround_us_p99']:.0f} us, "
+            f"deadline misses {100 * x['deadline_miss_fraction']:.2f}%, {procs}"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(json.dumps(bench_link(), indent=2))
