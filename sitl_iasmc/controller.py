@@ -11,6 +11,7 @@ retrying on refusals. Time going backwards means the vehicle rebooted: estimator
 from __future__ import annotations
 
 import dataclasses
+import gc
 import logging
 import signal
 import time
@@ -34,6 +35,7 @@ log = logging.getLogger("controller")
 SIM_COMPLETE = "SIM COMPLETE"
 STREAM_BEFORE_OFFBOARD_S = 1.2  # PX4 wants >= 1 s of setpoints before OFFBOARD
 COMMAND_RETRY_S = 0.5
+SPIN_S = 0.002
 
 
 @dataclasses.dataclass
@@ -64,6 +66,8 @@ class ControllerProcess:
         self.resets = 0
         self.bad_messages = 0
         self.timesync_rtt_us: list[float] = []
+        self._last_reply_at: float | None = None
+        self._gap_ewma_s = 1.0
         self.clock_offset_ns: int | None = None
         self._timesync_sent: set[int] = set()
         self.stop = False
@@ -75,6 +79,7 @@ class ControllerProcess:
         self._attitude = None
         self._truth = None
         self.heartbeat_every = Every(1.0)
+        self.collect_every = Every(60.0)
         self.gcs_every = max(1, int(round(0.02 / params.scenario.control_dt_s)))
 
     # --- samples -----------------------------------------------------------------------------------
@@ -88,6 +93,8 @@ class ControllerProcess:
         if self.last_usec is not None and t < self.last_usec:
             log.warning("vehicle time went back (%d -> %d us): vehicle restarted, resetting EKF and gains", self.last_usec, t)
             self._reset_for_new_flight()
+        if self._last_reply_at is not None:
+            self._gap_ewma_s = 0.9 * self._gap_ewma_s + 0.1 * (received_at - self._last_reply_at)
         imu = codec.msg_to_imu(msg)
         att = self._attitude if self._attitude is not None and self._attitude.time_usec == (t // 1000) * 1000 else None
         truth = self._truth if self.use_truth else None
@@ -100,7 +107,8 @@ class ControllerProcess:
             reply = codec.command_to_msg(cmd, *target)
         self.last_reply = self.ep.pack(reply)
         self.ep.write(self.last_reply)
-        self.turnaround_us.append((time.perf_counter() - received_at) * 1e6)
+        self._last_reply_at = time.perf_counter()
+        self.turnaround_us.append((self._last_reply_at - received_at) * 1e6)
         self.last_usec = t
         self.rows.append(controller_row(imu, self.fc.last_status))
         if self.first_reply_at is None:
@@ -203,9 +211,14 @@ class ControllerProcess:
     def run(self) -> int:
         signal.signal(signal.SIGTERM, lambda *_: setattr(self, "stop", True))
         log.info("controller %s (%s output) listening on %s", self.opts.controller, self.opts.output, self.opts.connect_url)
+        gc.freeze()  # no collector pauses in flight: see vehicle/runner.py
+        gc.disable()
         try:
             while not self.stop:
-                msgs = self.ep.receive(0.05)
+                # spin only where samples follow our replies within 0.5 ms (lockstep): there the
+                # ~100 us wake-up from select() is most of the step; at 200 Hz it would waste a core
+                spin = SPIN_S if self._gap_ewma_s < 0.0005 else 0.0
+                msgs = self.ep.receive(0.05, spin_s=spin)
                 received_at = time.perf_counter()
                 for m in msgs:
                     try:
@@ -215,6 +228,8 @@ class ControllerProcess:
                         if self.bad_messages <= 5:  # the first few in full, then only counted
                             log.exception("could not handle %s (%d so far)", m.get_type(), self.bad_messages)
                 now = time.monotonic()
+                if self.collect_every.due(now):
+                    gc.collect(1)  # once a minute; reference counting frees the rest
                 if self.heartbeat_every.due(now):
                     self.ep.send(heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID))
                     if self.target is not None:  # TIMESYNC: clock offset and round trip, once a second

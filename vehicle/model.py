@@ -89,13 +89,14 @@ class VehicleModel:
             return self.mixer.speeds_sq((thrust, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
         return None
 
-    def actuate(self, cmd: ActuatorCommand) -> bool:
-        """Queue a command behind the actuator delay; a rejected one is counted and never applied."""
+    def actuate(self, cmd: ActuatorCommand, time_usec: int | None = None) -> bool:
+        """Queue a command given at time_usec (default: now) behind the actuator delay; a rejected
+        one is counted and never applied."""
         speeds_sq = self.command_to_speeds_sq(cmd)
         if speeds_sq is None:
             self.rejected_commands += 1
             return False
-        self.rotors.command(self.time_usec, speeds_sq)
+        self.rotors.command(self.time_usec if time_usec is None else time_usec, speeds_sq)
         return True
 
     # --- time --------------------------------------------------------------------------------------

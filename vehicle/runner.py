@@ -16,6 +16,7 @@ vehicle flies itself: level attitude, descending at 1 m/s, with its own rate loo
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import logging
 import signal
@@ -43,6 +44,7 @@ SIM_COMPLETE = "SIM COMPLETE"
 PREFLIGHT_REPEAT_S = 0.02
 LOCKSTEP_RESEND_S = 0.02
 DESCENT_RATE_M_S = 1.0
+SPIN_S = 0.002  # poll this long before blocking while the answer is due (see Endpoint.receive)
 
 
 @dataclasses.dataclass
@@ -75,10 +77,13 @@ class VehicleProcess:
         self.stop = False
         self.heartbeat_every = Every(1.0)
         self.status_every = Every(0.5)
+        self.collect_every = Every(60.0)
         self.flight_wall_s = 0.0
         self.handler_errors = 0
         self.boot_ns = time.monotonic_ns()
         self.deadline_misses = 0
+        self._pending = None
+        self.miss_steps: list[int] = []
         self.rate_target: RateTarget | None = None
         self.rate_loop = RatePID(params.pid, params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
         self._sample = self._sense()
@@ -128,6 +133,8 @@ class VehicleProcess:
     def _service(self, now: float) -> None:
         if self.heartbeat_every.due(now):
             self.broadcast(self._heartbeat())
+        if self.collect_every.due(now):
+            gc.collect(1)  # once a minute; reference counting frees the rest
         if self.status_every.due(now):
             self.broadcast(self._sys_status())
         for text in self.autopilot.check_offboard_loss(now):
@@ -172,19 +179,23 @@ class VehicleProcess:
     def _done(self) -> bool:
         return self.stop or (self.steps_total is not None and len(self.rows) >= self.steps_total)
 
-    def _step(self, cmd) -> None:
-        """Apply cmd (None: hold the last), advance one control period, record, sense the next sample.
+    def _apply(self, cmd, at_usec: int, gyro) -> None:
+        """Queue cmd as given at at_usec (None: the rotors hold the last one).
 
         A RateTarget (SET_ATTITUDE_TARGET) is held and tracked by the vehicle's own rate loop, a PX4-style
-        PID on its gyro, every control period until an actuator command replaces it."""
+        PID on the gyro sample it answers, every control period until an actuator command replaces it."""
         m = self.model
         if isinstance(cmd, RateTarget):
             self.rate_target = cmd
         elif cmd is not None:
             self.rate_target = None
-            m.actuate(wire.command(cmd))
+            m.actuate(wire.command(cmd), at_usec)
         if self.rate_target is not None:
-            m.actuate(self._own_rate_loop(self.rate_target))
+            m.actuate(self._own_rate_loop(self.rate_target, gyro, at_usec), at_usec)
+
+    def _advance(self) -> None:
+        """One control period of physics, its record row, and the next sample."""
+        m = self.model
         m.advance()
         self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
         self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
@@ -192,11 +203,16 @@ class VehicleProcess:
             self._gcs_telemetry()
         self._sample = self._sense()
 
-    def _own_rate_loop(self, rt: RateTarget) -> ActuatorCommand:
-        torque = self.rate_loop.update(self._gyro, rt.rates_rad_s, (0.0, 0.0, 0.0), self.dt_s)
+    def _step(self, cmd) -> None:
+        """Apply cmd now and advance one control period."""
+        self._apply(cmd, self.model.time_usec, self._gyro)
+        self._advance()
+
+    def _own_rate_loop(self, rt: RateTarget, gyro, at_usec: int) -> ActuatorCommand:
+        torque = self.rate_loop.update(gyro, rt.rates_rad_s, (0.0, 0.0, 0.0), self.dt_s)
         mixer = self.model.mixer
         thrust = rt.thrust * 4.0 * self.params.airframe.thrust_coeff_n_s2 * mixer.speed_sq_max
-        return ActuatorCommand(self.model.time_usec, mixer.to_fractions(mixer.allocate((thrust, *torque))))
+        return ActuatorCommand(at_usec, mixer.to_fractions(mixer.allocate((thrust, *torque))))
 
     def _failsafe_step(self) -> None:
         """The vehicle's own controller: level, descending (PX4 AUTO.LAND, roughly)."""
@@ -213,6 +229,11 @@ class VehicleProcess:
         log.info("vehicle up (%s): offboard %s, gcs %s, %s", mode, self.opts.offboard_url, self.opts.gcs_url or "none",
                  f"{self.duration_s:g} s" if self.steps_total else "until stopped")
         self.broadcast(self._heartbeat())
+        # No collector pauses in flight: start-up objects frozen, automatic collection off, the young
+        # generations collected once a minute (_service). Passes over the growing flight record stalled
+        # the 1 kHz loop by about a millisecond each time.
+        gc.freeze()
+        gc.disable()
         try:
             self._preflight()
             start = time.monotonic()
@@ -240,36 +261,53 @@ class VehicleProcess:
                 self.offboard.write(self._sample)
                 last_sent = now
             self._service(now)
-            self._pending = self._handle(self.offboard.receive(PREFLIGHT_REPEAT_S / 2), time.monotonic())
+            got = self._handle(self.offboard.receive(PREFLIGHT_REPEAT_S / 2), time.monotonic())
+            self._pending = got if got is not None else self._pending
         log.info("armed in OFFBOARD: flight starts")
 
     def _lockstep(self) -> None:
-        t_usec = self.model.time_usec
+        """Sample t out; its answer in; then sample t + dt out. A sample with no answer is resent.
+
+        While the controller computes the answer to t, the vehicle already integrates [t, t + dt]: a
+        command given at t acts only after the actuator delay, so when delay >= dt it cannot touch that
+        period, and the result is bit for bit the serial one. With a shorter delay it waits, serially."""
+        m = self.model
+        speculate = m.rotors.delay_us >= m.control_dt_us
+        t_usec, gyro, sample = m.time_usec, self._gyro, self._sample
         cmd = self._pending if (self._pending is not None and self._pending.time_usec == t_usec) else None
-        sent_at = time.monotonic()
         if cmd is None:
-            self.offboard.write(self._sample)
-        while not self._done():
+            self.offboard.write(sample)
+        sent_at = time.monotonic()
+        ahead = False
+        while not self._done() or ahead:
+            if speculate and not ahead and cmd is None and not self.autopilot.failsafe:
+                self._advance()
+                ahead = True
             if cmd is not None:
-                self._step(cmd)
-                cmd = None
-                t_usec = self.model.time_usec
-                self.offboard.write(self._sample)
+                self._apply(cmd, t_usec, gyro)
+                if not ahead:
+                    self._advance()
+                ahead, cmd = False, None
+                t_usec, gyro, sample = m.time_usec, self._gyro, self._sample
+                if self._done():
+                    break
+                self.offboard.write(sample)
                 sent_at = time.monotonic()
                 continue
             if self.autopilot.failsafe:
+                ahead = False
                 self._failsafe_step()
                 time.sleep(self.dt_s)  # fly the failsafe at the wall-clock pace
                 self._handle(self.offboard.receive(0.0), time.monotonic())
                 self._service(time.monotonic())
                 continue
-            msgs = self.offboard.receive(LOCKSTEP_RESEND_S)
+            msgs = self.offboard.receive(LOCKSTEP_RESEND_S, spin_s=SPIN_S)
             now = time.monotonic()
             got = self._handle(msgs, now)
             if got is not None and got.time_usec == t_usec:
                 cmd = got
             elif now - sent_at >= LOCKSTEP_RESEND_S:
-                self.offboard.write(self._sample)
+                self.offboard.write(sample)
                 self.autopilot.counters.retransmits += 1
                 sent_at = now
             self._service(now)
@@ -277,13 +315,15 @@ class VehicleProcess:
     def _realtime(self) -> None:
         """A deadline miss: the answer to a sample had not arrived when the next step was due."""
         latest = self._pending
+        if latest is None or latest.time_usec != self.model.time_usec:
+            self.offboard.write(self._sample)  # the hold's answers were not yet accepted: ask again
         start = time.monotonic()
         k = 0
         while not self._done():
             k += 1
             deadline = start + k * self.dt_s
             awaited = self.model.time_usec
-            answered = False
+            answered = latest is not None and latest.time_usec == awaited  # e.g. answered during the hold
             while True:
                 now = time.monotonic()
                 got = self._handle(self.offboard.receive(max(0.0, deadline - now)), now)
@@ -294,6 +334,7 @@ class VehicleProcess:
                     break
             if not answered and self.autopilot.flying_offboard:
                 self.deadline_misses += 1
+                self.miss_steps.append(k)
             self._service(time.monotonic())
             if self.autopilot.failsafe:
                 self._failsafe_step()
@@ -318,6 +359,7 @@ class VehicleProcess:
             "rejected_messages": c.rejected_setpoints + c.rejected_commands + self.offboard.parser.stats.bad_datagrams,
             "ignored_setpoints": c.ignored_setpoints,
             "deadline_misses": self.deadline_misses if not self.opts.lockstep else 0,
+            "deadline_miss_steps": self.miss_steps[:50],
         }
         mode = "lockstep" if self.opts.lockstep else "realtime"
         run = metrics.truth_metrics(data, self.params, mode, self.flight_wall_s, link)

@@ -23,11 +23,10 @@ from sitl_iasmc.params import EkfParams, SensorParams
 
 
 class _EulerEKF(ExtendedKalmanFilter):
-    gyro: Vec3 = (0.0, 0.0, 0.0)
-    dt: float = 0.0
+    x_predicted: np.ndarray | None = None
 
-    def predict_x(self, u=0):  # noqa: ARG002 - the gyro input is set as attributes
-        self.x = model.f(self.x, self.gyro, self.dt)
+    def predict_x(self, u=0):  # noqa: ARG002 - the nonlinear prediction is computed with F and Q
+        self.x = self.x_predicted
 
 
 class AttitudeEKF:
@@ -53,9 +52,7 @@ class AttitudeEKF:
 
     def predict(self, gyro: Vec3, dt: float) -> None:
         kf = self.kf
-        kf.gyro, kf.dt = gyro, dt
-        kf.F = model.F_jacobian(kf.x, gyro, dt)
-        kf.Q = model.process_noise(kf.x, self.gyro_sigma, self.bias_walk, dt)
+        kf.x_predicted, kf.F, kf.Q = model.predict_terms(kf.x, gyro, dt, self.gyro_sigma, self.bias_walk)
         kf.predict()
 
     def update(self, euler: Vec3) -> None:

@@ -51,10 +51,19 @@ class Endpoint:
         self.conn.write(data)
         self.sent_datagrams += 1
 
-    def receive(self, timeout_s: float = 0.0) -> list:
-        """Messages from every datagram waiting now, or arriving within timeout_s."""
+    def receive(self, timeout_s: float = 0.0, spin_s: float = 0.0) -> list:
+        """Messages from every datagram waiting now, or arriving within timeout_s.
+
+        spin_s > 0 polls without sleeping for that long first: waking a process blocked in select()
+        costs about 100 us here, more than a lockstep step's whole computation."""
         fd = self.fileno()
-        ready, _, _ = select.select([fd], [], [], max(0.0, timeout_s))
+        ready = select.select([fd], [], [], 0.0)[0]
+        if not ready and spin_s > 0.0:
+            end = time.perf_counter() + min(spin_s, timeout_s)
+            while not ready and time.perf_counter() < end:
+                ready = select.select([fd], [], [], 0.0)[0]
+        if not ready:
+            ready = select.select([fd], [], [], max(0.0, timeout_s - spin_s))[0]
         if not ready:
             return []
         msgs = []

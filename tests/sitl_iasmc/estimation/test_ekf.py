@@ -64,3 +64,13 @@ def test_ekf_learns_a_constant_gyro_bias_at_rest():
     P = ekf.kf.P
     np.testing.assert_allclose(P, P.T, atol=1e-15)
     assert np.all(np.linalg.eigvalsh(P) > 0)
+
+
+@given(small, small, st.floats(-3.0, 3.0), bias, bias, bias, rate, rate, rate)
+def test_the_fused_prediction_equals_f_F_and_Q(phi, theta, psi, bx, by, bz, p, q, r):
+    x = np.array([[phi], [theta], [psi], [bx], [by], [bz]])
+    args = ((p, q, r), 0.005)
+    x_new, F, Q = model.predict_terms(x, *args, (0.001, 0.002, 0.003), (1e-4, 2e-4, 3e-4))
+    np.testing.assert_allclose(x_new, model.f(x, *args), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(F, model.F_jacobian(x, *args), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(Q, model.process_noise(x, (0.001, 0.002, 0.003), (1e-4, 2e-4, 3e-4), 0.005), rtol=1e-12, atol=1e-25)
