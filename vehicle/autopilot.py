@@ -23,21 +23,11 @@ from sitl_iasmc.link.mavlink import (
     px4_custom_mode, px4_main_mode,
 )  # fmt: skip
 from sitl_iasmc.samples import ActuatorCommand, RateTarget
+from vehicle.streams import StreamRates
 
 PX4_AUTO_SUB_MODE_LAND = 6
 STREAM_MIN_HZ = 2.0
 STREAM_MIN_S = 1.0
-# Streams a controller may set with SET_MESSAGE_INTERVAL / ask for with REQUEST_MESSAGE.
-STREAMS = {
-    "HIGHRES_IMU": MAV.MAVLINK_MSG_ID_HIGHRES_IMU,
-    "ATTITUDE": MAV.MAVLINK_MSG_ID_ATTITUDE,
-    "HIL_STATE_QUATERNION": MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
-    "LOCAL_POSITION_NED": MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-    "ATTITUDE_QUATERNION": MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-    "SYS_STATUS": MAV.MAVLINK_MSG_ID_SYS_STATUS,
-}
-
-
 @dataclass
 class Counters:
     rejected_setpoints: int = 0  # NaN / inf / out of range
@@ -55,7 +45,7 @@ class Autopilot:
     main_mode: int = PX4_MAIN_MODE_MANUAL
     sub_mode: int = 0
     failsafe: bool = False
-    intervals_us: dict[int, int] = field(default_factory=dict)  # msg id -> interval, set by commands
+    links: dict[str, StreamRates] = field(default_factory=dict)  # link name -> its stream rates
     counters: Counters = field(default_factory=Counters)
     _stream_start_s: float | None = None
     _last_setpoint_s: float | None = None
@@ -127,8 +117,9 @@ class Autopilot:
         gap = now_s - self._last_setpoint_s
         return [statustext(f"Failsafe: offboard lost {gap:.2f}s, level+descend", MAV.MAV_SEVERITY_CRITICAL)]
 
-    def on_command_long(self, msg, now_s: float) -> list:
-        """COMMAND_LONG -> [COMMAND_ACK, (STATUSTEXT), (requested message)]."""
+    def on_command_long(self, msg, now_s: float, link: str = "offboard") -> list:
+        """COMMAND_LONG -> [COMMAND_ACK, (STATUSTEXT), (requested message)]; `link` names where it came
+        from (SET_MESSAGE_INTERVAL changes that link's rates)."""
         if msg.target_system not in (VEHICLE_SYSID, 0) or msg.target_component not in (VEHICLE_COMPID, 0):
             return []  # for someone else: a real autopilot stays silent
         cmd = msg.command
@@ -138,7 +129,7 @@ class Autopilot:
         elif cmd == MAV.MAV_CMD_DO_SET_MODE:
             result = self._set_mode(int(msg.param1), int(msg.param2), now_s, out)
         elif cmd == MAV.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(int(msg.param1), msg.param2)
+            result = self._set_interval(link, int(msg.param1), msg.param2)
         elif cmd == MAV.MAV_CMD_REQUEST_MESSAGE:
             result = self._request(int(msg.param1), out)
         else:
@@ -172,12 +163,14 @@ class Autopilot:
             out.append(statustext(f"Mode {'OFFBOARD' if main_mode == PX4_MAIN_MODE_OFFBOARD else main_mode}"))
         return MAV.MAV_RESULT_ACCEPTED
 
-    def _set_interval(self, msg_id: int, interval_us: float) -> int:
-        if msg_id not in STREAMS.values():
-            return MAV.MAV_RESULT_UNSUPPORTED
-        if interval_us < -1:
+    def _set_interval(self, link: str, msg_id: int, interval_us: float) -> int:
+        if not (interval_us == interval_us) or interval_us < -1:
             return MAV.MAV_RESULT_DENIED
-        self.intervals_us[msg_id] = int(interval_us)  # -1 off, 0 default
+        rates = self.links.get(link)
+        if msg_id == MAV.MAVLINK_MSG_ID_HIGHRES_IMU and link == "offboard":
+            return MAV.MAV_RESULT_ACCEPTED  # one IMU sample per control step: it is the controller's clock
+        if rates is None or not rates.set(msg_id, int(interval_us)):
+            return MAV.MAV_RESULT_UNSUPPORTED
         return MAV.MAV_RESULT_ACCEPTED
 
     def _request(self, msg_id: int, out: list) -> int:

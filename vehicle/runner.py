@@ -37,6 +37,7 @@ from sitl_iasmc.samples import ActuatorCommand, RateTarget
 from sitl_iasmc.reference import HarmonicReference
 from vehicle.autopilot import Autopilot
 from vehicle.model import VehicleModel
+from vehicle.streams import OFF, StreamRates
 
 log = logging.getLogger("vehicle")
 
@@ -62,7 +63,19 @@ class VehicleProcess:
     def __init__(self, params: Params, opts: VehicleOptions):
         self.params, self.opts = params, opts
         self.model = VehicleModel(params)
-        self.autopilot = Autopilot(output=opts.output, offboard_loss_timeout_s=opts.offboard_loss_timeout_s)
+        dt_us = int(round(params.scenario.control_dt_s * 1e6))
+        att_us = int(round(1e6 / params.sensors.attitude_rate_hz))
+        self.offboard_streams = StreamRates({MAV.MAVLINK_MSG_ID_ATTITUDE: att_us})
+        self.gcs_streams = StreamRates({
+            # ground truth at every control step in lockstep (a tlog then holds the whole flight), else 50 Hz
+            MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: dt_us if opts.lockstep else max(dt_us, 20_000),
+            MAV.MAVLINK_MSG_ID_ATTITUDE: max(dt_us, 20_000),
+            MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: max(dt_us, 20_000),
+            MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: max(dt_us, 33_333),
+            MAV.MAVLINK_MSG_ID_HIGHRES_IMU: OFF,
+        })  # fmt: skip
+        self.autopilot = Autopilot(output=opts.output, offboard_loss_timeout_s=opts.offboard_loss_timeout_s,
+                                   links={"offboard": self.offboard_streams, "gcs": self.gcs_streams})  # fmt: skip
         self.offboard = Endpoint(opts.offboard_url, VEHICLE_SYSID, VEHICLE_COMPID)
         self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, VEHICLE_COMPID) if opts.gcs_url else None
         self.reference = HarmonicReference(params.reference)
@@ -83,6 +96,7 @@ class VehicleProcess:
         self.boot_ns = time.monotonic_ns()
         self.deadline_misses = 0
         self._pending = None
+        self._attitude = None
         self.miss_steps: list[int] = []
         self.rate_target: RateTarget | None = None
         self.rate_loop = RatePID(params.pid, params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
@@ -95,9 +109,12 @@ class VehicleProcess:
         self._gyro = imu.gyro_rad_s
         self._bias_true = self.model.gyro.total_bias
         self._truth = truth
+        self._imu = imu
         msgs = []
         if attitude is not None:
-            msgs.append(codec.attitude_to_msg(attitude, truth.rates_rad_s))
+            self._attitude = attitude
+            if self.offboard_streams.due(MAV.MAVLINK_MSG_ID_ATTITUDE, attitude.time_usec):
+                msgs.append(codec.attitude_to_msg(attitude, truth.rates_rad_s))
         msgs.append(codec.imu_to_msg(imu))
         if self.send_truth:
             msgs.append(codec.truth_to_msg(truth))
@@ -125,10 +142,22 @@ class VehicleProcess:
             self.gcs.send(*msgs)
 
     def _gcs_telemetry(self) -> None:
-        if not self.gcs:
-            return
-        t = self._truth
-        self.gcs.send(codec.truth_to_msg(t))
+        """The ground station's streams due at the current sample's time, in one datagram."""
+        t, s = self._truth, self.gcs_streams
+        now = t.time_usec
+        msgs = []
+        if s.due(MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, now):
+            msgs.append(codec.truth_to_msg(t))
+        if self._attitude is not None and s.due(MAV.MAVLINK_MSG_ID_ATTITUDE, now):
+            msgs.append(codec.attitude_to_msg(self._attitude, t.rates_rad_s))
+        if s.due(MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, now):
+            msgs.append(codec.attitude_quaternion_to_msg(t))
+        if s.due(MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED, now):
+            msgs.append(codec.local_position_to_msg(t))
+        if s.due(MAV.MAVLINK_MSG_ID_HIGHRES_IMU, now):
+            msgs.append(codec.imu_to_msg(self._imu))
+        if msgs:
+            self.gcs.send(*msgs)
 
     def _service(self, now: float) -> None:
         if self.heartbeat_every.due(now):
@@ -140,13 +169,15 @@ class VehicleProcess:
         for text in self.autopilot.check_offboard_loss(now):
             log.warning("%s", text.text)
             self.broadcast(text)
+        if self.gcs:  # commands from the ground station (arming, modes, stream rates) too
+            self._handle(self.gcs.receive(0.0), now, "gcs")
 
-    def _handle(self, msgs, now: float):
+    def _handle(self, msgs, now: float, link: str = "offboard"):
         """Dispatch received messages; returns the newest accepted setpoint (or None)."""
         accepted = None
         for m in msgs:
             try:
-                got = self._dispatch(m, now)
+                got = self._dispatch(m, now, link)
             except Exception:  # noqa: BLE001 - input from the network never stops the vehicle
                 self.autopilot.counters.rejected_commands += 1
                 self.handler_errors += 1
@@ -157,7 +188,7 @@ class VehicleProcess:
                 accepted = got
         return accepted
 
-    def _dispatch(self, m, now: float):
+    def _dispatch(self, m, now: float, link: str = "offboard"):
         """One message; returns an accepted setpoint, if it was one."""
         kind = m.get_type()
         if kind in ("SET_ACTUATOR_CONTROL_TARGET", "SET_ATTITUDE_TARGET"):
@@ -166,12 +197,14 @@ class VehicleProcess:
             self.broadcast(MAV.MAVLink_timesync_message(time.monotonic_ns() - self.boot_ns, m.ts1))
             return None
         if kind == "COMMAND_LONG":
-            replies = self.autopilot.on_command_long(m, now)
+            replies = self.autopilot.on_command_long(m, now, link)
             for r in replies:
                 if r.get_type() == "STATUSTEXT":
                     log.info("%s", r.text)
-            if replies:
-                self.broadcast(*replies)
+            if replies:  # the ACK to its sender's link; STATUSTEXT to everyone
+                (self.gcs if link == "gcs" and self.gcs else self.offboard).send(replies[0])
+                if replies[1:]:
+                    self.broadcast(*replies[1:])
         return None
 
     # --- the loops ---------------------------------------------------------------------------------
@@ -199,9 +232,9 @@ class VehicleProcess:
         m.advance()
         self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
         self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
-        if len(self.rows) % max(1, int(round(0.02 / self.dt_s))) == 0:
-            self._gcs_telemetry()
         self._sample = self._sense()
+        if self.gcs:
+            self._gcs_telemetry()
 
     def _step(self, cmd) -> None:
         """Apply cmd now and advance one control period."""

@@ -52,6 +52,16 @@ def truth_to_msg(s: TruthState, accel=(0.0, 0.0, 0.0)):
     )  # fmt: skip
 
 
+def attitude_quaternion_to_msg(s: TruthState):
+    q, w = s.quaternion, s.rates_rad_s
+    return MAV.MAVLink_attitude_quaternion_message(s.time_usec // 1000, q[0], q[1], q[2], q[3], w[0], w[1], w[2], [0.0] * 4)
+
+
+def local_position_to_msg(s: TruthState):
+    p, v = s.position_ned_m, s.velocity_ned_m_s
+    return MAV.MAVLink_local_position_ned_message(s.time_usec // 1000, p[0], p[1], p[2], v[0], v[1], v[2])
+
+
 def msg_to_truth_euler(msg) -> tuple[float, float, float]:
     return quat_to_euler(tuple(msg.attitude_quaternion))  # type: ignore[arg-type]
 

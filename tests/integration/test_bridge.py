@@ -163,3 +163,34 @@ def test_the_controller_notices_a_vehicle_restart_and_flies_the_new_one(tmp_path
     log = (tmp_path / "controller.log").read_text()
     assert "vehicle restarted, resetting EKF and gains" in log
     assert log.count("arm accepted") >= 2
+
+
+def test_ground_station_streams_follow_set_message_interval():
+    from sitl_iasmc.orchestra import free_udp_port
+
+    gcs = Peer()
+    port = free_udp_port()
+    rate = lambda kind, seconds: (gcs.log.clear(), gcs.pump(seconds), len(gcs.of(kind)) / seconds)[2]  # noqa: E731
+
+    def interval(msg_id, us):
+        gcs.ep.send(MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, us, 0, 0, 0, 0, 0))
+        _, ack = gcs.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL, 5)
+        return ack.result
+
+    with processes() as spawn:
+        spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none")
+        spawn("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 30)
+        assert 40 <= rate("HIL_STATE_QUATERNION", 2.0) <= 55  # 50 Hz by default
+        assert 25 <= rate("LOCAL_POSITION_NED", 2.0) <= 35
+        assert 40 <= rate("ATTITUDE_QUATERNION", 2.0) <= 55
+        assert rate("HIGHRES_IMU", 1.0) == 0  # off on the GCS link until asked for
+        assert interval(MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 100_000) == MAV.MAV_RESULT_ACCEPTED
+        assert 8 <= rate("HIL_STATE_QUATERNION", 2.0) <= 11
+        assert interval(MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, -1) == MAV.MAV_RESULT_ACCEPTED
+        assert rate("HIL_STATE_QUATERNION", 1.0) == 0
+        assert interval(MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 0) == MAV.MAV_RESULT_ACCEPTED  # default again
+        assert 40 <= rate("HIL_STATE_QUATERNION", 2.0) <= 55
+        assert interval(MAV.MAVLINK_MSG_ID_HIGHRES_IMU, 10_000) == MAV.MAV_RESULT_ACCEPTED
+        assert 80 <= rate("HIGHRES_IMU", 2.0) <= 110
+        assert interval(9999, 10_000) == MAV.MAV_RESULT_UNSUPPORTED
