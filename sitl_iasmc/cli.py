@@ -61,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     veh.add_argument("--output", default="motors", choices=("motors", "torques"), help="how actuator controls are read")
     veh.add_argument("--duration", type=float, metavar="S", help="seconds to fly (default: the scenario's; 0: until stopped)")
     veh.add_argument("--out", metavar="DIR", help="write vehicle_record.npz and a truth-only metrics.json here")
+    veh.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
     veh.add_argument("-v", "--verbose", action="store_true")
 
     ctl = sub.add_parser("controller", help="the companion controller: EKF + PD + IASMC over MAVLink",
@@ -73,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="motors | torques: SET_ACTUATOR_CONTROL_TARGET (this vehicle; torques for PX4 <= 1.13); "
                           "attitude-target: SET_ATTITUDE_TARGET body rates + thrust, for PX4 >= 1.14 and ArduPilot")
     ctl.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
+    ctl.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
     ctl.add_argument("-v", "--verbose", action="store_true")
 
     run = sub.add_parser("run", help="the main job: vehicle and controller as separate processes on loopback",
@@ -84,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--output", default="motors", choices=("motors", "torques", "attitude-target"), help="controller output format")
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/run-SCENARIO)")
     run.add_argument("--no-figures", action="store_true")
+    run.add_argument("--signing-key", metavar="FILE", help="sign the link between the processes with this 32-byte key")
 
     bench = sub.add_parser("bench", help="print benchmark numbers (not a test)",
                            description="Benchmarks: wall time, steps/s and real-time factor.")
@@ -187,6 +190,18 @@ def _logging(verbose: bool) -> None:
 
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(asctime)s %(name)s: %(message)s",
                         datefmt="%H:%M:%S")  # fmt: skip
+    logging.getLogger("pymavlink").setLevel(logging.WARNING)  # its per-stream signing chatter
+
+
+def _key(path: str | None) -> bytes | None:
+    from sitl_iasmc.link.signing import SigningKeyError, load_key
+
+    if path is None:
+        return None
+    try:
+        return load_key(path)
+    except SigningKeyError as exc:
+        raise LinkSetupError(str(exc)) from None
 
 
 def _url(value: str | None) -> str | None:
@@ -202,7 +217,8 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     if args.duration is not None and args.duration < 0:
         raise ParamError(f"--duration must be >= 0 (got {args.duration})")
     opts = VehicleOptions(args.offboard, _url(args.gcs), args.lockstep, args.output,
-                          Path(args.out) if args.out else None, args.duration)  # fmt: skip
+                          Path(args.out) if args.out else None, args.duration,
+                          signing_key=_key(args.signing_key))  # fmt: skip
     try:
         return VehicleProcess(params, opts).run()
     except EndpointError as exc:
@@ -215,7 +231,8 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
     _logging(args.verbose)
     params = _params(args)
-    opts = ControllerOptions(args.connect, _url(args.gcs), args.controller, args.output, Path(args.out) if args.out else None)
+    opts = ControllerOptions(args.connect, _url(args.gcs), args.controller, args.output, Path(args.out) if args.out else None,
+                             signing_key=_key(args.signing_key))  # fmt: skip
     try:
         return ControllerProcess(params, opts).run()
     except EndpointError as exc:
@@ -241,6 +258,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         for controller in controllers:
             flight_dir = out / "flights" / f"{controller}_seed{seed}"
             common = [a for a in _param_argv(args)] + ["--seed", str(seed)]
+            if args.signing_key:
+                _key(args.signing_key)  # refuse a bad key here, before any process starts
+                common += ["--signing-key", args.signing_key]
             console.print(f"flying {controller} seed {seed} ({mode}, two processes) ...")
             try:
                 fly_two_processes(common, controller, flight_dir, args.realtime, timeout_s=60 + 20 * params.scenario.duration_s,

@@ -46,13 +46,14 @@ class ControllerOptions:
     output: str = "motors"
     out_dir: Path | None = None
     exit_on_complete: bool = True
+    signing_key: bytes | None = None
 
 
 class ControllerProcess:
     def __init__(self, params: Params, opts: ControllerOptions):
         self.params, self.opts = params, opts
-        self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID)
-        self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID) if opts.gcs_url else None
+        self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=3)
+        self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=4) if opts.gcs_url else None
         # attitude-target: the autopilot runs its own rate loop on our body-rate setpoints
         self.fc = FlightController(params, opts.controller, "motors" if opts.output == "attitude-target" else opts.output)
         self.full_thrust_n = 4.0 * params.airframe.thrust_coeff_n_s2 * params.rotor.speed_max_rad_s**2
@@ -61,7 +62,7 @@ class ControllerProcess:
         self.rows: list[tuple[float, ...]] = []
         self.turnaround_us: list[float] = []
         self.last_usec: int | None = None
-        self.last_reply: bytes = b""
+        self.last_reply = None  # the Packet answering the latest sample
         self.repeats_answered = 0
         self.resets = 0
         self.bad_messages = 0
@@ -210,7 +211,8 @@ class ControllerProcess:
 
     def run(self) -> int:
         signal.signal(signal.SIGTERM, lambda *_: setattr(self, "stop", True))
-        log.info("controller %s (%s output) listening on %s", self.opts.controller, self.opts.output, self.opts.connect_url)
+        log.info("controller %s (%s output) listening on %s%s", self.opts.controller, self.opts.output, self.opts.connect_url,
+                 ", signing on" if self.opts.signing_key else "")
         gc.freeze()  # no collector pauses in flight: see vehicle/runner.py
         gc.disable()
         try:

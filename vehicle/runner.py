@@ -57,6 +57,7 @@ class VehicleOptions:
     out_dir: Path | None = None
     duration_s: float | None = None  # None: the scenario's; 0: until stopped
     offboard_loss_timeout_s: float = 1.0
+    signing_key: bytes | None = None
 
 
 class VehicleProcess:
@@ -76,8 +77,9 @@ class VehicleProcess:
         })  # fmt: skip
         self.autopilot = Autopilot(output=opts.output, offboard_loss_timeout_s=opts.offboard_loss_timeout_s,
                                    links={"offboard": self.offboard_streams, "gcs": self.gcs_streams})  # fmt: skip
-        self.offboard = Endpoint(opts.offboard_url, VEHICLE_SYSID, VEHICLE_COMPID)
-        self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, VEHICLE_COMPID) if opts.gcs_url else None
+        key = opts.signing_key
+        self.offboard = Endpoint(opts.offboard_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=1)
+        self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=2) if opts.gcs_url else None
         self.reference = HarmonicReference(params.reference)
         self.failsafe_fc = _failsafe_controller(params)
         sc = params.scenario
@@ -259,8 +261,9 @@ class VehicleProcess:
     def run(self) -> int:
         signal.signal(signal.SIGTERM, self._on_signal)
         mode = "lockstep" if self.opts.lockstep else "realtime"
-        log.info("vehicle up (%s): offboard %s, gcs %s, %s", mode, self.opts.offboard_url, self.opts.gcs_url or "none",
-                 f"{self.duration_s:g} s" if self.steps_total else "until stopped")
+        log.info("vehicle up (%s): offboard %s, gcs %s, %s%s", mode, self.opts.offboard_url, self.opts.gcs_url or "none",
+                 f"{self.duration_s:g} s" if self.steps_total else "until stopped",
+                 ", signing on" if self.opts.signing_key else "")
         self.broadcast(self._heartbeat())
         # No collector pauses in flight: start-up objects frozen, automatic collection off, the young
         # generations collected once a minute (_service). Passes over the growing flight record stalled

@@ -99,7 +99,7 @@ def _i16(v: float) -> int:
 class ParseStats:
     datagrams: int = 0
     messages: int = 0
-    bad_datagrams: int = 0  # undecodable bytes, bad CRC, bad signature
+    bad_datagrams: int = 0  # undecodable bytes, bad CRC, missing / wrong / replayed signature
     errors: list[str] = field(default_factory=list)  # the last few reasons, for logs
 
     def note(self, reason: str) -> None:

@@ -10,8 +10,19 @@ from __future__ import annotations
 import select
 import time
 
+from sitl_iasmc.link import signing
 from sitl_iasmc.link.codec import DatagramParser
 from sitl_iasmc.link.mavlink import MAV, mavutil
+
+
+class Packet:
+    """Frames packed for one datagram, with the messages they came from: a signed resend must be packed
+    anew (a fresh signing timestamp), or the peer rightly rejects it as a replay."""
+
+    __slots__ = ("msgs", "data", "sent")
+
+    def __init__(self, msgs: tuple, data: bytes):
+        self.msgs, self.data, self.sent = msgs, data, False
 
 
 class EndpointError(RuntimeError):
@@ -19,7 +30,7 @@ class EndpointError(RuntimeError):
 
 
 class Endpoint:
-    def __init__(self, url: str, sysid: int, compid: int):
+    def __init__(self, url: str, sysid: int, compid: int, signing_key: bytes | None = None, link_id: int = 0):
         self.url = url
         self.stream = url.startswith("tcp")  # a byte stream: keep the parser's state across reads
         try:
@@ -27,27 +38,43 @@ class Endpoint:
         except (OSError, ValueError) as exc:
             raise EndpointError(f"cannot open {url!r}: {exc}") from None
         self.mav = self.conn.mav
+        self.signed = signing_key is not None
+        if signing_key is not None:
+            signing.enable(self.conn, signing_key, link_id)
         self.parser = DatagramParser(self.mav)
         self.sent_datagrams = 0
 
     def fileno(self) -> int:
         return self.conn.port.fileno()
 
-    def pack(self, *msgs) -> bytes:
+    def pack(self, *msgs) -> Packet:
         """Frames for msgs, one sequence number each, concatenated (one datagram)."""
+        return Packet(msgs, self._frames(msgs))
+
+    def _frames(self, msgs) -> bytes:
         out = bytearray()
         mav = self.mav
+        if self.signed:
+            signing.catch_up(mav)
         for m in msgs:
             out += m.pack(mav)
             mav.seq = (mav.seq + 1) % 256
         return bytes(out)
 
-    def send(self, *msgs) -> bytes:
-        data = self.pack(*msgs)
-        self.write(data)
-        return data
+    def send(self, *msgs) -> Packet:
+        packet = self.pack(*msgs)
+        self.write(packet)
+        return packet
 
-    def write(self, data: bytes) -> None:
+    def write(self, packet: Packet | bytes) -> None:
+        """Send a packet (again: unsigned, the same bytes; signed, packed anew), or raw bytes."""
+        if isinstance(packet, Packet):
+            if packet.sent and self.signed:
+                packet.data = self._frames(packet.msgs)
+            packet.sent = True
+            data = packet.data
+        else:
+            data = packet
         self.conn.write(data)
         self.sent_datagrams += 1
 
