@@ -45,7 +45,7 @@ class Endpoint:
         self.sent_datagrams = 0
 
     def fileno(self) -> int:
-        return self.conn.port.fileno()
+        return self.conn.fd  # mavutil keeps it current (a tcpin: server swaps in the accepted socket)
 
     def pack(self, *msgs) -> Packet:
         """Frames for msgs, one sequence number each, concatenated (one datagram)."""
@@ -96,7 +96,7 @@ class Endpoint:
         msgs = []
         while True:
             try:
-                data = self.conn.recv()
+                data = self.conn.recv(65536) if self.stream else self.conn.recv()
             except OSError:
                 break
             if not data:
@@ -108,6 +108,7 @@ class Endpoint:
                     self.parser.stats.note(str(exc))
             else:
                 msgs += self.parser.parse(data)
+            fd = self.fileno()
             if not select.select([fd], [], [], 0.0)[0]:
                 break
         return msgs

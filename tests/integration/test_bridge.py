@@ -194,3 +194,40 @@ def test_ground_station_streams_follow_set_message_interval():
         assert interval(MAV.MAVLINK_MSG_ID_HIGHRES_IMU, 10_000) == MAV.MAV_RESULT_ACCEPTED
         assert 80 <= rate("HIGHRES_IMU", 2.0) <= 110
         assert interval(9999, 10_000) == MAV.MAV_RESULT_UNSUPPORTED
+
+
+def test_tcp_urls_carry_a_lockstep_flight_identical_to_the_sim(tmp_path):
+    from sitl_iasmc.orchestra import free_udp_port
+
+    port = free_udp_port()  # also free for TCP on loopback in practice; the test fails loudly if not
+    with processes() as spawn:
+        ctl = spawn("controller", "--connect", f"tcpin:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2",
+                    "--out", str(tmp_path))  # fmt: skip
+        time.sleep(1.5)  # the server must listen before the client connects
+        veh = spawn("vehicle", "--offboard", f"tcp:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2",
+                    "--out", str(tmp_path))  # fmt: skip
+        assert veh.wait(120) == 0
+        ctl.wait(20)
+    assert cli("sim", "--set", "scenario.duration_s=2", "--out", str(tmp_path / "sim"), "--no-figures").returncode == 0
+    net = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
+    ref = json.loads((tmp_path / "sim" / "metrics.json").read_text())["runs"][0]
+    assert net["angles"] == ref["angles"]
+
+
+def test_ctrl_c_stops_run_and_all_its_children(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", "run", "--out", str(tmp_path), "--set", "scenario.duration_s=60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not list(tmp_path.glob("flights/*/vehicle.log")):
+            time.sleep(0.2)
+        time.sleep(3.0)  # mid-flight
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert "interrupted" in err
+    leftovers = subprocess.run(["pgrep", "-f", f"--out {tmp_path}"], capture_output=True, text=True).stdout.split()
+    assert not [p for p in leftovers if int(p) != proc.pid], leftovers
