@@ -4,8 +4,8 @@
   SET_ACTUATOR_CONTROL_TARGET back, parsed; no estimation, no control, no physics.
 - lockstep: the real vehicle and controller processes flying paper-attitude (EKF + IASMC) in lockstep.
 - realtime: the same at 200, 500 and 1000 Hz on the wall clock: controller turnaround (IMU datagram read
-  to command sent), deadline misses (an answer not there when the next step is due), CPU and RSS of
-  each process.
+  to command sent), TIMESYNC round trip, deadline misses (an answer not there when the next step is
+  due), CPU (over the process's whole life, start-up included) and peak RSS of each process.
 Benchmarks print numbers; no test asserts them.
 """
 
@@ -111,9 +111,8 @@ def realtime(rate_hz: int, seconds: float = 5.0) -> dict[str, Any]:
         "deadline_misses": link["deadline_misses"],
         "deadline_miss_fraction": link["deadline_misses"] / steps if steps else None,
         "angle_rmse_after_2s_deg": run["angles"]["rmse_after_2s_deg"],
-        "processes": {
-            name: {"cpu_percent": 100.0 * p["cpu_s"] / p["wall_s"], "rss_mb": p["rss_mb"]} for name, p in procs.items() if p
-        },
+        "cpu_percent": {name: 100.0 * p["cpu_s"] / p["wall_s"] for name, p in procs.items() if p},
+        "rss_mb": {name: p["rss_mb"] for name, p in procs.items() if p},
     }
 
 
@@ -139,7 +138,7 @@ def describe(r: dict[str, Any]) -> str:
         f"= {100 * r['ratio']:.0f}% of the floor, {r['lockstep_realtime_factor']:.1f}x real time",
     ]
     for x in r["realtime"]:
-        procs = ", ".join(f"{n} {p['cpu_percent']:.0f}% CPU {p['rss_mb']:.0f} MB" for n, p in x["processes"].items())
+        procs = ", ".join(f"{n} {x['cpu_percent'][n]:.0f}% CPU {x['rss_mb'][n]:.0f} MB" for n in x["cpu_percent"])
         lines.append(
             f"  real time {x['rate_hz']:>4} Hz: turnaround p50 {x['turnaround_us_p50']:.0f} us p99 {x['turnaround_us_p99']:.0f} us, "
             f"deadline misses {100 * x['deadline_miss_fraction']:.2f}%, {procs}"

@@ -35,6 +35,7 @@ log = logging.getLogger("controller")
 SIM_COMPLETE = "SIM COMPLETE"
 STREAM_BEFORE_OFFBOARD_S = 1.2  # PX4 wants >= 1 s of setpoints before OFFBOARD
 COMMAND_RETRY_S = 0.5
+COMMAND_TRIES = 10
 SPIN_S = 0.002
 
 
@@ -76,6 +77,7 @@ class ControllerProcess:
         self.first_reply_at: float | None = None
         self.vehicle_mode = (False, 0)  # armed, PX4 main mode
         self.pending: dict[int, float] = {}  # command id -> last sent wall time
+        self.unacked: list[list] = []  # [COMMAND_LONG, last sent, tries] awaiting their ACK
         self.streams_requested = False
         self._attitude = None
         self._truth = None
@@ -127,6 +129,7 @@ class ControllerProcess:
         self.vehicle_mode = (False, 0)
         self.streams_requested = False
         self.pending.clear()
+        self.unacked.clear()
         self._attitude = self._truth = None
 
     def _telemetry(self) -> None:
@@ -143,11 +146,29 @@ class ControllerProcess:
 
     # --- the handshake -----------------------------------------------------------------------------
 
-    def _command(self, command: int, *params: float) -> None:
+    def _command(self, command: int, *params: float, retry: bool = False) -> None:
+        """Send a COMMAND_LONG; with retry, resend it every COMMAND_RETRY_S until it is acknowledged."""
         p = list(params) + [0.0] * (7 - len(params))
         sysid, compid = self.target or (VEHICLE_SYSID, VEHICLE_COMPID)
-        self.ep.send(MAV.MAVLink_command_long_message(sysid, compid, command, 0, *p))
-        self.pending[command] = time.monotonic()
+        msg = MAV.MAVLink_command_long_message(sysid, compid, command, 0, *p)
+        self.ep.send(msg)
+        now = time.monotonic()
+        self.pending[command] = now
+        if retry:
+            self.unacked.append([msg, now, 1])
+
+    def _retry_unacked(self, now: float) -> None:
+        for entry in list(self.unacked):
+            msg, sent_at, tries = entry
+            if now - sent_at < COMMAND_RETRY_S:
+                continue
+            if tries >= COMMAND_TRIES:
+                log.warning("no COMMAND_ACK for command %d after %d tries: giving up", msg.command, tries)
+                self.unacked.remove(entry)
+                continue
+            msg.confirmation = min(255, tries)  # MAVLink: confirmation counts the retries
+            self.ep.send(msg)
+            entry[1], entry[2] = now, tries + 1
 
     def _advance_handshake(self, now: float) -> None:
         if self.target is None:
@@ -156,8 +177,8 @@ class ControllerProcess:
         if not self.streams_requested:
             dt_us = int(round(self.params.scenario.control_dt_s * 1e6))
             att_us = int(round(1e6 / self.params.sensors.attitude_rate_hz))
-            self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_HIGHRES_IMU, dt_us)
-            self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, att_us)
+            self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_HIGHRES_IMU, dt_us, retry=True)
+            self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, att_us, retry=True)
             self.streams_requested = True
         if self.first_reply_at is None or now - self.first_reply_at < STREAM_BEFORE_OFFBOARD_S:
             return
@@ -198,6 +219,10 @@ class ControllerProcess:
                 self.stop = True
 
     def _on_ack(self, m) -> None:
+        for entry in self.unacked:  # the ACK names the command only: it settles the oldest one
+            if entry[0].command == m.command:
+                self.unacked.remove(entry)
+                break
         names = {MAV.MAV_CMD_DO_SET_MODE: "OFFBOARD", MAV.MAV_CMD_COMPONENT_ARM_DISARM: "arm"}
         ok = m.result == MAV.MAV_RESULT_ACCEPTED
         if m.command == MAV.MAV_CMD_DO_SET_MODE and ok:
@@ -239,6 +264,7 @@ class ControllerProcess:
                         self._timesync_sent = {t for t in self._timesync_sent if ts1 - t < 5_000_000_000} | {ts1}
                         self.ep.send(MAV.MAVLink_timesync_message(0, ts1))
                 self._advance_handshake(now)
+                self._retry_unacked(now)
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:

@@ -1,6 +1,7 @@
 """The MAVLink bridge with real processes over UDP loopback (DESIGN.md sections 7 and 7a)."""
 
 import json
+import os
 import math
 import signal
 import subprocess
@@ -231,3 +232,24 @@ def test_ctrl_c_stops_run_and_all_its_children(tmp_path):
     assert "interrupted" in err
     leftovers = subprocess.run(["pgrep", "-f", f"--out {tmp_path}"], capture_output=True, text=True).stdout.split()
     assert not [p for p in leftovers if int(p) != proc.pid], leftovers
+
+
+def test_a_crashed_child_stops_run_with_a_clear_message(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", "run", "--out", str(tmp_path), "--set", "scenario.duration_s=60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.time() + 60
+        log = tmp_path / "flights" / "iasmc_seed1" / "vehicle.log"
+        while time.time() < deadline and not (log.exists() and "flight starts" in log.read_text()):
+            time.sleep(0.2)
+        pids = subprocess.run(["pgrep", "-f", f"controller.*--out {tmp_path}"], capture_output=True, text=True).stdout.split()
+        assert pids
+        for pid in pids:
+            os.kill(int(pid), signal.SIGKILL)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert "the controller exited early (status -9)" in err
+    assert not subprocess.run(["pgrep", "-f", f"vehicle.*--out {tmp_path}"], capture_output=True, text=True).stdout.split()
