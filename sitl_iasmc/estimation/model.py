@@ -11,35 +11,18 @@ import math
 
 import numpy as np
 
-from sitl_iasmc.frames import euler_rates, wrap_pi
+from sitl_iasmc.frames import wrap_pi
 
 H = np.hstack([np.eye(3), np.zeros((3, 3))])
 
 
 def f(x: np.ndarray, gyro: tuple[float, float, float], dt: float) -> np.ndarray:
-    phi, theta, psi, bx, by, bz = x[:, 0].tolist()
-    d = euler_rates(phi, theta, gyro[0] - bx, gyro[1] - by, gyro[2] - bz)
-    return np.array([[phi + dt * d[0]], [theta + dt * d[1]], [wrap_pi(psi + dt * d[2])], [bx], [by], [bz]])
+    return predict_terms(x, gyro, dt, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))[0]
 
 
 def F_jacobian(x: np.ndarray, gyro: tuple[float, float, float], dt: float) -> np.ndarray:
-    """d f / d x, analytic (built from floats: this runs at the IMU rate)."""
-    phi, theta, _, bx, by, bz = x[:, 0].tolist()
-    p, q, r = gyro[0] - bx, gyro[1] - by, gyro[2] - bz
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    tt, sec = st / ct, 1.0 / ct
-    a = sf * q + cf * r  # appears in phi_dot and psi_dot
-    b = cf * q - sf * r  # its derivative with respect to phi
-    # Columns: phi, theta (from eta_dot = W (u - b)), psi (none), then the bias: -dt W.
-    return np.array([
-        [1.0 + dt * b * tt, dt * a * sec * sec, 0.0, -dt, -dt * sf * tt, -dt * cf * tt],
-        [-dt * a, 1.0, 0.0, 0.0, -dt * cf, dt * sf],
-        [dt * b * sec, dt * a * tt * sec, 1.0, 0.0, -dt * sf * sec, -dt * cf * sec],
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-    ])  # fmt: skip
+    """d f / d x, analytic (a test checks it against finite differences of f)."""
+    return predict_terms(x, gyro, dt, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))[1]
 
 
 def h(x: np.ndarray) -> np.ndarray:
@@ -59,36 +42,15 @@ def residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
 def process_noise(x: np.ndarray, gyro_sigma: tuple[float, float, float], bias_walk: tuple[float, float, float], dt: float) -> np.ndarray:
     """Q: the gyro's white noise mapped through W over one step, dt^2 W diag(sigma^2) W^T, and the
     bias random walk, diag(walk^2 dt)."""
-    phi, theta = float(x[0, 0]), float(x[1, 0])
-    sf, cf = math.sin(phi), math.cos(phi)
-    ct = math.cos(theta)
-    tt = math.sin(theta) / ct
-    v1, v2, v3 = (dt * gyro_sigma[0]) ** 2, (dt * gyro_sigma[1]) ** 2, (dt * gyro_sigma[2]) ** 2
-    # Rows of W: (1, sf tt, cf tt), (0, cf, -sf), (0, sf/ct, cf/ct).
-    w01, w02, w11, w12, w21, w22 = sf * tt, cf * tt, cf, -sf, sf / ct, cf / ct
-    q00 = v1 + v2 * w01 * w01 + v3 * w02 * w02
-    q01 = v2 * w01 * w11 + v3 * w02 * w12
-    q02 = v2 * w01 * w21 + v3 * w02 * w22
-    q11 = v2 * w11 * w11 + v3 * w12 * w12
-    q12 = v2 * w11 * w21 + v3 * w12 * w22
-    q22 = v2 * w21 * w21 + v3 * w22 * w22
-    b1, b2, b3 = (bias_walk[0] ** 2 * dt, bias_walk[1] ** 2 * dt, bias_walk[2] ** 2 * dt)
-    return np.array([
-        [q00, q01, q02, 0.0, 0.0, 0.0],
-        [q01, q11, q12, 0.0, 0.0, 0.0],
-        [q02, q12, q22, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, b1, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, b2, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, b3],
-    ])  # fmt: skip
+    return predict_terms(x, (0.0, 0.0, 0.0), dt, gyro_sigma, bias_walk)[2]
 
 
 def predict_terms(
     x: np.ndarray, gyro: tuple[float, float, float], dt: float,
     gyro_sigma: tuple[float, float, float], bias_walk: tuple[float, float, float],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """f(x), F_jacobian(x) and process_noise(x) in one pass, sharing the trigonometry (the EKF's
-    prediction runs at the IMU rate). Tests check it against the three functions above."""
+    """f(x), its Jacobian F and the process noise Q in one pass, sharing the trigonometry: the EKF's
+    prediction runs at the IMU rate. `f`, `F_jacobian` and `process_noise` above are views of it."""
     phi, theta, psi, bx, by, bz = x[:, 0].tolist()
     p, q, r = gyro[0] - bx, gyro[1] - by, gyro[2] - bz
     sf, cf = math.sin(phi), math.cos(phi)

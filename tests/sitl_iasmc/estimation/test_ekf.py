@@ -66,11 +66,22 @@ def test_ekf_learns_a_constant_gyro_bias_at_rest():
     assert np.all(np.linalg.eigvalsh(P) > 0)
 
 
+def test_process_noise_matches_its_definition():
+    x = np.array([[0.3], [-0.4], [1.0], [0.0], [0.0], [0.0]])
+    sf, cf, ct, tt = np.sin(0.3), np.cos(0.3), np.cos(-0.4), np.tan(-0.4)
+    W = np.array([[1, sf * tt, cf * tt], [0, cf, -sf], [0, sf / ct, cf / ct]])
+    sigma, walk, dt = np.array([0.001, 0.002, 0.003]), np.array([1e-4, 2e-4, 3e-4]), 0.005
+    expected = np.zeros((6, 6))
+    expected[:3, :3] = dt**2 * W @ np.diag(sigma**2) @ W.T
+    expected[3:, 3:] = np.diag(walk**2 * dt)
+    np.testing.assert_allclose(model.process_noise(x, tuple(sigma), tuple(walk), dt), expected, rtol=1e-12, atol=1e-25)
+
+
 @given(small, small, st.floats(-3.0, 3.0), bias, bias, bias, rate, rate, rate)
-def test_the_fused_prediction_equals_f_F_and_Q(phi, theta, psi, bx, by, bz, p, q, r):
+def test_prediction_is_the_euler_kinematics(phi, theta, psi, bx, by, bz, p, q, r):
+    from sitl_iasmc.frames import euler_rates, wrap_pi
+
     x = np.array([[phi], [theta], [psi], [bx], [by], [bz]])
-    args = ((p, q, r), 0.005)
-    x_new, F, Q = model.predict_terms(x, *args, (0.001, 0.002, 0.003), (1e-4, 2e-4, 3e-4))
-    np.testing.assert_allclose(x_new, model.f(x, *args), rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(F, model.F_jacobian(x, *args), rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(Q, model.process_noise(x, (0.001, 0.002, 0.003), (1e-4, 2e-4, 3e-4), 0.005), rtol=1e-12, atol=1e-25)
+    d = euler_rates(phi, theta, p - bx, q - by, r - bz)
+    expected = [phi + 0.005 * d[0], theta + 0.005 * d[1], wrap_pi(psi + 0.005 * d[2]), bx, by, bz]
+    np.testing.assert_allclose(model.f(x, (p, q, r), 0.005)[:, 0], expected, rtol=1e-12, atol=1e-12)
