@@ -77,6 +77,21 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
     ctl.add_argument("-v", "--verbose", action="store_true")
 
+    gcs = sub.add_parser("gcs", help="the ground station: records a .tlog, shows a live dashboard",
+                         description="Ground station: listens, heartbeats as a GCS, records a .tlog, shows the flight.")
+    gcs.add_argument("--listen", default="udpin:0.0.0.0:14550", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14550, QGC's port)")
+    gcs.add_argument("--tlog", metavar="FILE", help="record everything received to this .tlog")
+    gcs.add_argument("--headless", action="store_true", help="log lines instead of the dashboard (CI, Docker)")
+    gcs.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
+    gcs.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
+    gcs.add_argument("-v", "--verbose", action="store_true")
+
+    rep = sub.add_parser("report", help="metrics and figures from a .tlog alone (ours or MAVProxy's)",
+                         description="Rebuild the flight record, metrics.json and the figures from a .tlog.")
+    rep.add_argument("tlog", metavar="TLOG")
+    rep.add_argument("--out", required=True, metavar="DIR")
+    rep.add_argument("--no-figures", action="store_true")
+
     run = sub.add_parser("run", help="the main job: vehicle and controller as separate processes on loopback",
                          description="Fly vehicle and controller as separate processes over UDP loopback (lockstep by default).")
     _add_param_args(run)
@@ -110,6 +125,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_controller(args)
         if args.command == "run":
             return cmd_run(args)
+        if args.command == "gcs":
+            return cmd_gcs(args)
+        if args.command == "report":
+            return cmd_report(args)
     except (ParamError, LinkSetupError) as exc:
         print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -237,6 +256,37 @@ def cmd_controller(args: argparse.Namespace) -> int:
         return ControllerProcess(params, opts).run()
     except EndpointError as exc:
         raise LinkSetupError(str(exc)) from None
+
+
+def cmd_gcs(args: argparse.Namespace) -> int:
+    from groundstation.station import GroundStation, StationOptions
+    from sitl_iasmc.link.endpoint import EndpointError
+
+    _logging(args.verbose)
+    if args.duration < 0:
+        raise ParamError(f"--duration must be >= 0 (got {args.duration})")
+    opts = StationOptions(args.listen, Path(args.tlog) if args.tlog else None, args.headless, args.duration, _key(args.signing_key))
+    try:
+        return GroundStation(opts).run()
+    except EndpointError as exc:
+        raise LinkSetupError(str(exc)) from None
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from groundstation.report import ReportError, report
+    from sitl_iasmc.tables import results_table
+
+    try:
+        doc = report(args.tlog, Path(args.out), not args.no_figures)
+    except ReportError as exc:
+        print(f"sitl-iasmc report: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    run = doc["runs"][0]
+    Console().print(results_table(doc["runs"], run["scenario"]))
+    print(f"metrics: {Path(args.out) / 'metrics.json'} ({len(list(Path(args.out).glob('*.png')))} figures)")
+    return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -21,8 +21,8 @@ import numpy as np
 
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.frames import euler_to_quat
-from sitl_iasmc.link import codec
-from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat
+from sitl_iasmc.link import codec, telemetry
+from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.mavlink import (
     CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
 )  # fmt: skip
@@ -83,7 +83,7 @@ class ControllerProcess:
         self._truth = None
         self.heartbeat_every = Every(1.0)
         self.collect_every = Every(60.0)
-        self.gcs_every = max(1, int(round(0.02 / params.scenario.control_dt_s)))
+        self.att_target_every = max(1, int(round(0.02 / params.scenario.control_dt_s)))  # 50 Hz
 
     # --- samples -----------------------------------------------------------------------------------
 
@@ -116,7 +116,7 @@ class ControllerProcess:
         self.rows.append(controller_row(imu, self.fc.last_status))
         if self.first_reply_at is None:
             self.first_reply_at = time.monotonic()
-        if self.gcs and len(self.rows) % self.gcs_every == 0:
+        if self.gcs:
             self._telemetry()
 
     def _reset_for_new_flight(self) -> None:
@@ -133,16 +133,17 @@ class ControllerProcess:
         self._attitude = self._truth = None
 
     def _telemetry(self) -> None:
+        """Internals every step (a tlog then rebuilds the record), ATTITUDE_TARGET at 50 Hz."""
         st = self.fc.last_status
-        q = euler_to_quat(*st.setpoint.eta)
-        r = st.rate
-        att_target = MAV.MAVLink_attitude_target_message(
-            st.time_usec // 1000, 0, list(q), st.rate_sp[0], st.rate_sp[1], st.rate_sp[2], st.thrust_n / 40.0
-        )
-        data = [*r.sliding, *r.gain, *r.torque_cmd_nm, *st.rate_sp, *st.euler_ekf, *st.bias_ekf,
-                self.turnaround_us[-1] if self.turnaround_us else 0.0]  # fmt: skip
-        debug = MAV.MAVLink_debug_float_array_message(st.time_usec, b"IASMC", 1, data + [0.0] * (58 - len(data)))
-        self.gcs.send(att_target, debug)
+        msgs = [telemetry.controller_msg(st, self.turnaround_us[-1] if self.turnaround_us else 0.0)]
+        if len(self.rows) % self.att_target_every == 1 or self.att_target_every == 1:
+            q = euler_to_quat(*st.setpoint.eta)
+            msgs.append(MAV.MAVLink_attitude_target_message(
+                st.time_usec // 1000, 0, list(q), st.rate_sp[0], st.rate_sp[1], st.rate_sp[2], st.thrust_n / self.full_thrust_n
+            ))  # fmt: skip
+        if len(self.rows) == 1:
+            msgs.append(statustext(telemetry.scenario_text(controller=self.opts.controller, output=self.opts.output)))
+        self.gcs.send(*msgs)
 
     # --- the handshake -----------------------------------------------------------------------------
 
@@ -258,7 +259,10 @@ class ControllerProcess:
                 if self.collect_every.due(now):
                     gc.collect(1)  # once a minute; reference counting frees the rest
                 if self.heartbeat_every.due(now):
-                    self.ep.send(heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID))
+                    beat = heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID)
+                    self.ep.send(beat)
+                    if self.gcs:
+                        self.gcs.send(beat)
                     if self.target is not None:  # TIMESYNC: clock offset and round trip, once a second
                         ts1 = time.monotonic_ns()
                         self._timesync_sent = {t for t in self._timesync_sent if ts1 - t < 5_000_000_000} | {ts1}

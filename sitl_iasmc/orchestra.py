@@ -70,13 +70,17 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
                       output: str = "motors") -> None:
     """Run one flight: controller and vehicle processes; raises RunError if either fails."""
     out.mkdir(parents=True, exist_ok=True)
-    port = free_udp_port()
-    ctl = _spawn("controller", ["controller", *common, "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none",
+    port, gcs_port = free_udp_port(), free_udp_port()
+    gcs_url = f"udpout:127.0.0.1:{gcs_port}"
+    key = common[common.index("--signing-key") + 1] if "--signing-key" in common else None
+    gcs = _spawn("gcs", ["gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(out / "flight.tlog")]
+                 + (["--signing-key", key] if key else []), out)  # fmt: skip
+    ctl = _spawn("controller", ["controller", *common, "--connect", f"udpin:127.0.0.1:{port}", "--gcs", gcs_url,
                                 "--controller", controller, "--output", output, "--out", str(out)], out)  # fmt: skip
-    veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", "none",
+    veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", gcs_url,
                              "--output", "motors" if output == "attitude-target" else output,
                              "--out", str(out), "--realtime" if realtime else "--lockstep"], out)  # fmt: skip
-    children = [ctl, veh]
+    children = [ctl, veh, gcs]
     try:
         deadline = time.monotonic() + timeout_s
         ctl_gone_at = None
@@ -95,6 +99,7 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
             ctl.proc.wait(10.0)
         except subprocess.TimeoutExpired:
             pass
+        time.sleep(0.2)  # the ground station's last datagrams
     finally:
         stop_all(children)
 

@@ -53,8 +53,9 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
     for label, group, key, digits in ROWS:
         cells = [_v(np.mean([np.asarray(_get(r, group, key), dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
         table.add_row(label, *cells)
-    rtf = [np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan]) for c in controllers]
-    table.add_row("real-time factor", *(f"{v:.1f}x" for v in rtf))
+    if any("timing" in r for r in runs):
+        rtf = [np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan]) for c in controllers]
+        table.add_row("real-time factor", *(f"{v:.1f}x" for v in rtf))
     return table
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from sitl_iasmc import metrics
 from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.pipeline import FlightController
-from sitl_iasmc.link import codec, wire
+from sitl_iasmc.link import codec, telemetry, wire
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.params import Params
@@ -74,6 +74,7 @@ class VehicleProcess:
             MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: max(dt_us, 20_000),
             MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: max(dt_us, 33_333),
             MAV.MAVLINK_MSG_ID_HIGHRES_IMU: OFF,
+            MAV.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: dt_us,  # the record's vehicle side, for `report`
         })  # fmt: skip
         self.autopilot = Autopilot(output=opts.output, offboard_loss_timeout_s=opts.offboard_loss_timeout_s,
                                    links={"offboard": self.offboard_streams, "gcs": self.gcs_streams})  # fmt: skip
@@ -233,6 +234,8 @@ class VehicleProcess:
         m = self.model
         m.advance()
         self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
+        if self.gcs and self.gcs_streams.due(MAV.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, self._truth.time_usec):
+            self.gcs.send(telemetry.vehicle_msg(self._truth, self._bias_true, m.applied_wrench))
         self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
         self._sample = self._sense()
         if self.gcs:
@@ -300,6 +303,8 @@ class VehicleProcess:
             got = self._handle(self.offboard.receive(PREFLIGHT_REPEAT_S / 2), time.monotonic())
             self._pending = got if got is not None else self._pending
         log.info("armed in OFFBOARD: flight starts")
+        sc = self.params.scenario
+        self.broadcast(statustext(telemetry.scenario_text(scenario=sc.name, seed=sc.seed, dt=sc.control_dt_s, T=self.duration_s)))
 
     def _lockstep(self) -> None:
         """Sample t out; its answer in; then sample t + dt out. A sample with no answer is resent.

@@ -52,6 +52,7 @@ class ControlStatus:
     euler_gyro_only: Vec3
     bias_ekf: Vec3
     rate_meas: Vec3  # bias-corrected gyro used by the loops
+    gyro_raw: Vec3  # the gyro sample as received
     rate_sp: Vec3
     rate_sp_dot: Vec3
     thrust_n: float
@@ -116,7 +117,7 @@ class FlightController:
         thrust = hover / max(tilt, 0.5)
         controls = self._output(thrust, torque)
         self.last_status = ControlStatus(
-            imu.time_usec, sp, euler, self.ekf.euler, self.gyro_only.euler, bias, rate_meas,
+            imu.time_usec, sp, euler, self.ekf.euler, self.gyro_only.euler, bias, rate_meas, gyro,
             rate_sp, rate_sp_dot, thrust, self.rate_loop.status(),
         )  # fmt: skip
         return ActuatorCommand(imu.time_usec, controls, self.output)

@@ -1,0 +1,86 @@
+"""The live terminal dashboard (rich): links, modes, attitude against setpoint, controller internals."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from rich.console import Group
+from rich.table import Table
+from rich.text import Text
+
+from sitl_iasmc.frames import quat_to_euler, wrap_pi
+
+DEG = 180.0 / math.pi
+
+
+def _deg3(v) -> str:
+    return " ".join(f"{x * DEG:7.2f}" for x in v)
+
+
+def render(gs) -> Group:
+    now = time.monotonic()
+    bad = gs.ep.parser.stats.bad_datagrams
+    head = Text(
+        f"sitl-iasmc ground station  up {now - gs.started:6.1f} s  messages {gs.messages}  bad datagrams {bad}"
+        + (f"  tlog {gs.tlog.records} records" if gs.tlog else ""),
+        style="bold",
+    )
+
+    links = Table(title="links", expand=False)
+    for col in ("source", "kind", "mode", "armed", "failsafe", "heard", "rates [Hz]"):
+        links.add_column(col)
+    vehicle = controller = None
+    for (sysid, compid), s in sorted(gs.sources.items()):
+        vehicle = s if s.name == "vehicle" else vehicle
+        controller = s if s.name == "controller" else controller
+        rates = sorted(((s.rate_hz(k, now), k) for k in s.arrivals), reverse=True)[:4]
+        age = now - s.last_heard
+        links.add_row(
+            f"{sysid}:{compid}", s.name, s.mode, "yes" if s.armed else "no",
+            Text("FAILSAFE", style="bold red") if s.failsafe else "-",
+            Text(f"{age:4.1f} s ago", style="red" if age > 2.0 else ""),
+            ", ".join(f"{k} {r:.0f}" for r, k in rates),
+        )  # fmt: skip
+
+    att = Table(title="attitude [deg] and rates [deg/s]: roll pitch yaw", expand=False)
+    for col in ("", "actual (truth)", "setpoint", "error"):
+        att.add_column(col, justify="right")
+    truth = vehicle.latest.get("HIL_STATE_QUATERNION") if vehicle else None
+    target = controller.latest.get("ATTITUDE_TARGET") if controller else None
+    if truth is not None:
+        eta = quat_to_euler(tuple(truth.attitude_quaternion))
+        rates = (truth.rollspeed, truth.pitchspeed, truth.yawspeed)
+        if target is not None:
+            eta_d = quat_to_euler(tuple(target.q))
+            rates_d = (target.body_roll_rate, target.body_pitch_rate, target.body_yaw_rate)
+            err = (eta_d[0] - eta[0], eta_d[1] - eta[1], wrap_pi(eta_d[2] - eta[2]))
+            att.add_row("angles", _deg3(eta), _deg3(eta_d), _deg3(err))
+            att.add_row("rates", _deg3(rates), _deg3(rates_d), _deg3([a - b for a, b in zip(rates_d, rates)]))
+        else:
+            att.add_row("angles", _deg3(eta), "-", "-")
+            att.add_row("rates", _deg3(rates), "-", "-")
+
+    inner = Table(title="controller", expand=False)
+    for col in ("gains k", "sliding s [rad/s]", "torque [N m]", "turnaround [us]"):
+        inner.add_column(col, justify="right")
+    dbg = controller.latest.get("DEBUG_FLOAT_ARRAY") if controller else None
+    if dbg is not None:
+        d = dbg.data
+        inner.add_row(" ".join(f"{x:.2f}" for x in d[3:6]), " ".join(f"{x:+.3f}" for x in d[0:3]),
+                      " ".join(f"{x:+.4f}" for x in d[6:9]), f"{d[18]:.0f}")  # fmt: skip
+
+    health = Table(title="rejected / counted (vehicle SYS_STATUS)", expand=False)
+    for col in ("undecodable", "bad setpoints", "bad commands", "retransmits", "ignored setpoints"):
+        health.add_column(col, justify="right")
+    st = vehicle.latest.get("SYS_STATUS") if vehicle else None
+    if st is not None:
+        health.add_row(*(str(v) for v in (st.errors_comm, st.errors_count1, st.errors_count2, st.errors_count3, st.errors_count4)))
+
+    texts = Table(title="STATUSTEXT", expand=False, show_header=False)
+    texts.add_column("t")
+    texts.add_column("from")
+    texts.add_column("text")
+    for t, sysid, compid, text in list(gs.statustext)[-8:]:
+        texts.add_row(f"{t:7.1f}", f"{sysid}:{compid}", Text(text, style="red" if "ail" in text else ""))
+    return Group(head, links, att, inner, health, texts)

@@ -1,0 +1,69 @@
+"""`sitl-iasmc report FLIGHT.tlog --out DIR`: the flight record, metrics and figures from a tlog alone.
+
+Reads any .tlog (ours or MAVProxy's) with pymavlink, joins the vehicle's and the controller's
+DEBUG_FLOAT_ARRAY rows (link/telemetry.py) on their sample time, and computes the same metrics and
+figures as a live run. Values crossed the wire as float32, so they match the live run's metrics within
+float32 rounding.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sitl_iasmc import metrics
+from sitl_iasmc.link import telemetry
+from sitl_iasmc.link.mavlink import mavutil
+from sitl_iasmc.record import CONTROLLER_COLUMNS, VEHICLE_COLUMNS, FlightRecord, columns
+
+
+class ReportError(ValueError):
+    pass
+
+
+def record_from_tlog(path: str | Path) -> FlightRecord:
+    path = Path(path)
+    if not path.is_file():
+        raise ReportError(f"{path}: no such file")
+    log = mavutil.mavlink_connection(str(path), dialect="common", robust_parsing=True)
+    vehicle: dict[int, tuple] = {}
+    controller: dict[int, tuple] = {}
+    meta: dict[str, str] = {}
+    while True:
+        m = log.recv_match(type=["DEBUG_FLOAT_ARRAY", "STATUSTEXT"])
+        if m is None:
+            break
+        if m.get_type() == "STATUSTEXT":
+            meta.update(telemetry.parse_scenario_text(m.text))
+        elif m.name == telemetry.VEHICLE_NAME and m.array_id == telemetry.VEHICLE_ID:
+            vehicle[m.time_usec] = telemetry.vehicle_row(m)
+        elif m.name == telemetry.CONTROLLER_NAME and m.array_id == telemetry.CONTROLLER_ID:
+            controller[m.time_usec] = telemetry.controller_row(m)
+    common = sorted(set(vehicle) & set(controller))
+    if not common:
+        raise ReportError(f"{path}: no flight in it (no vehicle and controller telemetry at the same sample times)")
+    t = np.array(common) * 1e-6
+    dt = float(meta.get("dt", np.median(np.diff(t)) if len(t) > 1 else 0.005))
+    return FlightRecord.from_parts(
+        columns([vehicle[k] for k in common], VEHICLE_COLUMNS),
+        columns([controller[k] for k in common], CONTROLLER_COLUMNS),
+        scenario=meta.get("scenario", "unknown"), controller=meta.get("controller", "unknown"),
+        seed=int(meta.get("seed", -1)), mode="tlog", control_dt_s=dt, duration_s=len(common) * dt,
+        torque_limit_nm=(0.25, 0.25, 0.40),
+    )  # fmt: skip
+
+
+def report(tlog: str | Path, out: Path, figures: bool = True) -> dict:
+    rec = record_from_tlog(tlog)
+    run = metrics.run_metrics(rec)
+    doc = metrics.document([run])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
+    if figures:
+        from groundstation import figures as fig
+
+        fig.flight_figures(rec, out)
+        fig.ekf_figures(rec, out)
+    return doc
