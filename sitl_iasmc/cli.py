@@ -86,6 +86,15 @@ def build_parser() -> argparse.ArgumentParser:
     gcs.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
     gcs.add_argument("-v", "--verbose", action="store_true")
 
+    par = sub.add_parser("param", help="list, get or set parameters of the controller and the vehicle",
+                         description="MAVLink parameter client. Controller gains live on component 191, autopilot settings on 1.")
+    par.add_argument("--connect", default="udpin:0.0.0.0:14550", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14550)")
+    par.add_argument("--target", metavar="SYS:COMP", help="talk to this component only (e.g. 1:191)")
+    par.add_argument("--signing-key", metavar="FILE")
+    par.add_argument("action", choices=("list", "get", "set"))
+    par.add_argument("name", nargs="?")
+    par.add_argument("value", nargs="?", type=float)
+
     rep = sub.add_parser("report", help="metrics and figures from a .tlog alone (ours or MAVProxy's)",
                          description="Rebuild the flight record, metrics.json and the figures from a .tlog.")
     rep.add_argument("tlog", metavar="TLOG")
@@ -129,6 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_gcs(args)
         if args.command == "report":
             return cmd_report(args)
+        if args.command == "param":
+            return cmd_param(args)
     except (ParamError, LinkSetupError) as exc:
         print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -270,6 +281,42 @@ def cmd_gcs(args: argparse.Namespace) -> int:
         return GroundStation(opts).run()
     except EndpointError as exc:
         raise LinkSetupError(str(exc)) from None
+
+
+def cmd_param(args: argparse.Namespace) -> int:
+    from sitl_iasmc.link.endpoint import EndpointError
+    from sitl_iasmc.param_client import ParamClient, ParamClientError
+
+    target = None
+    if args.target:
+        try:
+            sysid, compid = (int(x) for x in args.target.split(":"))
+            target = (sysid, compid)
+        except ValueError:
+            raise ParamError(f"--target {args.target!r}: expected SYS:COMP, e.g. 1:191") from None
+    if args.action in ("get", "set") and not args.name:
+        raise ParamError(f"param {args.action}: name the parameter")
+    if args.action == "set" and args.value is None:
+        raise ParamError("param set: give NAME VALUE")
+    try:
+        client = ParamClient(args.connect, target, _key(args.signing_key))
+        if args.action == "list":
+            for (sysid, compid), values in client.list().items():
+                for name, value in values.items():
+                    print(f"{sysid}:{compid}  {name:<16} {value:g}")
+        elif args.action == "get":
+            (sysid, compid), value = client.get(args.name)
+            print(f"{sysid}:{compid}  {args.name:<16} {value:g}")
+        else:
+            (sysid, compid), value, reason = client.set(args.name, args.value)
+            print(f"{sysid}:{compid}  {args.name:<16} {value:g}")
+            if reason:
+                print(f"sitl-iasmc param: refused: {reason}", file=sys.stderr)
+                return 1
+    except (ParamClientError, EndpointError) as exc:
+        print(f"sitl-iasmc param: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -27,8 +27,10 @@ from sitl_iasmc.link.mavlink import (
     CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
 )  # fmt: skip
 from sitl_iasmc.params import Params
+from sitl_iasmc.link.params_server import ParamServer
 from sitl_iasmc.record import CONTROLLER_COLUMNS, columns, controller_row
 from sitl_iasmc.samples import RateTarget
+from sitl_iasmc.tuning import controller_params
 
 log = logging.getLogger("controller")
 
@@ -59,6 +61,7 @@ class ControllerProcess:
         self.fc = FlightController(params, opts.controller, "motors" if opts.output == "attitude-target" else opts.output)
         self.full_thrust_n = 4.0 * params.airframe.thrust_coeff_n_s2 * params.rotor.speed_max_rad_s**2
         self.use_truth = params.scenario.attitude_feedback == "truth"
+        self.param_server = ParamServer(controller_params(self.fc), VEHICLE_SYSID, CONTROLLER_COMPID)
         self.target: tuple[int, int] | None = None
         self.rows: list[tuple[float, ...]] = []
         self.turnaround_us: list[float] = []
@@ -213,11 +216,23 @@ class ControllerProcess:
             self._timesync_sent.discard(m.ts1)
         elif kind == "COMMAND_ACK":
             self._on_ack(m)
+        elif kind.startswith("PARAM_"):
+            self._on_param(m, self.ep)
         elif kind == "STATUSTEXT":
             text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
             log.info("vehicle: %s", text)
             if text.startswith(SIM_COMPLETE) and self.opts.exit_on_complete:
                 self.stop = True
+
+    def _on_param(self, m, ep) -> None:
+        replies = self.param_server.handle(m)
+        refused = [r for r in replies if r.get_type() == "STATUSTEXT"]
+        for r in refused:
+            log.warning("%s", r.text)
+        if m.get_type() == "PARAM_SET" and replies and not refused:
+            log.info("parameter %s = %g", replies[0].param_id, replies[0].param_value)
+        for r in replies:  # one datagram each: a long list stays under any MTU
+            ep.send(r)
 
     def _on_ack(self, m) -> None:
         for entry in self.unacked:  # the ACK names the command only: it settles the oldest one
@@ -255,6 +270,14 @@ class ControllerProcess:
                         self.bad_messages += 1
                         if self.bad_messages <= 5:  # the first few in full, then only counted
                             log.exception("could not handle %s (%d so far)", m.get_type(), self.bad_messages)
+                if self.gcs:  # the ground station's requests: parameters
+                    for m in self.gcs.receive(0.0):
+                        try:
+                            if m.get_type().startswith("PARAM_"):
+                                self._on_param(m, self.gcs)
+                        except Exception:  # noqa: BLE001 - input from the network never stops the controller
+                            self.bad_messages += 1
+                            log.exception("could not handle %s", m.get_type())
                 now = time.monotonic()
                 if self.collect_every.due(now):
                     gc.collect(1)  # once a minute; reference counting frees the rest

@@ -31,6 +31,8 @@ from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.link import codec, telemetry, wire
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
+from sitl_iasmc.link.params_server import ParamServer
+from sitl_iasmc.tuning import vehicle_params
 from sitl_iasmc.params import Params
 from sitl_iasmc.record import VEHICLE_COLUMNS, columns, vehicle_row
 from sitl_iasmc.samples import ActuatorCommand, RateTarget
@@ -82,6 +84,10 @@ class VehicleProcess:
         self.offboard = Endpoint(opts.offboard_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=1)
         self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=2) if opts.gcs_url else None
         self.reference = HarmonicReference(params.reference)
+        self.param_server = ParamServer(vehicle_params(self.autopilot, self.gcs_streams, {
+            "SR_HIL_HZ": MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, "SR_ATT_HZ": MAV.MAVLINK_MSG_ID_ATTITUDE,
+            "SR_POS_HZ": MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        }), VEHICLE_SYSID, VEHICLE_COMPID)  # fmt: skip
         self.failsafe_fc = _failsafe_controller(params)
         sc = params.scenario
         self.duration_s = sc.duration_s if opts.duration_s is None else opts.duration_s
@@ -196,6 +202,13 @@ class VehicleProcess:
         kind = m.get_type()
         if kind in ("SET_ACTUATOR_CONTROL_TARGET", "SET_ATTITUDE_TARGET"):
             return self.autopilot.on_setpoint(m, now)
+        if kind.startswith("PARAM_"):
+            ep = self.gcs if link == "gcs" and self.gcs else self.offboard
+            for r in self.param_server.handle(m):
+                if r.get_type() == "STATUSTEXT":
+                    log.warning("%s", r.text)
+                ep.send(r)
+            return None
         if kind == "TIMESYNC" and m.tc1 == 0:  # a request: answer with our clock (ns since boot)
             self.broadcast(MAV.MAVLink_timesync_message(time.monotonic_ns() - self.boot_ns, m.ts1))
             return None
