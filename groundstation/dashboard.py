@@ -7,6 +7,7 @@ import time
 
 from rich.console import Group
 from rich.table import Table
+from rich.markup import escape
 from rich.text import Text
 
 from sitl_iasmc.frames import quat_to_euler, wrap_pi
@@ -29,7 +30,7 @@ def render(gs) -> Group:
 
     links = Table(title="links", expand=False)
     for col in ("source", "kind", "mode", "armed", "failsafe", "heard", "rates [Hz]"):
-        links.add_column(col)
+        links.add_column(escape(col))
     vehicle = controller = None
     for (sysid, compid), s in sorted(gs.sources.items()):
         vehicle = s if s.name == "vehicle" else vehicle
@@ -43,7 +44,7 @@ def render(gs) -> Group:
             ", ".join(f"{k} {r:.0f}" for r, k in rates),
         )  # fmt: skip
 
-    att = Table(title="attitude [deg] and rates [deg/s]: roll pitch yaw", expand=False)
+    att = Table(title=escape("attitude [deg] and rates [deg/s]: roll pitch yaw"), expand=False)
     for col in ("", "actual (truth)", "setpoint", "error"):
         att.add_column(col, justify="right")
     truth = vehicle.latest.get("HIL_STATE_QUATERNION") if vehicle else None
@@ -63,7 +64,7 @@ def render(gs) -> Group:
 
     inner = Table(title="controller", expand=False)
     for col in ("gains k", "sliding s [rad/s]", "torque [N m]", "turnaround [us]"):
-        inner.add_column(col, justify="right")
+        inner.add_column(escape(col), justify="right")
     dbg = controller.latest.get("DEBUG_FLOAT_ARRAY") if controller else None
     if dbg is not None:
         d = dbg.data
