@@ -13,6 +13,9 @@ $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
+	@# MAVProxy, a real third-party peer for the interop tests: --no-deps skips ~1.5 GB of GUI libraries
+	@# (opencv, vtk, wx) that a headless MAVProxy never imports; its few runtime needs are in the test extra.
+	$(PY) -m pip install --quiet --no-deps mavproxy==1.8.75
 	@touch $(STAMP)
 
 run: venv

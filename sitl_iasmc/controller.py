@@ -21,7 +21,7 @@ import numpy as np
 
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.frames import euler_to_quat
-from sitl_iasmc.link import codec, telemetry
+from sitl_iasmc.link import codec, ftp, telemetry
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.mavlink import (
     CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
@@ -275,6 +275,10 @@ class ControllerProcess:
                         try:
                             if m.get_type().startswith("PARAM_"):
                                 self._on_param(m, self.gcs)
+                            elif m.get_type() == "FILE_TRANSFER_PROTOCOL":
+                                nak = ftp.nak_for(m, VEHICLE_SYSID, CONTROLLER_COMPID)
+                                if nak is not None:
+                                    self.gcs.send(nak)
                         except Exception:  # noqa: BLE001 - input from the network never stops the controller
                             self.bad_messages += 1
                             log.exception("could not handle %s", m.get_type())

@@ -28,7 +28,7 @@ import numpy as np
 from sitl_iasmc import metrics
 from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.pipeline import FlightController
-from sitl_iasmc.link import codec, telemetry, wire
+from sitl_iasmc.link import codec, ftp, telemetry, wire
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.link.params_server import ParamServer
@@ -208,6 +208,11 @@ class VehicleProcess:
                 if r.get_type() == "STATUSTEXT":
                     log.warning("%s", r.text)
                 ep.send(r)
+            return None
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            nak = ftp.nak_for(m, VEHICLE_SYSID, VEHICLE_COMPID)
+            if nak is not None:
+                (self.gcs if link == "gcs" and self.gcs else self.offboard).send(nak)
             return None
         if kind == "TIMESYNC" and m.tc1 == 0:  # a request: answer with our clock (ns since boot)
             self.broadcast(MAV.MAVLink_timesync_message(time.monotonic_ns() - self.boot_ns, m.ts1))

@@ -1,0 +1,118 @@
+"""MAVProxy 1.8.75, headless, as a user would put it between our processes: router, GCS, tuner."""
+
+import json
+import math
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sitl_iasmc.orchestra import free_udp_port
+from tests.integration.peers import processes
+
+pytestmark = pytest.mark.timeout(300)
+
+MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent))
+
+
+def cli(*args, timeout=240):
+    return subprocess.run([sys.executable, "-m", "sitl_iasmc", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def mavproxy(master: str, *args: str, log=None, stdin=None) -> subprocess.Popen:
+    assert MAVPROXY, "mavproxy.py is not installed in this environment (make venv installs it)"
+    return subprocess.Popen([sys.executable, MAVPROXY, f"--master={master}", *args], stdout=log or subprocess.DEVNULL,
+                            stderr=subprocess.STDOUT, stdin=stdin or subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+
+
+def stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def test_mavproxy_routes_a_full_lockstep_flight_identical_to_the_sim(tmp_path):
+    a, b = free_udp_port(), free_udp_port()
+    router = mavproxy(f"udpin:127.0.0.1:{a}", f"--out=udpout:127.0.0.1:{b}", "--daemon", "--non-interactive",
+                      f"--state-basedir={tmp_path}", log=open(tmp_path / "mavproxy.log", "w"))  # fmt: skip
+    try:
+        with processes() as spawn:
+            ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{b}", "--gcs", "none", "--out", str(tmp_path))
+            time.sleep(2.0)
+            veh = spawn("vehicle", "--offboard", f"udpout:127.0.0.1:{a}", "--gcs", "none", "--out", str(tmp_path))
+            assert veh.wait(240) == 0
+            ctl.wait(20)
+    finally:
+        stop(router)
+    assert "Detected vehicle 1:1" in (tmp_path / "mavproxy.log").read_text()
+    ref = cli("sim", "--out", str(tmp_path / "sim"), "--no-figures")
+    assert ref.returncode == 0
+    from sitl_iasmc.orchestra import merged_metrics
+    from sitl_iasmc.params import load_params
+
+    run, _ = merged_metrics(tmp_path, load_params(), "iasmc", 1, "lockstep")
+    sim = json.loads((tmp_path / "sim" / "metrics.json").read_text())["runs"][0]
+    for group in ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only"):
+        assert run[group] == sim[group], group
+
+
+def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
+    """In real time (MAVProxy, a Python GCS, drops messages at lockstep's ~10,000 messages/s)."""
+    gcs_port, port = free_udp_port(), free_udp_port()
+    tlog = tmp_path / "mavproxy.tlog"
+    gcs = mavproxy(f"udpin:127.0.0.1:{gcs_port}", "--daemon", "--non-interactive", f"--logfile={tlog}",
+                   f"--state-basedir={tmp_path}", log=open(tmp_path / "mavproxy.log", "w"))  # fmt: skip
+    try:
+        time.sleep(2.0)
+        with processes() as spawn:
+            ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
+                        "--set", "scenario.duration_s=4", "--out", str(tmp_path))  # fmt: skip
+            veh = spawn("vehicle", "--realtime", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
+                        "--set", "scenario.duration_s=4", "--out", str(tmp_path))  # fmt: skip
+            assert veh.wait(120) == 0
+            ctl.wait(20)
+        time.sleep(1.0)
+    finally:
+        stop(gcs)
+    assert tlog.stat().st_size > 10_000
+    proc = cli("report", str(tlog), "--out", str(tmp_path / "rep"), "--no-figures")
+    assert proc.returncode == 0, proc.stderr
+    from sitl_iasmc.orchestra import merged_metrics
+    from sitl_iasmc.params import load_params
+
+    live, _ = merged_metrics(tmp_path, load_params(overrides=["scenario.duration_s=4"]), "iasmc", 1, "realtime")
+    rebuilt = json.loads((tmp_path / "rep" / "metrics.json").read_text())["runs"][0]
+    assert rebuilt["duration_s"] == live["duration_s"]  # every step made it into MAVProxy's tlog
+    for a, b in zip(live["angles"]["rmse_deg"] + live["ekf"]["rmse_deg"], rebuilt["angles"]["rmse_deg"] + rebuilt["ekf"]["rmse_deg"]):
+        assert math.isclose(a, b, rel_tol=1e-4)
+
+
+def test_mavproxy_lists_and_sets_the_controllers_parameters(tmp_path):
+    gcs_port, port = free_udp_port(), free_udp_port()
+    with processes() as spawn:
+        log = open(tmp_path / "controller.log", "w")
+        spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}", log=log)
+        spawn("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}")
+        out = open(tmp_path / "mavproxy.log", "w")
+        mp = mavproxy(f"udpin:127.0.0.1:{gcs_port}", "--target-system=1", "--target-component=191", f"--state-basedir={tmp_path}",
+                      log=out, stdin=subprocess.PIPE)  # fmt: skip
+        try:
+            time.sleep(4.0)
+            # MAVProxy tries MAVFTP first; our NAK (link/ftp.py) makes it fall back to the parameter protocol
+            for line in ("param fetch", "param show SM_GAM_P", "param set SM_GAM_P 5.5"):
+                mp.stdin.write((line + "\n").encode())
+                mp.stdin.flush()
+                time.sleep(3.0)
+        finally:
+            stop(mp)
+    controller_log = (tmp_path / "controller.log").read_text()
+    assert "parameter SM_GAM_P = 5.5" in controller_log, (tmp_path / "mavproxy.log").read_text()[-2000:]
+    assert "SM_GAM_P" in (tmp_path / "mavproxy.log").read_text()
