@@ -119,6 +119,8 @@ def flight_figures(rec: FlightRecord, out: Path, tag: str = "") -> list[Path]:
     ax.grid(True, alpha=0.3)
     paths.append(_save(fig, out / f"fig9_sliding{sfx}.png"))
 
+    if rec.controller == "pid":
+        return paths  # no adaptive gain to show
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for i in range(3):
         ax.plot(t, rec.gain[:, i], label=f"k_{RATES[i]}")
@@ -135,7 +137,8 @@ def ekf_figures(rec: FlightRecord, out: Path, tag: str = "") -> list[Path]:
     sfx = f"_{tag}" if tag else ""
     t = rec.t_s
     paths = []
-    fig, axes = _three("EKF vs gyro-only: attitude estimates", tuple(f"{a} [deg]" for a in ANGLES))
+    who = f" (flight under {rec.controller.upper()})"
+    fig, axes = _three("EKF vs gyro-only: attitude estimates" + who, tuple(f"{a} [deg]" for a in ANGLES))
     for i, ax in enumerate(axes):
         ax.plot(t, np.degrees(rec.eta_true[:, i]), "k", lw=1.2, label="truth")
         ax.plot(t, np.degrees(rec.eta_ekf[:, i]), lw=0.8, label="EKF")
@@ -143,14 +146,14 @@ def ekf_figures(rec: FlightRecord, out: Path, tag: str = "") -> list[Path]:
     axes[0].legend(loc="upper right")
     paths.append(_save(fig, out / f"ekf_estimates{sfx}.png"))
 
-    fig, axes = _three("EKF vs gyro-only: estimation errors", tuple(f"err {a} [deg]" for a in ANGLES))
+    fig, axes = _three("EKF vs gyro-only: estimation errors" + who, tuple(f"err {a} [deg]" for a in ANGLES))
     for i, ax in enumerate(axes):
         ax.plot(t, np.degrees(wrap(rec.eta_gyro[:, i] - rec.eta_true[:, i])), lw=0.8, label="gyro-only")
         ax.plot(t, np.degrees(wrap(rec.eta_ekf[:, i] - rec.eta_true[:, i])), lw=0.8, label="EKF")
-    axes[0].legend(loc="upper left")
+    axes[0].legend(loc="best")
     paths.append(_save(fig, out / f"ekf_errors{sfx}.png"))
 
-    fig, axes = _three("EKF gyro-bias estimate", tuple(f"b_{r} [deg/s]" for r in RATES))
+    fig, axes = _three("EKF gyro-bias estimate" + who, tuple(f"b_{r} [deg/s]" for r in RATES))
     for i, ax in enumerate(axes):
         ax.plot(t, np.degrees(rec.bias_true[:, i]), "k", lw=1.2, label="true bias + drift")
         ax.plot(t, np.degrees(rec.bias_ekf[:, i]), lw=0.8, label="EKF estimate")

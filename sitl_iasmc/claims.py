@@ -34,7 +34,7 @@ def _get(run: dict[str, Any], group: str, key: str) -> Any:
 
 
 def _fmt(v: np.ndarray, digits: int = 2) -> str:
-    return "[" + ", ".join("nan" if math.isnan(x) else f"{x:.{digits}f}" for x in np.atleast_1d(v)) + "]"
+    return "[" + ", ".join("never" if math.isnan(x) else f"{x:.{digits}f}" for x in np.atleast_1d(v)) + "]"
 
 
 def check(runs: list[dict[str, Any]], params: Params) -> list[Claim]:
@@ -47,7 +47,8 @@ def check(runs: list[dict[str, Any]], params: Params) -> list[Claim]:
     n = f" (mean of {len(ias)} seeds)" if len(ias) > 1 else ""
     rows = []
 
-    settle = _mean(ias, "angles", "settle_0p5deg_s")
+    # a seed that never settles (null) counts as never for the mean
+    settle = np.array([np.nanmax(np.asarray([_get(r, "angles", "settle_0p5deg_s")], dtype=float), axis=0) for r in ias]).mean(axis=0)
     max_after = _mean(ias, "angles", "max_abs_after_2s_deg")
     ok = bool(np.all(settle <= 1.5))
     rows.append(Claim(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import signal
 import statistics
 import sys
 from pathlib import Path
@@ -18,6 +19,23 @@ EXIT_USAGE = 2
 
 class LinkSetupError(RuntimeError):
     """A URL or port that cannot be used (raised with a message naming it)."""
+
+
+class OutputDirError(RuntimeError):
+    """An output folder that cannot be made or written."""
+
+
+def out_dir(path: str | Path) -> Path:
+    """The output folder, made if needed; a clear error (not a traceback) if that cannot be."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputDirError(f"--out {p}: cannot write there ({exc.strerror})") from None
+    return p
 
 
 def _add_param_args(p: argparse.ArgumentParser) -> None:
@@ -45,8 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_param_args(sim)
     sim.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid", "all"),
                      help="inner rate loop; `all` flies the three on identical noise (default: iasmc)")
-    sim.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed")
-    sim.add_argument("--out", metavar="DIR", help="output folder (default: out/SCENARIO)")
+    sim.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed (default: 1)")
+    sim.add_argument("--out", metavar="DIR", help="output folder (default: out/sim-SCENARIO)")
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
     veh = sub.add_parser("vehicle", help="the simulated quadrotor behind a PX4-like MAVLink face",
@@ -58,24 +76,26 @@ def build_parser() -> argparse.ArgumentParser:
     mode = veh.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="lockstep", action="store_true", default=True, help="advance only on each answer (default)")
     mode.add_argument("--realtime", dest="lockstep", action="store_false", help="physics on the wall clock, latest command held")
-    veh.add_argument("--output", default="motors", choices=("motors", "torques"), help="how actuator controls are read")
+    veh.add_argument("--output", default="motors", choices=("motors", "torques"),
+                     help="how SET_ACTUATOR_CONTROL_TARGET controls are read (default: motors); "
+                          "SET_ATTITUDE_TARGET (the controller's attitude-target) is always accepted")
     veh.add_argument("--duration", type=float, metavar="S", help="seconds to fly (default: the scenario's; 0: until stopped)")
     veh.add_argument("--out", metavar="DIR", help="write vehicle_record.npz and a truth-only metrics.json here")
     veh.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
-    veh.add_argument("-v", "--verbose", action="store_true")
+    veh.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     ctl = sub.add_parser("controller", help="the companion controller: EKF + PD + IASMC over MAVLink",
                          description="The companion-computer process. Point --connect at our vehicle or at PX4 SITL.")
     _add_param_args(ctl)
     ctl.add_argument("--connect", default="udpin:0.0.0.0:14540", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14540)")
     ctl.add_argument("--gcs", default="udpout:127.0.0.1:14550", metavar="URL|none", help="ground station (default: udpout:127.0.0.1:14550)")
-    ctl.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid"))
+    ctl.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid"), help="inner rate loop (default: iasmc)")
     ctl.add_argument("--output", default="motors", choices=("motors", "torques", "attitude-target"),
                      help="motors | torques: SET_ACTUATOR_CONTROL_TARGET (this vehicle; torques for PX4 <= 1.13); "
                           "attitude-target: SET_ATTITUDE_TARGET body rates + thrust, for PX4 >= 1.14 and ArduPilot")
     ctl.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
     ctl.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
-    ctl.add_argument("-v", "--verbose", action="store_true")
+    ctl.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     gcs = sub.add_parser("gcs", help="the ground station: records a .tlog, shows a live dashboard",
                          description="Ground station: listens, heartbeats as a GCS, records a .tlog, shows the flight.")
@@ -84,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     gcs.add_argument("--headless", action="store_true", help="log lines instead of the dashboard (CI, Docker)")
     gcs.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
     gcs.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
-    gcs.add_argument("-v", "--verbose", action="store_true")
+    gcs.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     par = sub.add_parser("param", help="list, get or set parameters of the controller and the vehicle",
                          description="MAVLink parameter client. Controller gains live on component 191, autopilot settings on 1.")
@@ -104,25 +124,32 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="the main job: vehicle and controller as separate processes on loopback",
                          description="Fly vehicle and controller as separate processes over UDP loopback (lockstep by default).")
     _add_param_args(run)
-    run.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid", "all"))
-    run.add_argument("--seeds", type=int, default=1, metavar="N")
+    run.add_argument("--controller", default="iasmc", choices=("iasmc", "smc", "pid", "all"),
+                     help="inner rate loop; `all` flies the three in turn on identical noise (default: iasmc)")
+    run.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed (default: 1)")
     run.add_argument("--realtime", action="store_true", help="real time instead of lockstep")
     run.add_argument("--output", default="motors", choices=("motors", "torques", "attitude-target"), help="controller output format")
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/run-SCENARIO)")
-    run.add_argument("--no-figures", action="store_true")
+    run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--signing-key", metavar="FILE", help="sign the link between the processes with this 32-byte key")
 
     bench = sub.add_parser("bench", help="print benchmark numbers (not a test)",
                            description="Benchmarks: wall time, steps/s and real-time factor.")
     bench.add_argument("what", choices=("sim", "link", "all"),
                        help="sim: the in-process paper-attitude run with the EKF; link: the two-process bridge")
-    bench.add_argument("--repeat", type=int, default=5, metavar="N", help="timed runs; the median is reported")
+    bench.add_argument("--repeat", type=int, default=5, metavar="N", help="timed runs of bench sim; the median is reported (default: 5)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
 
 
+def _terminate(signum, frame):  # noqa: ARG001
+    raise KeyboardInterrupt  # SIGTERM (timeout, CI cancel, docker stop) ends like Ctrl-C: children stopped
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command in ("run", "sim", "bench", "report"):
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         if args.command == "sim":
             return cmd_sim(args)
@@ -141,6 +168,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "param":
             return cmd_param(args)
     except (ParamError, LinkSetupError) as exc:
+        print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OutputDirError as exc:
         print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
@@ -167,9 +197,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
     controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller]
     first_seed = params.scenario.seed
     seeds = list(range(first_seed, first_seed + args.seeds))
-    out = Path(args.out or Path("out") / params.scenario.name)
+    out = out_dir(args.out or Path("out") / f"sim-{params.scenario.name}")
     (out / "records").mkdir(parents=True, exist_ok=True)
-    console = Console(stderr=False)
+    console = _console()
 
     runs, firsts = [], {}
     jobs = [(c, s) for s in seeds for c in controllers]
@@ -197,6 +227,13 @@ def cmd_sim(args: argparse.Namespace) -> int:
         console.print("claims: the paper's claims are checked on its full 12 s run only")
     console.print(f"metrics: {out / 'metrics.json'}" + (f"   figures: {len(figures)} PNGs in {out}" if figures else ""))
     return 0
+
+
+def _console():
+    """rich output; 120 columns when not on a terminal (a log file, CI), not rich's 80."""
+    from rich.console import Console
+
+    return Console() if sys.stdout.isatty() else Console(width=120, soft_wrap=True)
 
 
 def _figures(records: list, out: Path) -> list[Path]:
@@ -247,7 +284,7 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     if args.duration is not None and args.duration < 0:
         raise ParamError(f"--duration must be >= 0 (got {args.duration})")
     opts = VehicleOptions(args.offboard, _url(args.gcs), args.lockstep, args.output,
-                          Path(args.out) if args.out else None, args.duration,
+                          out_dir(args.out) if args.out else None, args.duration,
                           signing_key=_key(args.signing_key))  # fmt: skip
     try:
         return VehicleProcess(params, opts).run()
@@ -261,7 +298,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
     _logging(args.verbose)
     params = _params(args)
-    opts = ControllerOptions(args.connect, _url(args.gcs), args.controller, args.output, Path(args.out) if args.out else None,
+    opts = ControllerOptions(args.connect, _url(args.gcs), args.controller, args.output, out_dir(args.out) if args.out else None,
                              signing_key=_key(args.signing_key))  # fmt: skip
     try:
         return ControllerProcess(params, opts).run()
@@ -326,12 +363,12 @@ def cmd_report(args: argparse.Namespace) -> int:
     from sitl_iasmc.tables import results_table
 
     try:
-        doc = report(args.tlog, Path(args.out), not args.no_figures)
+        doc = report(args.tlog, out_dir(args.out), not args.no_figures)
     except ReportError as exc:
         print(f"sitl-iasmc report: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     run = doc["runs"][0]
-    Console().print(results_table(doc["runs"], run["scenario"]))
+    _console().print(results_table(doc["runs"], run["scenario"]))
     print(f"metrics: {Path(args.out) / 'metrics.json'} ({len(list(Path(args.out).glob('*.png')))} figures)")
     return 0
 
@@ -347,9 +384,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     params = _params(args)
     controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller]
     seeds = list(range(params.scenario.seed, params.scenario.seed + max(1, args.seeds)))
-    out = Path(args.out or Path("out") / f"run-{params.scenario.name}")
+    out = out_dir(args.out or Path("out") / f"run-{params.scenario.name}")
     mode = "realtime" if args.realtime else "lockstep"
-    console = Console()
+    console = _console()
     runs, records = [], {}
     for seed in seeds:
         for controller in controllers:
@@ -418,8 +455,15 @@ def bench_sim(repeat: int) -> dict[str, Any]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    import os
+
     from sitl_iasmc import bench_link
 
+    if args.repeat < 1:
+        raise ParamError(f"--repeat must be >= 1 (got {args.repeat})")
+    load = os.getloadavg()[0]
+    if load > 0.5:
+        print(f"bench: warning: the machine is busy (1-minute load {load:.1f}); these numbers mean little", file=sys.stderr)
     result: dict[str, Any] = {}
     if args.what in ("sim", "all"):
         result["sim"] = bench_sim(args.repeat)

@@ -28,7 +28,7 @@ from sitl_iasmc.link.mavlink import (
 )  # fmt: skip
 from sitl_iasmc.params import Params
 from sitl_iasmc.link.params_server import ParamServer
-from sitl_iasmc.record import CONTROLLER_COLUMNS, columns, controller_row
+from sitl_iasmc.record import CONTROLLER_COLUMNS, RowStore, columns, controller_row
 from sitl_iasmc.samples import RateTarget
 from sitl_iasmc.tuning import controller_params
 
@@ -63,14 +63,15 @@ class ControllerProcess:
         self.use_truth = params.scenario.attitude_feedback == "truth"
         self.param_server = ParamServer(controller_params(self.fc), VEHICLE_SYSID, CONTROLLER_COMPID)
         self.target: tuple[int, int] | None = None
-        self.rows: list[tuple[float, ...]] = []
-        self.turnaround_us: list[float] = []
+        self.rows = RowStore(sum(CONTROLLER_COLUMNS.values()))
+        self.turnaround_us = RowStore(1)
         self.last_usec: int | None = None
         self.last_reply = None  # the Packet answering the latest sample
         self.repeats_answered = 0
         self.resets = 0
         self.bad_messages = 0
         self.timesync_rtt_us: list[float] = []
+        self._turnaround = 0.0
         self._last_reply_at: float | None = None
         self._gap_ewma_s = 1.0
         self.clock_offset_ns: int | None = None
@@ -114,7 +115,8 @@ class ControllerProcess:
         self.last_reply = self.ep.pack(reply)
         self.ep.write(self.last_reply)
         self._last_reply_at = time.perf_counter()
-        self.turnaround_us.append((self._last_reply_at - received_at) * 1e6)
+        self._turnaround = (self._last_reply_at - received_at) * 1e6
+        self.turnaround_us.append((self._turnaround,))
         self.last_usec = t
         self.rows.append(controller_row(imu, self.fc.last_status))
         if self.first_reply_at is None:
@@ -138,7 +140,7 @@ class ControllerProcess:
     def _telemetry(self) -> None:
         """Internals every step (a tlog then rebuilds the record), ATTITUDE_TARGET at 50 Hz."""
         st = self.fc.last_status
-        msgs = [telemetry.controller_msg(st, self.turnaround_us[-1] if self.turnaround_us else 0.0)]
+        msgs = [telemetry.controller_msg(st, self._turnaround)]
         if len(self.rows) % self.att_target_every == 1 or self.att_target_every == 1:
             q = euler_to_quat(*st.setpoint.eta)
             msgs.append(MAV.MAVLink_attitude_target_message(
@@ -304,15 +306,16 @@ class ControllerProcess:
 
     def _write(self) -> None:
         out = self.opts.out_dir
-        if out is None or not self.rows:
+        if out is None or not len(self.rows):
             return
         out.mkdir(parents=True, exist_ok=True)
         data = columns(self.rows, CONTROLLER_COLUMNS)
-        data["turnaround_us"] = np.asarray(self.turnaround_us[-len(self.rows):], dtype=float)
+        data["turnaround_us"] = self.turnaround_us.table()[-len(self.rows):, 0]
         data["timesync_rtt_us"] = np.asarray(self.timesync_rtt_us, dtype=float)
         import resource
 
         ru = resource.getrusage(resource.RUSAGE_SELF)
         data["process"] = np.array([ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0, time.monotonic() - self.started])
         np.savez_compressed(out / "controller_record.npz", **data)
-        log.info("wrote %s (%d steps, %d resends answered)", out / "controller_record.npz", len(self.rows), self.repeats_answered)
+        log.info("wrote %s (%d steps; %d repeated samples answered from cache: the pre-flight hold and lockstep resends)",
+                 out / "controller_record.npz", len(self.rows), self.repeats_answered)  # fmt: skip

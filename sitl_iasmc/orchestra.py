@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from sitl_iasmc import metrics
+from sitl_iasmc.procutil import die_with_parent
 from sitl_iasmc.record import FlightRecord
 
 
@@ -49,7 +50,7 @@ def _spawn(name: str, args: list[str], out: Path) -> Child:
     log_path = out / f"{name}.log"
     fh = open(log_path, "w")  # noqa: SIM115 - closed with the process
     proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=fh, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+                            stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)  # fmt: skip
     return Child(name, proc, log_path)
 
 

@@ -6,6 +6,7 @@ applied over [t_k, t_k + dt] (the delayed, clipped command). Saved as a compress
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -51,8 +52,33 @@ def controller_row(imu, st) -> tuple[float, ...]:
     )  # fmt: skip
 
 
-def columns(rows: list[tuple[float, ...]], layout: dict[str, int]) -> dict[str, np.ndarray]:
-    table = np.asarray(rows, dtype=float).reshape(len(rows), sum(layout.values()))
+class RowStore:
+    """Rows of floats for a long flight, 8 bytes a value (a list of tuples costs ~5x that): the
+    processes record every step for as long as they fly."""
+
+    def __init__(self, width: int):
+        self.width = width
+        self._data = array("d")
+
+    def append(self, row) -> None:
+        self._data.extend(row)
+
+    def clear(self) -> None:
+        self._data = array("d")
+
+    def __len__(self) -> int:
+        return len(self._data) // self.width
+
+    def last(self) -> tuple[float, ...]:
+        return tuple(self._data[-self.width :])
+
+    def table(self) -> np.ndarray:
+        return np.frombuffer(self._data, dtype=float).reshape(len(self), self.width).copy()
+
+
+def columns(rows, layout: dict[str, int]) -> dict[str, np.ndarray]:
+    """Named columns from a list of rows or a RowStore."""
+    table = rows.table() if isinstance(rows, RowStore) else np.asarray(rows, dtype=float).reshape(len(rows), sum(layout.values()))
     data, i = {}, 0
     for name, width in layout.items():
         col = table[:, i : i + width]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from rich.markup import escape
 from rich.table import Table
 
 from sitl_iasmc.claims import Claim
@@ -14,13 +15,13 @@ VERDICT_STYLE = {"reproduced": "green", "contradicted": "red", "n/a": "dim"}
 
 def _v(x: Any, digits: int = 2) -> str:
     a = np.atleast_1d(np.asarray(x, dtype=float))
-    return " ".join(f"{v:.{digits}f}" for v in a)
+    return " ".join("-" if np.isnan(v) else f"{v:.{digits}f}" for v in a)
 
 
 ROWS = (  # (label, group, key, digits)
     ("angle RMSE after 2 s [deg]", "angles", "rmse_after_2s_deg", 3),
     ("max |angle error| after 2 s [deg]", "angles", "max_abs_after_2s_deg", 2),
-    ("within 0.5 deg from [s]", "angles", "settle_0p5deg_s", 1),
+    ("within 0.5 deg from [s] (- never)", "angles", "settle_0p5deg_s", 1),
     ("rate RMSE [deg/s]", "rates", "rmse_deg_s", 1),
     ("rate RMSE after 2 s [deg/s]", "rates", "rmse_after_2s_deg_s", 2),
     ("torque total variation [N m/s]", "torque", "tv_nm_s", 3),
@@ -46,11 +47,16 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
     groups = {c: [r for r in runs if r["controller"] == c] for c in controllers}
     n = len(groups[controllers[0]])
     seeds = f", mean of {n} seeds" if n > 1 else f", seed {runs[0]['seed']}"
-    table = Table(title=f"{scenario}{seeds}; [roll pitch yaw]")
+    table = Table(title=escape(f"{scenario}{seeds}; 3-lists are [roll pitch yaw] or [p q r]"))
     table.add_column("metric")
     for c in controllers:
         table.add_column(c.upper(), justify="right")
     for label, group, key, digits in ROWS:
+        if group == "gains":  # PID has no adaptive gain
+            cells = [_v(np.mean([np.asarray(_get(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
+                     if c != "pid" else "n/a" for c in controllers]  # fmt: skip
+            table.add_row(label, *cells)
+            continue
         cells = [_v(np.mean([np.asarray(_get(r, group, key), dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
         table.add_row(label, *cells)
     if any("timing" in r for r in runs):

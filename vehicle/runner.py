@@ -34,7 +34,7 @@ from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.link.params_server import ParamServer
 from sitl_iasmc.tuning import vehicle_params
 from sitl_iasmc.params import Params
-from sitl_iasmc.record import VEHICLE_COLUMNS, columns, vehicle_row
+from sitl_iasmc.record import VEHICLE_COLUMNS, RowStore, columns, vehicle_row
 from sitl_iasmc.samples import ActuatorCommand, RateTarget
 from sitl_iasmc.reference import HarmonicReference
 from vehicle.autopilot import Autopilot
@@ -94,8 +94,8 @@ class VehicleProcess:
         self.dt_s = sc.control_dt_s
         self.steps_total = int(round(self.duration_s / self.dt_s)) if self.duration_s > 0 else None
         self.send_truth = sc.attitude_feedback == "truth"
-        self.rows: list[tuple[float, ...]] = []
-        self.eta_d: list[tuple[float, float, float]] = []
+        self.rows = RowStore(sum(VEHICLE_COLUMNS.values()))
+        self.eta_d = RowStore(3)
         self.stop = False
         self.heartbeat_every = Every(1.0)
         self.status_every = Every(0.5)
@@ -320,6 +320,8 @@ class VehicleProcess:
             self._service(now)
             got = self._handle(self.offboard.receive(PREFLIGHT_REPEAT_S / 2), time.monotonic())
             self._pending = got if got is not None else self._pending
+        if self.stop:
+            return
         log.info("armed in OFFBOARD: flight starts")
         sc = self.params.scenario
         self.broadcast(statustext(telemetry.scenario_text(scenario=sc.name, seed=sc.seed, dt=sc.control_dt_s, T=self.duration_s)))
@@ -406,12 +408,13 @@ class VehicleProcess:
 
     def _write(self) -> None:
         out = self.opts.out_dir
-        if out is None or not self.rows:
+        if out is None or not len(self.rows):
             return
         out.mkdir(parents=True, exist_ok=True)
         data = columns(self.rows, VEHICLE_COLUMNS)
-        data["eta_d"] = np.asarray(self.eta_d, dtype=float)
+        data["eta_d"] = self.eta_d.table()
         np.savez_compressed(out / "vehicle_record.npz", **data)
+        log.info("wrote %s (%d steps)", out / "vehicle_record.npz", len(self.rows))
         c = self.autopilot.counters
         link = {
             "retransmits": c.retransmits,

@@ -29,13 +29,29 @@ class EndpointError(RuntimeError):
     """An endpoint URL that cannot be opened; the message names the URL."""
 
 
+NETWORK_SCHEMES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcpin:", "tcp:")
+
+
+def check_url(url: str) -> None:
+    """Refuse a network URL whose host:port is malformed, before pymavlink fails obscurely on it."""
+    scheme = next((s for s in NETWORK_SCHEMES if url.startswith(s)), None)
+    if scheme is None:
+        if ":" not in url and not url.startswith("/dev/"):
+            raise EndpointError(f"{url!r} is not a MAVLink URL (e.g. udpin:0.0.0.0:14540, udpout:127.0.0.1:14550, tcp:host:5760)")
+        return  # serial devices and the rest: pymavlink decides
+    host, _, port = url[len(scheme):].rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise EndpointError(f"{url!r}: expected {scheme}HOST:PORT with a port from 1 to 65535")
+
+
 class Endpoint:
     def __init__(self, url: str, sysid: int, compid: int, signing_key: bytes | None = None, link_id: int = 0):
         self.url = url
         self.stream = url.startswith("tcp")  # a byte stream: keep the parser's state across reads
+        check_url(url)
         try:
             self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid, dialect="common")
-        except (OSError, ValueError) as exc:
+        except Exception as exc:  # noqa: BLE001 - pymavlink raises many kinds for a bad URL
             raise EndpointError(f"cannot open {url!r}: {exc}") from None
         self.mav = self.conn.mav
         self.signed = signing_key is not None

@@ -10,6 +10,7 @@ import time
 
 from sitl_iasmc.link.endpoint import Endpoint
 from sitl_iasmc.orchestra import free_udp_port
+from sitl_iasmc.procutil import die_with_parent
 
 
 @contextlib.contextmanager
@@ -19,7 +20,8 @@ def processes():
 
     def spawn(*args: str, log=None) -> subprocess.Popen:
         p = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=log or subprocess.DEVNULL,
-                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+                             preexec_fn=die_with_parent)  # fmt: skip
         started.append(p)
         return p
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from sitl_iasmc.orchestra import free_udp_port
+from sitl_iasmc.procutil import die_with_parent
 from tests.integration.peers import processes
 
 pytestmark = pytest.mark.timeout(300)
@@ -26,7 +27,8 @@ def cli(*args, timeout=240):
 def mavproxy(master: str, *args: str, log=None, stdin=None) -> subprocess.Popen:
     assert MAVPROXY, "mavproxy.py is not installed in this environment (make venv installs it)"
     return subprocess.Popen([sys.executable, MAVPROXY, f"--master={master}", *args], stdout=log or subprocess.DEVNULL,
-                            stderr=subprocess.STDOUT, stdin=stdin or subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+                            stderr=subprocess.STDOUT, stdin=stdin or subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=die_with_parent)  # fmt: skip
 
 
 def stop(p: subprocess.Popen) -> None:

@@ -43,8 +43,10 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
     assert set(run0["timing"]) >= {"wall_s", "steps", "steps_per_s", "realtime_factor"}
     names = {p.name for p in out.glob("*.png")}
     for n in ("fig2_angles", "fig3_angle_errors", "fig4_rates", "fig5_rate_errors", "fig6_rms",
-              "fig7_torques", "fig8_effort", "fig9_sliding", "fig10_gains"):
+              "fig7_torques", "fig8_effort", "fig9_sliding"):
         assert all(f"{n}_{c}.png" in names for c in ("iasmc", "smc", "pid")), n
+    assert "fig10_gains_iasmc.png" in names and "fig10_gains_smc.png" in names
+    assert "fig10_gains_pid.png" not in names  # a PID has no adaptive gain
     assert {"ekf_estimates.png", "ekf_errors.png", "ekf_bias.png", "compare_angle_errors.png",
             "compare_torques.png", "compare_sliding.png"} <= names
     assert all((out / n).stat().st_size > 10_000 for n in names)

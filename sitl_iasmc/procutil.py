@@ -1,0 +1,20 @@
+"""Child processes that cannot outlive the process that started them."""
+
+from __future__ import annotations
+
+import ctypes
+import signal
+import sys
+
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> None:
+    """preexec_fn for subprocess.Popen: the child gets SIGTERM when its parent dies, however it dies
+    (Linux prctl; elsewhere a no-op). Without it a parent killed by `timeout` or SIGKILL leaves its
+    vehicle and controller flying forever, each in its own session."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        except OSError:
+            pass
