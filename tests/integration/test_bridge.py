@@ -107,8 +107,8 @@ def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tm
         gcs.pump(2.0)  # fly a little
         # the controller's telemetry reaches the ground station: setpoints and IASMC internals
         assert len(gcs.of("ATTITUDE_TARGET")) > 20
-        debug = gcs.of("DEBUG_FLOAT_ARRAY")
-        assert len(debug) > 20 and debug[-1].name == "IASMC"
+        debug = [m for m in gcs.of("DEBUG_FLOAT_ARRAY") if m.name == "IASMC"]
+        assert len(debug) > 20 and debug[-1].get_srcComponent() == 191
         k = debug[-1].data[3:6]
         assert all(0.0 <= v <= kmax for v, kmax in zip(k, (2.0, 2.0, 3.0)))
         killed_at = time.monotonic()
