@@ -86,7 +86,8 @@ def _fly(overrides: list[str], realtime: bool) -> dict[str, Any]:
     argv = ["--scenario", "paper-attitude"] + [x for o in overrides for x in ("--set", o)]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        fly_two_processes(argv, "iasmc", out, realtime, timeout_s=120 + 20 * params.scenario.duration_s)
+        # the bridge alone: no ground station competing for the 2 cores (README gives `run`'s own speed)
+        fly_two_processes(argv, "iasmc", out, realtime, timeout_s=120 + 20 * params.scenario.duration_s, with_gcs=False)
         run, _ = merged_metrics(out, params, "iasmc", params.scenario.seed, "realtime" if realtime else "lockstep")
     return run
 

@@ -63,6 +63,8 @@ class ControllerProcess:
         self.use_truth = params.scenario.attitude_feedback == "truth"
         self.param_server = ParamServer(controller_params(self.fc), VEHICLE_SYSID, CONTROLLER_COMPID)
         self.target: tuple[int, int] | None = None
+        self.recording = opts.out_dir is not None
+        self.steps = 0
         self.rows = RowStore(sum(CONTROLLER_COLUMNS.values()))
         self.turnaround_us = RowStore(1)
         self.last_usec: int | None = None
@@ -116,9 +118,11 @@ class ControllerProcess:
         self.ep.write(self.last_reply)
         self._last_reply_at = time.perf_counter()
         self._turnaround = (self._last_reply_at - received_at) * 1e6
-        self.turnaround_us.append((self._turnaround,))
         self.last_usec = t
-        self.rows.append(controller_row(imu, self.fc.last_status))
+        self.steps += 1
+        if self.recording:  # ~280 bytes a step, kept only when there is somewhere to write it
+            self.rows.append(controller_row(imu, self.fc.last_status))
+            self.turnaround_us.append((self._turnaround,))
         if self.first_reply_at is None:
             self.first_reply_at = time.monotonic()
         if self.gcs:
@@ -129,6 +133,7 @@ class ControllerProcess:
         self.fc.reset()
         self.rows.clear()
         self.turnaround_us.clear()
+        self.steps = 0
         self.resets += 1
         self.first_reply_at = None
         self.vehicle_mode = (False, 0)
@@ -141,12 +146,12 @@ class ControllerProcess:
         """Internals every step (a tlog then rebuilds the record), ATTITUDE_TARGET at 50 Hz."""
         st = self.fc.last_status
         msgs = [telemetry.controller_msg(st, self._turnaround)]
-        if len(self.rows) % self.att_target_every == 1 or self.att_target_every == 1:
+        if self.steps % self.att_target_every == 1 or self.att_target_every == 1:
             q = euler_to_quat(*st.setpoint.eta)
             msgs.append(MAV.MAVLink_attitude_target_message(
                 st.time_usec // 1000, 0, list(q), st.rate_sp[0], st.rate_sp[1], st.rate_sp[2], st.thrust_n / self.full_thrust_n
             ))  # fmt: skip
-        if len(self.rows) == 1:
+        if self.steps == 1:
             msgs.append(statustext(telemetry.scenario_text(controller=self.opts.controller, output=self.opts.output)))
         self.gcs.send(*msgs)
 

@@ -68,20 +68,23 @@ def stop_all(children: list[Child], grace_s: float = 5.0) -> None:
 
 
 def fly_two_processes(common: list[str], controller: str, out: Path, realtime: bool, timeout_s: float,
-                      output: str = "motors") -> None:
-    """Run one flight: controller and vehicle processes; raises RunError if either fails."""
+                      output: str = "motors", with_gcs: bool = True) -> None:
+    """Run one flight: controller and vehicle processes (and the ground station recording flight.tlog,
+    unless with_gcs is False); raises RunError if one fails."""
     out.mkdir(parents=True, exist_ok=True)
     port, gcs_port = free_udp_port(), free_udp_port()
-    gcs_url = f"udpout:127.0.0.1:{gcs_port}"
+    gcs_url = f"udpout:127.0.0.1:{gcs_port}" if with_gcs else "none"
     key = common[common.index("--signing-key") + 1] if "--signing-key" in common else None
-    gcs = _spawn("gcs", ["gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(out / "flight.tlog")]
-                 + (["--signing-key", key] if key else []), out)  # fmt: skip
+    children = []
+    if with_gcs:
+        children.append(_spawn("gcs", ["gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog",
+                                       str(out / "flight.tlog")] + (["--signing-key", key] if key else []), out))  # fmt: skip
     ctl = _spawn("controller", ["controller", *common, "--connect", f"udpin:127.0.0.1:{port}", "--gcs", gcs_url,
                                 "--controller", controller, "--output", output, "--out", str(out)], out)  # fmt: skip
     veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", gcs_url,
                              "--output", "motors" if output == "attitude-target" else output,
                              "--out", str(out), "--realtime" if realtime else "--lockstep"], out)  # fmt: skip
-    children = [ctl, veh, gcs]
+    children = [ctl, veh, *children]
     try:
         deadline = time.monotonic() + timeout_s
         ctl_gone_at = None

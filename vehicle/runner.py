@@ -94,6 +94,8 @@ class VehicleProcess:
         self.dt_s = sc.control_dt_s
         self.steps_total = int(round(self.duration_s / self.dt_s)) if self.duration_s > 0 else None
         self.send_truth = sc.attitude_feedback == "truth"
+        self.recording = opts.out_dir is not None
+        self.steps = 0
         self.rows = RowStore(sum(VEHICLE_COLUMNS.values()))
         self.eta_d = RowStore(3)
         self.stop = False
@@ -231,7 +233,7 @@ class VehicleProcess:
     # --- the loops ---------------------------------------------------------------------------------
 
     def _done(self) -> bool:
-        return self.stop or (self.steps_total is not None and len(self.rows) >= self.steps_total)
+        return self.stop or (self.steps_total is not None and self.steps >= self.steps_total)
 
     def _apply(self, cmd, at_usec: int, gyro) -> None:
         """Queue cmd as given at at_usec (None: the rotors hold the last one).
@@ -251,10 +253,12 @@ class VehicleProcess:
         """One control period of physics, its record row, and the next sample."""
         m = self.model
         m.advance()
-        self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
+        self.steps += 1
+        if self.recording:  # ~160 bytes a step, kept only when there is somewhere to write it
+            self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
+            self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
         if self.gcs and self.gcs_streams.due(MAV.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, self._truth.time_usec):
             self.gcs.send(telemetry.vehicle_msg(self._truth, self._bias_true, m.applied_wrench))
-        self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
         self._sample = self._sense()
         if self.gcs:
             self._gcs_telemetry()
