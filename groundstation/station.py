@@ -11,7 +11,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import logging
-import math
 import signal
 import struct
 import time
@@ -42,8 +41,10 @@ class TlogWriter:
         if self._flush.due():
             self._f.flush()
 
-    def flush(self) -> None:
-        self._f.flush()
+    def flush_if_due(self) -> None:
+        """Called from the loop too, so records are on disk within 50 ms even when traffic stops."""
+        if self._flush.due():
+            self._f.flush()
 
     def close(self) -> None:
         self._f.flush()
@@ -154,8 +155,10 @@ class GroundStation:
                 now = time.monotonic()
                 if self.opts.duration_s > 0 and now - self.started >= self.opts.duration_s:
                     break
-                for m in self.ep.receive(0.05):
+                for m in self.ep.receive(0.02):
                     self.on_message(m, time.monotonic())
+                if self.tlog is not None:
+                    self.tlog.flush_if_due()
                 if beat.due(now):
                     self.ep.send(heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID))
                 if live is not None:
@@ -183,6 +186,3 @@ class GroundStation:
         bad = self.ep.parser.stats.bad_datagrams
         return "; ".join(parts) + (f"; {bad} bad datagrams" if bad else "")
 
-
-def finite_or_nan(v: float) -> float:
-    return v if isinstance(v, float) and math.isfinite(v) else math.nan

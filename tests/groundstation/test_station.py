@@ -104,3 +104,19 @@ def test_headless_gcs_tracks_sources_heartbeats_and_stops_after_its_duration(tmp
     assert "new source: system 1 component 1" in text
     assert "vehicle[1:1]" in text and "MANUAL" in text
     assert MAV.MAV_TYPE_GCS == 6
+
+
+def test_the_tlog_reaches_the_disk_within_100_ms_when_traffic_stops(tmp_path):
+    from sitl_iasmc.link.endpoint import Endpoint
+
+    port = free_udp_port()
+    tlog = tmp_path / "idle.tlog"
+    with processes() as spawn:
+        gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{port}", "--headless", "--tlog", str(tlog))
+        time.sleep(3.0)  # started
+        ep = Endpoint(f"udpout:127.0.0.1:{port}", 1, 1)
+        ep.send(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3))  # one message, then silence
+        time.sleep(0.15)
+        size = tlog.stat().st_size
+        gcs.send_signal(signal.SIGKILL)
+    assert size >= 8 + 21  # timestamp + a whole HEARTBEAT frame, on disk before the kill
