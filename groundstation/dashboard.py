@@ -40,7 +40,7 @@ def render(gs) -> Group:
         links.add_row(
             f"{sysid}:{compid}", s.name, s.mode, "yes" if s.armed else "no",
             Text("FAILSAFE", style="bold red") if s.failsafe else "-",
-            Text(f"{age:4.1f} s ago", style="red" if age > 2.0 else ""),
+            Text(f"{age:4.1f} s ago" + (" LOST" if age > 3.0 else ""), style="bold red" if age > 3.0 else ""),
             ", ".join(f"{k} {r:.0f}" for r, k in rates),
         )  # fmt: skip
 

@@ -23,6 +23,7 @@ log = logging.getLogger("gcs")
 
 TLOG_FLUSH_S = 0.05
 RATE_WINDOW_S = 2.0
+LOST_S = 3.0  # a source silent this long is shown as lost
 PX4_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED", 8: "RATTITUDE"}
 
 
@@ -148,7 +149,7 @@ class GroundStation:
 
             from groundstation.dashboard import render
 
-            live = Live(render(self), refresh_per_second=4, transient=False)
+            live = Live(render(self), refresh_per_second=4, screen=True)  # alternate screen: no stale frames
             live.start()
         try:
             while not self.stop:
@@ -181,8 +182,9 @@ class GroundStation:
         parts = []
         for (sysid, compid), s in sorted(self.sources.items()):
             total = sum(s.rate_hz(k, now) for k in s.arrivals)
+            lost = now - s.last_heard > LOST_S
             parts.append(f"{s.name}[{sysid}:{compid}] {total:.0f} msg/s {s.mode}{' ARMED' if s.armed else ''}"
-                         f"{' FAILSAFE' if s.failsafe else ''}")  # fmt: skip
+                         f"{' FAILSAFE' if s.failsafe else ''}{f' LOST ({now - s.last_heard:.0f} s)' if lost else ''}")  # fmt: skip
         bad = self.ep.parser.stats.bad_datagrams
         return "; ".join(parts) + (f"; {bad} bad datagrams" if bad else "")
 

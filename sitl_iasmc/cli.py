@@ -348,7 +348,7 @@ def cmd_param(args: argparse.Namespace) -> int:
             (sysid, compid), value, reason = client.set(args.name, args.value)
             print(f"{sysid}:{compid}  {args.name:<16} {value:g}")
             if reason:
-                print(f"sitl-iasmc param: refused: {reason}", file=sys.stderr)
+                print(f"sitl-iasmc param: {reason}", file=sys.stderr)
                 return 1
     except (ParamClientError, EndpointError) as exc:
         print(f"sitl-iasmc param: error: {exc}", file=sys.stderr)

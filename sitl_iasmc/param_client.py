@@ -37,9 +37,7 @@ class ParamClient:
         return got
 
     def components(self) -> list[tuple[int, int]]:
-        if self.target:
-            self.ep.send(heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID))
-            return [self.target]
+        """The components heard heartbeating (only --target's, if given); an error if none."""
         found: set[tuple[int, int]] = set()
         end = time.monotonic() + DISCOVER_S
         while time.monotonic() < end:
@@ -47,8 +45,12 @@ class ParamClient:
             for m in self._pump(0.5):
                 if m.get_type() == "HEARTBEAT" and m.type != MAV.MAV_TYPE_GCS:
                     found.add((m.get_srcSystem(), m.get_srcComponent()))
+            if self.target and self.target in found:
+                return [self.target]
             if found and time.monotonic() > end - DISCOVER_S + 1.2:
                 break
+        if self.target:
+            raise ParamClientError(f"no heartbeat from {self.target[0]}:{self.target[1]} on {self.ep.url} within {DISCOVER_S} s")
         if not found:
             raise ParamClientError(f"no MAVLink component heard on {self.ep.url} within {DISCOVER_S} s")
         return sorted(found)
@@ -66,6 +68,8 @@ class ParamClient:
                         count, last = m.param_count, time.monotonic()
             if values:
                 out[comp] = values
+        if not out:
+            raise ParamClientError("no parameters answered PARAM_REQUEST_LIST")
         return out
 
     def get(self, name: str) -> tuple[tuple[int, int], float]:

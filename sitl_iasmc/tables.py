@@ -21,7 +21,7 @@ def _v(x: Any, digits: int = 2) -> str:
 ROWS = (  # (label, group, key, digits)
     ("angle RMSE after 2 s [deg]", "angles", "rmse_after_2s_deg", 3),
     ("max |angle error| after 2 s [deg]", "angles", "max_abs_after_2s_deg", 2),
-    ("within 0.5 deg from [s] (- never)", "angles", "settle_0p5deg_s", 1),
+    ("within 0.5 deg from [s], - never", "angles", "settle_0p5deg_s", 1),
     ("rate RMSE [deg/s]", "rates", "rmse_deg_s", 1),
     ("rate RMSE after 2 s [deg/s]", "rates", "rmse_after_2s_deg_s", 2),
     ("torque total variation [N m/s]", "torque", "tv_nm_s", 3),

@@ -63,7 +63,7 @@ def vehicle_params(autopilot, gcs_streams, stream_ids: dict[str, int]) -> list[P
     for name, msg_id in stream_ids.items():
         def get(msg_id=msg_id) -> float:
             iv = gcs_streams.interval_us[msg_id]
-            return 0.0 if iv < 0 else 1e6 / iv
+            return 0.0 if iv < 0 else round(1e6 / iv, 2)
 
         def put(v: float, msg_id=msg_id) -> None:
             gcs_streams.set(msg_id, -1 if v == 0 else int(round(1e6 / v)))

@@ -105,6 +105,7 @@ class VehicleProcess:
         self.flight_wall_s = 0.0
         self.handler_errors = 0
         self.boot_ns = time.monotonic_ns()
+        self._last_state = None
         self.deadline_misses = 0
         self._pending = None
         self._attitude = None
@@ -171,7 +172,12 @@ class VehicleProcess:
             self.gcs.send(*msgs)
 
     def _service(self, now: float) -> None:
-        if self.heartbeat_every.due(now):
+        ap = self.autopilot
+        state = (ap.armed, ap.main_mode, ap.sub_mode, ap.failsafe)
+        # 1 Hz on the wall clock, and at once on a change of mode, arming or failsafe: a lockstep
+        # flight may last less than a wall-clock second
+        if self.heartbeat_every.due(now) or state != self._last_state:
+            self._last_state = state
             self.broadcast(self._heartbeat())
         if self.collect_every.due(now):
             gc.collect(1)  # once a minute; reference counting frees the rest
@@ -306,7 +312,7 @@ class VehicleProcess:
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:
-            self.broadcast(statustext(SIM_COMPLETE))
+            self.broadcast(self._heartbeat(), statustext(SIM_COMPLETE))
             self._write()
         return 0
 

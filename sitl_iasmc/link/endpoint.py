@@ -83,9 +83,10 @@ class Endpoint:
         return packet
 
     def write(self, packet: Packet | bytes) -> None:
-        """Send a packet (again: unsigned, the same bytes; signed, packed anew), or raw bytes."""
+        """Send a packet (unsigned: its bytes, the same on a resend; signed: packed now, so its signing
+        timestamp is newer than anything sent before it, or the peer drops it as a replay), or raw bytes."""
         if isinstance(packet, Packet):
-            if packet.sent and self.signed:
+            if self.signed:
                 packet.data = self._frames(packet.msgs)
             packet.sent = True
             data = packet.data

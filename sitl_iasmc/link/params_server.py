@@ -87,6 +87,7 @@ class ParamServer:
         value = float(msg.param_value)
         if not math.isfinite(value) or not p.lo <= value <= p.hi:
             self.rejected_sets += 1
-            return [self._value(p), statustext(f"{name} {value:g} refused: range {p.lo:g}..{p.hi:g}", MAV.MAV_SEVERITY_WARNING)]
+            why = "not finite" if not math.isfinite(value) else f"range {p.lo:g}..{p.hi:g}"
+            return [self._value(p), statustext(f"{name} {value:g} refused: {why}", MAV.MAV_SEVERITY_WARNING)]
         p.set(value)
         return [self._value(p)]

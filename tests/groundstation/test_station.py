@@ -52,6 +52,14 @@ def test_report_from_the_tlog_alone_equals_the_live_metrics(flight, tmp_path):
     for group in ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only"):
         _close(live[group], rebuilt[group], group)
     assert len(list(tmp_path.glob("fig*.png"))) == 9
+    # the vehicle heartbeats on every mode change: even a lockstep flight shorter than a wall-clock
+    # second shows the ground station OFFBOARD and armed
+    log = mavutil.mavlink_connection(str(tlog), dialect="common")
+    offboard = False
+    while (m := log.recv_match(type="HEARTBEAT")) is not None:
+        if m.get_srcComponent() == 1 and (m.custom_mode >> 16) & 0xFF == 6 and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED:
+            offboard = True
+    assert offboard
 
 
 def test_our_tlog_is_the_standard_format_and_pymavlink_reads_it(flight):

@@ -37,10 +37,15 @@ def test_list_get_set_and_refuse_across_both_components():
         assert ok.returncode == 0 and "5.5" in ok.stdout
         assert "5.5" in param(gcs, "get", "SM_GAM_P").stdout
         bad = param(gcs, "set", "SM_GAM_P", "-3")
-        assert bad.returncode == 1 and "refused: range 0..1000" in bad.stderr
+        assert bad.returncode == 1 and "refused: range 0..1000" in bad.stderr and bad.stderr.count("refused") == 1
         assert "5.5" in bad.stdout  # answered with the unchanged value
         assert param(gcs, "get", "NO_SUCH_PARAM").returncode == 1
         assert param(gcs, "--target", "1:1", "get", "SM_GAM_P").returncode == 1  # not the autopilot's
+        only = param(gcs, "--target", "1:191", "list")
+        assert only.returncode == 0 and "SM_GAM_P" in only.stdout and "COM_OF_LOSS_T" not in only.stdout
+        assert "COM_OF_LOSS_T" in param(gcs, "--target", "1:1", "get", "COM_OF_LOSS_T").stdout
+        nobody = param(gcs, "--target", "2:1", "list")
+        assert nobody.returncode == 1 and "no heartbeat from 2:1" in nobody.stderr
 
 
 def test_a_parameter_set_applies_live():

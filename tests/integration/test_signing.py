@@ -28,6 +28,7 @@ def test_a_signed_lockstep_flight_equals_the_unsigned_sim(tmp_path):
     ref = json.loads((tmp_path / "sim" / "metrics.json").read_text())["runs"][0]
     assert net["angles"] == ref["angles"] and net["ekf"] == ref["ekf"]
     assert net["link"]["rejected_messages"] == 0
+    assert net["link"]["retransmits"] == 0  # every signed answer accepted at the first try (no replays)
     for log in (tmp_path / "run" / "flights").glob("*/*.log"):
         assert key.read_bytes().hex() not in log.read_text()
 
