@@ -51,7 +51,6 @@ def record_from_tlog(path: str | Path) -> FlightRecord:
         columns([controller[k] for k in common], CONTROLLER_COLUMNS),
         scenario=meta.get("scenario", "unknown"), controller=meta.get("controller", "unknown"),
         seed=int(meta.get("seed", -1)), mode="tlog", control_dt_s=dt, duration_s=len(common) * dt,
-        torque_limit_nm=(0.25, 0.25, 0.40),
     )  # fmt: skip
 
 

@@ -35,9 +35,8 @@ class TlogWriter:
         self._flush = Every(TLOG_FLUSH_S)
         self.records = 0
 
-    def write(self, frame: bytes, t_unix_s: float | None = None) -> None:
-        t = time.time() if t_unix_s is None else t_unix_s
-        self._f.write(struct.pack(">Q", int(t * 1e6)) + frame)
+    def write(self, frame: bytes) -> None:
+        self._f.write(struct.pack(">Q", int(time.time() * 1e6)) + frame)
         self.records += 1
         if self._flush.due():
             self._f.flush()

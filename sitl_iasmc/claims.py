@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from sitl_iasmc.metrics import value
 from sitl_iasmc.params import Params
 
 
@@ -25,12 +26,7 @@ class Claim:
 
 
 def _mean(runs: list[dict[str, Any]], group: str, key: str) -> np.ndarray:
-    return np.mean([np.asarray(_get(r, group, key), dtype=float) for r in runs], axis=0)
-
-
-def _get(run: dict[str, Any], group: str, key: str) -> Any:
-    value = (run.get(group) or {}).get(key)
-    return np.nan if value is None else value
+    return np.mean([np.asarray(value(r, group, key), dtype=float) for r in runs], axis=0)
 
 
 def _fmt(v: np.ndarray, digits: int = 2) -> str:
@@ -48,7 +44,7 @@ def check(runs: list[dict[str, Any]], params: Params) -> list[Claim]:
     rows = []
 
     # a seed that never settles (null) counts as never for the mean
-    settle = np.array([np.nanmax(np.asarray([_get(r, "angles", "settle_0p5deg_s")], dtype=float), axis=0) for r in ias]).mean(axis=0)
+    settle = np.array([np.nanmax(np.asarray([value(r, "angles", "settle_0p5deg_s")], dtype=float), axis=0) for r in ias]).mean(axis=0)
     max_after = _mean(ias, "angles", "max_abs_after_2s_deg")
     ok = bool(np.all(settle <= 1.5))
     rows.append(Claim(

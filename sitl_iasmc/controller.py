@@ -28,6 +28,7 @@ from sitl_iasmc.link.mavlink import (
 )  # fmt: skip
 from sitl_iasmc.params import Params
 from sitl_iasmc.link.params_server import ParamServer
+from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import CONTROLLER_COLUMNS, RowStore, columns, controller_row
 from sitl_iasmc.samples import RateTarget
 from sitl_iasmc.tuning import controller_params
@@ -79,7 +80,6 @@ class ControllerProcess:
         self.clock_offset_ns: int | None = None
         self._timesync_sent: set[int] = set()
         self.stop = False
-        self.started = time.monotonic()
         self.first_reply_at: float | None = None
         self.vehicle_mode = (False, 0)  # armed, PX4 main mode
         self.pending: dict[int, float] = {}  # command id -> last sent wall time
@@ -317,10 +317,8 @@ class ControllerProcess:
         data = columns(self.rows, CONTROLLER_COLUMNS)
         data["turnaround_us"] = self.turnaround_us.table()[-len(self.rows):, 0]
         data["timesync_rtt_us"] = np.asarray(self.timesync_rtt_us, dtype=float)
-        import resource
-
-        ru = resource.getrusage(resource.RUSAGE_SELF)
-        data["process"] = np.array([ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0, time.monotonic() - self.started])
+        usage = process_usage()
+        data["process"] = np.array([usage["cpu_s"], usage["rss_mb"], usage["wall_s"]])
         np.savez_compressed(out / "controller_record.npz", **data)
         log.info("wrote %s (%d steps; %d repeated samples answered from cache: the pre-flight hold and lockstep resends)",
                  out / "controller_record.npz", len(self.rows), self.repeats_answered)  # fmt: skip

@@ -158,6 +158,12 @@ def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None
     return run
 
 
+def value(run: dict[str, Any], group: str, key: str) -> Any:
+    """run[group][key], NaN where the group or the value is null (e.g. gains under attitude-target)."""
+    v = (run.get(group) or {}).get(key)
+    return math.nan if v is None else v
+
+
 def document(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return {"schema": SCHEMA, "runs": runs}
 

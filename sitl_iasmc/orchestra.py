@@ -123,7 +123,6 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, out
     rec = FlightRecord.from_parts(
         veh, ctl, scenario=params.scenario.name, controller=controller, seed=seed, mode=mode,
         control_dt_s=params.scenario.control_dt_s, duration_s=len(veh["t_s"]) * params.scenario.control_dt_s,
-        torque_limit_nm=params.actuator.torque_limit_nm,
     )  # fmt: skip
     run = metrics.run_metrics(rec, vmetrics["timing"]["wall_s"], mode)
     if output == "attitude-target":

@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import ctypes
+import resource
 import signal
 import sys
+import time
+
+_STARTED = time.monotonic()
 
 PR_SET_PDEATHSIG = 1
+
+
+def process_usage() -> dict[str, float]:
+    """CPU time (user + system), peak RSS and wall time of this process so far."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return {"cpu_s": ru.ru_utime + ru.ru_stime, "rss_mb": ru.ru_maxrss / 1024.0, "wall_s": time.monotonic() - _STARTED}
 
 
 def die_with_parent() -> None:

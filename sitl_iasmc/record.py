@@ -95,7 +95,6 @@ class FlightRecord:
     mode: str
     control_dt_s: float
     duration_s: float
-    torque_limit_nm: tuple[float, float, float]
     data: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod

@@ -46,6 +46,16 @@ class ActuatorCommand:
     output: str = "motors"
 
 
+def controls_valid(cmd: ActuatorCommand) -> bool:
+    """Finite and in range for its format: motors 0..1; torques -1..1 and thrust 0..1."""
+    c = cmd.controls
+    if len(c) != 4 or not all(v == v and abs(v) != float("inf") for v in c):
+        return False
+    if cmd.output == "torques":
+        return all(-1.0 <= v <= 1.0 for v in c[:3]) and 0.0 <= c[3] <= 1.0
+    return cmd.output == "motors" and all(0.0 <= v <= 1.0 for v in c)
+
+
 @dataclass(frozen=True, slots=True)
 class RateTarget:
     """SET_ATTITUDE_TARGET with the attitude ignored: body rates and collective thrust for the

@@ -48,6 +48,5 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
         mode="inprocess",
         control_dt_s=sc.control_dt_s,
         duration_s=steps * sc.control_dt_s,
-        torque_limit_nm=params.actuator.torque_limit_nm,
     )
     return record, wall_s

@@ -9,6 +9,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from sitl_iasmc.claims import Claim
+from sitl_iasmc.metrics import value
 
 VERDICT_STYLE = {"reproduced": "green", "contradicted": "red", "n/a": "dim"}
 
@@ -36,11 +37,6 @@ ROWS = (  # (label, group, key, digits)
 )
 
 
-def _get(run: dict[str, Any], group: str, key: str) -> Any:
-    value = (run.get(group) or {}).get(key)
-    return np.nan if value is None else value
-
-
 def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
     """One column per controller, one row per metric; 3-lists read [roll pitch yaw] or [p q r]."""
     controllers = list(dict.fromkeys(r["controller"] for r in runs))
@@ -53,11 +49,11 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
         table.add_column(c.upper(), justify="right")
     for label, group, key, digits in ROWS:
         if group == "gains":  # PID has no adaptive gain
-            cells = [_v(np.mean([np.asarray(_get(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
+            cells = [_v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
                      if c != "pid" else "n/a" for c in controllers]  # fmt: skip
             table.add_row(label, *cells)
             continue
-        cells = [_v(np.mean([np.asarray(_get(r, group, key), dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
+        cells = [_v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
         table.add_row(label, *cells)
     if any("timing" in r for r in runs):
         rtf = [np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan]) for c in controllers]

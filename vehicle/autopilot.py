@@ -22,7 +22,7 @@ from sitl_iasmc.link.mavlink import (
     MAV, PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_MANUAL, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID,
     px4_custom_mode, px4_main_mode,
 )  # fmt: skip
-from sitl_iasmc.samples import ActuatorCommand, RateTarget
+from sitl_iasmc.samples import ActuatorCommand, RateTarget, controls_valid
 from vehicle.streams import StreamRates
 
 PX4_AUTO_SUB_MODE_LAND = 6
@@ -93,7 +93,7 @@ class Autopilot:
             ok = bool(msg.type_mask & ATTITUDE_IGNORE) and _finite(*cmd.rates_rad_s, cmd.thrust) and 0.0 <= cmd.thrust <= 1.0
         else:
             cmd = msg_to_command(msg, self.output)
-            ok = _valid(cmd)
+            ok = controls_valid(cmd)
         if not ok:
             self.counters.rejected_setpoints += 1
             return None
@@ -184,15 +184,6 @@ class Autopilot:
 
 def _finite(*values: float) -> bool:
     return all(v == v and abs(v) != float("inf") for v in values)
-
-
-def _valid(cmd: ActuatorCommand) -> bool:
-    c = cmd.controls
-    if not _finite(*c):
-        return False
-    if cmd.output == "torques":
-        return all(-1.0 <= v <= 1.0 for v in c[:3]) and 0.0 <= c[3] <= 1.0
-    return all(0.0 <= v <= 1.0 for v in c)
 
 
 def autopilot_version():

@@ -12,14 +12,12 @@ import math
 from sitl_iasmc.allocation import Mixer, Vec4
 from sitl_iasmc.frames import euler_to_quat, quat_to_euler, quat_to_matrix
 from sitl_iasmc.params import Params
-from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState
+from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState, controls_valid
 from vehicle.disturbance import DisturbanceTorque
 from vehicle.noise import streams
 from vehicle.plant import RigidBodyPlant, State
 from vehicle.rotors import Rotors
 from vehicle.sensors import Accelerometer, AttitudeSensor, Gyro, Magnetometer, specific_force_body
-
-OUTPUT_FORMATS = ("motors", "torques")
 
 
 class VehicleModel:
@@ -74,20 +72,14 @@ class VehicleModel:
 
     def command_to_speeds_sq(self, cmd: ActuatorCommand) -> Vec4 | None:
         """Rotor speeds squared for a command, or None if the command is not finite or out of range."""
-        c = cmd.controls
-        if len(c) != 4 or not all(math.isfinite(v) for v in c):
+        if not controls_valid(cmd):
             return None
+        c = cmd.controls
         if cmd.output == "motors":
-            if not all(0.0 <= v <= 1.0 for v in c):
-                return None
             return self.mixer.from_fractions(c)
-        if cmd.output == "torques":
-            if not (all(-1.0 <= v <= 1.0 for v in c[:3]) and 0.0 <= c[3] <= 1.0):
-                return None
-            lim = self.torque_limit_nm
-            thrust = c[3] * 4.0 * self.params.airframe.thrust_coeff_n_s2 * self.mixer.speed_sq_max
-            return self.mixer.speeds_sq((thrust, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
-        return None
+        lim = self.torque_limit_nm
+        thrust = c[3] * 4.0 * self.params.airframe.thrust_coeff_n_s2 * self.mixer.speed_sq_max
+        return self.mixer.speeds_sq((thrust, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
 
     def actuate(self, cmd: ActuatorCommand, time_usec: int | None = None) -> bool:
         """Queue a command given at time_usec (default: now) behind the actuator delay; a rejected

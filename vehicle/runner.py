@@ -34,6 +34,7 @@ from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.link.params_server import ParamServer
 from sitl_iasmc.tuning import vehicle_params
 from sitl_iasmc.params import Params
+from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import VEHICLE_COLUMNS, RowStore, columns, vehicle_row
 from sitl_iasmc.samples import ActuatorCommand, RateTarget
 from sitl_iasmc.reference import HarmonicReference
@@ -438,17 +439,6 @@ class VehicleProcess:
         run["process"] = process_usage()
         (out / "metrics.json").write_text(json.dumps(metrics.document([run]), indent=2) + "\n")
         log.info("wrote %s", out / "metrics.json")
-
-
-def process_usage() -> dict[str, float]:
-    """CPU time and peak RSS of this process so far."""
-    import resource
-
-    ru = resource.getrusage(resource.RUSAGE_SELF)
-    return {"cpu_s": ru.ru_utime + ru.ru_stime, "rss_mb": ru.ru_maxrss / 1024.0, "wall_s": time.monotonic() - _STARTED}
-
-
-_STARTED = time.monotonic()
 
 
 def _failsafe_controller(params: Params) -> FlightController:

@@ -111,7 +111,6 @@ def test_headless_gcs_tracks_sources_heartbeats_and_stops_after_its_duration(tmp
     text = (tmp_path / "gcs.log").read_text()
     assert "new source: system 1 component 1" in text
     assert "vehicle[1:1]" in text and "MANUAL" in text
-    assert MAV.MAV_TYPE_GCS == 6
 
 
 def test_the_tlog_reaches_the_disk_within_100_ms_when_traffic_stops(tmp_path):
