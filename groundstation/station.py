@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat
+from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import GCS_COMPID, GCS_SYSID, MAV, px4_main_mode
 
 log = logging.getLogger("gcs")
@@ -109,6 +110,7 @@ class StationOptions:
     headless: bool = False
     duration_s: float = 0.0  # 0: until stopped
     signing_key: bytes | None = None
+    health_url: str | None = None  # answers probes' heartbeats (link/health.py)
 
 
 class GroundStation:
@@ -116,6 +118,7 @@ class GroundStation:
         self.opts = opts
         self.ep = Endpoint(opts.listen_url, GCS_SYSID, GCS_COMPID, opts.signing_key, link_id=5)
         self.tlog = TlogWriter(opts.tlog) if opts.tlog else None
+        self.health = HealthPort(opts.health_url, GCS_SYSID, GCS_COMPID) if opts.health_url else None
         self.sources: dict[tuple[int, int], Source] = {}
         self.statustext: collections.deque[tuple[float, int, int, str]] = collections.deque(maxlen=12)
         self.stop = False
@@ -161,6 +164,8 @@ class GroundStation:
                     self.tlog.flush_if_due()
                 if beat.due(now):
                     self.ep.send(heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID))
+                if self.health:
+                    self.health.poll(lambda: heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID), now)
                 if live is not None:
                     from groundstation.dashboard import render
 

@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"sitl-iasmc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    from sitl_iasmc.link.health import DEFAULT_PROBE_URL, default_url
+
+    health_default = default_url()
 
     sim = sub.add_parser("sim", help="fly a scenario in one process (no sockets); metrics, figures, table",
                          description="Fly a scenario in-process and write metrics.json, figures and a table.")
@@ -82,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     veh.add_argument("--duration", type=float, metavar="S", help="seconds to fly (default: the scenario's; 0: until stopped)")
     veh.add_argument("--out", metavar="DIR", help="write vehicle_record.npz and a truth-only metrics.json here")
     veh.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
+    veh.add_argument("--health", default=health_default, metavar="URL|none",
+                     help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
+                          "(default: $SITL_IASMC_HEALTH, else none)")
     veh.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     ctl = sub.add_parser("controller", help="the companion controller: EKF + PD + IASMC over MAVLink",
@@ -95,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "attitude-target: SET_ATTITUDE_TARGET body rates + thrust, for PX4 >= 1.14 and ArduPilot")
     ctl.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
     ctl.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
+    ctl.add_argument("--health", default=health_default, metavar="URL|none",
+                     help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
+                          "(default: $SITL_IASMC_HEALTH, else none)")
     ctl.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     gcs = sub.add_parser("gcs", help="the ground station: records a .tlog, shows a live dashboard",
@@ -104,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
     gcs.add_argument("--headless", action="store_true", help="log lines instead of the dashboard (CI, Docker)")
     gcs.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
     gcs.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
+    gcs.add_argument("--report", metavar="DIR", help="at the end, write the report of the recorded flight here "
+                     "(metrics.json, figures; the tlog goes to DIR/flight.tlog unless --tlog is given)")
+    gcs.add_argument("--health", default=health_default, metavar="URL|none",
+                     help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
+                          "(default: $SITL_IASMC_HEALTH, else none)")
     gcs.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     par = sub.add_parser("param", help="list, get or set parameters of the controller and the vehicle",
@@ -132,6 +146,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/run-SCENARIO)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--signing-key", metavar="FILE", help="sign the link between the processes with this 32-byte key")
+
+    prb = sub.add_parser("probe", help="health check: ask a process's --health port for its heartbeat",
+                         description="Send a HEARTBEAT to a process's health port and wait for its own. Exit 0: it "
+                                     "answered and is not in a CRITICAL/EMERGENCY state (the vehicle's failsafe); 1: not.")
+    prb.add_argument("--connect", default=DEFAULT_PROBE_URL, metavar="URL", help=f"the health port (default: {DEFAULT_PROBE_URL})")
+    prb.add_argument("--timeout", type=float, default=3.0, metavar="S", help="seconds to wait (default: 3)")
 
     bench = sub.add_parser("bench", help="print benchmark numbers (not a test)",
                            description="Benchmarks: wall time, steps/s and real-time factor.")
@@ -167,6 +187,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_report(args)
         if args.command == "param":
             return cmd_param(args)
+        if args.command == "probe":
+            return cmd_probe(args)
     except (ParamError, LinkSetupError) as exc:
         print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -285,7 +307,7 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
         raise ParamError(f"--duration must be >= 0 (got {args.duration})")
     opts = VehicleOptions(args.offboard, _url(args.gcs), args.lockstep, args.output,
                           out_dir(args.out) if args.out else None, args.duration,
-                          signing_key=_key(args.signing_key))  # fmt: skip
+                          signing_key=_key(args.signing_key), health_url=_url(args.health))  # fmt: skip
     try:
         return VehicleProcess(params, opts).run()
     except EndpointError as exc:
@@ -299,7 +321,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
     _logging(args.verbose)
     params = _params(args)
     opts = ControllerOptions(args.connect, _url(args.gcs), args.controller, args.output, out_dir(args.out) if args.out else None,
-                             signing_key=_key(args.signing_key))  # fmt: skip
+                             signing_key=_key(args.signing_key), health_url=_url(args.health))  # fmt: skip
     try:
         return ControllerProcess(params, opts).run()
     except EndpointError as exc:
@@ -313,11 +335,36 @@ def cmd_gcs(args: argparse.Namespace) -> int:
     _logging(args.verbose)
     if args.duration < 0:
         raise ParamError(f"--duration must be >= 0 (got {args.duration})")
-    opts = StationOptions(args.listen, Path(args.tlog) if args.tlog else None, args.headless, args.duration, _key(args.signing_key))
+    report_dir = out_dir(args.report) if args.report else None
+    tlog = Path(args.tlog) if args.tlog else (report_dir / "flight.tlog" if report_dir else None)
+    opts = StationOptions(args.listen, tlog, args.headless, args.duration, _key(args.signing_key), _url(args.health))
     try:
-        return GroundStation(opts).run()
+        status = GroundStation(opts).run()
     except EndpointError as exc:
         raise LinkSetupError(str(exc)) from None
+    if report_dir is None:
+        return status
+    from groundstation.report import ReportError, report
+
+    try:
+        doc = report(tlog, report_dir, True)
+    except ReportError as exc:
+        print(f"sitl-iasmc gcs: no report: {exc}", file=sys.stderr)
+        return 1
+    print(f"report: {report_dir / 'metrics.json'} ({len(doc['runs'])} run)")
+    return status
+
+
+def cmd_probe(args: argparse.Namespace) -> int:
+    from sitl_iasmc.link.endpoint import EndpointError
+    from sitl_iasmc.link.health import probe
+
+    try:
+        healthy, line = probe(args.connect, args.timeout)
+    except EndpointError as exc:
+        raise LinkSetupError(str(exc)) from None
+    print(line, file=sys.stdout if healthy else sys.stderr)
+    return 0 if healthy else 1
 
 
 def cmd_param(args: argparse.Namespace) -> int:

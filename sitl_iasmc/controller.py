@@ -23,6 +23,7 @@ from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.frames import euler_to_quat
 from sitl_iasmc.link import codec, ftp, telemetry
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
+from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import (
     CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
 )  # fmt: skip
@@ -51,6 +52,7 @@ class ControllerOptions:
     out_dir: Path | None = None
     exit_on_complete: bool = True
     signing_key: bytes | None = None
+    health_url: str | None = None  # answers probes' heartbeats (link/health.py)
 
 
 class ControllerProcess:
@@ -58,6 +60,7 @@ class ControllerProcess:
         self.params, self.opts = params, opts
         self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=3)
         self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=4) if opts.gcs_url else None
+        self.health = HealthPort(opts.health_url, VEHICLE_SYSID, CONTROLLER_COMPID) if opts.health_url else None
         # attitude-target: the autopilot runs its own rate loop on our body-rate setpoints
         self.fc = FlightController(params, opts.controller, "motors" if opts.output == "attitude-target" else opts.output)
         self.full_thrust_n = 4.0 * params.airframe.thrust_coeff_n_s2 * params.rotor.speed_max_rad_s**2
@@ -303,6 +306,8 @@ class ControllerProcess:
                         self.ep.send(MAV.MAVLink_timesync_message(0, ts1))
                 self._advance_handshake(now)
                 self._retry_unacked(now)
+                if self.health:
+                    self.health.poll(lambda: heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID), now)
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:

@@ -30,6 +30,7 @@ from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.link import codec, ftp, telemetry, wire
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
+from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.link.params_server import ParamServer
 from sitl_iasmc.tuning import vehicle_params
@@ -61,6 +62,7 @@ class VehicleOptions:
     duration_s: float | None = None  # None: the scenario's; 0: until stopped
     offboard_loss_timeout_s: float = 1.0
     signing_key: bytes | None = None
+    health_url: str | None = None  # answers probes' heartbeats (link/health.py)
 
 
 class VehicleProcess:
@@ -84,6 +86,7 @@ class VehicleProcess:
         key = opts.signing_key
         self.offboard = Endpoint(opts.offboard_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=1)
         self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=2) if opts.gcs_url else None
+        self.health = HealthPort(opts.health_url, VEHICLE_SYSID, VEHICLE_COMPID) if opts.health_url else None
         self.reference = HarmonicReference(params.reference)
         self.param_server = ParamServer(vehicle_params(self.autopilot, self.gcs_streams, {
             "SR_HIL_HZ": MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, "SR_ATT_HZ": MAV.MAVLINK_MSG_ID_ATTITUDE,
@@ -189,6 +192,8 @@ class VehicleProcess:
             self.broadcast(text)
         if self.gcs:  # commands from the ground station (arming, modes, stream rates) too
             self._handle(self.gcs.receive(0.0), now, "gcs")
+        if self.health:
+            self.health.poll(self._heartbeat, now)
 
     def _handle(self, msgs, now: float, link: str = "offboard"):
         """Dispatch received messages; returns the newest accepted setpoint (or None)."""
