@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import json
 import logging
 import signal
 import time
@@ -31,7 +32,7 @@ from sitl_iasmc.params import Params
 from sitl_iasmc.link.params_server import ParamServer
 from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import CONTROLLER_COLUMNS, RowStore, columns, controller_row
-from sitl_iasmc.samples import RateTarget
+from sitl_iasmc.samples import RateTarget, attitude_valid, imu_valid
 from sitl_iasmc.tuning import controller_params
 
 log = logging.getLogger("controller")
@@ -41,6 +42,7 @@ STREAM_BEFORE_OFFBOARD_S = 1.2  # PX4 wants >= 1 s of setpoints before OFFBOARD
 COMMAND_RETRY_S = 0.5
 COMMAND_TRIES = 10
 SPIN_S = 0.002
+RESTART_CONFIRM_S = 0.25  # t = 0 samples for this long after later ones: a rebooted vehicle, not a late copy
 
 
 @dataclasses.dataclass
@@ -58,7 +60,7 @@ class ControllerOptions:
 class ControllerProcess:
     def __init__(self, params: Params, opts: ControllerOptions):
         self.params, self.opts = params, opts
-        self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=3)
+        self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=3, single_peer=True)
         self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=4) if opts.gcs_url else None
         self.health = HealthPort(opts.health_url, VEHICLE_SYSID, CONTROLLER_COMPID) if opts.health_url else None
         # attitude-target: the autopilot runs its own rate loop on our body-rate setpoints
@@ -75,7 +77,10 @@ class ControllerProcess:
         self.last_reply = None  # the Packet answering the latest sample
         self.repeats_answered = 0
         self.resets = 0
-        self.bad_messages = 0
+        self.bad_messages = 0  # handler exceptions
+        self.rejected_samples = 0  # NaN / inf / out of range (samples.imu_valid, attitude_valid)
+        self.stale_samples = 0  # older than the newest answered: a duplicate or reordered datagram
+        self._restart_seen_at: float | None = None
         self.timesync_rtt_us: list[float] = []
         self._turnaround = 0.0
         self._last_reply_at: float | None = None
@@ -98,16 +103,23 @@ class ControllerProcess:
 
     def on_sample(self, msg, received_at: float) -> None:
         t = int(msg.time_usec)
+        imu = codec.msg_to_imu(msg)
+        if not imu_valid(imu):
+            self._reject("HIGHRES_IMU", imu)
+            return
         if self.last_usec is not None and t == self.last_usec:
             self.ep.write(self.last_reply)  # a resend: same answer, state untouched
             self.repeats_answered += 1
             return
         if self.last_usec is not None and t < self.last_usec:
+            if not self._rebooted(t):
+                self.stale_samples += 1  # a late duplicate or a reordered datagram: already answered
+                return
             log.warning("vehicle time went back (%d -> %d us): vehicle restarted, resetting EKF and gains", self.last_usec, t)
             self._reset_for_new_flight()
+        self._restart_seen_at = None
         if self._last_reply_at is not None:
             self._gap_ewma_s = 0.9 * self._gap_ewma_s + 0.1 * (received_at - self._last_reply_at)
-        imu = codec.msg_to_imu(msg)
         att = self._attitude if self._attitude is not None and self._attitude.time_usec == (t // 1000) * 1000 else None
         truth = self._truth if self.use_truth else None
         cmd = self.fc.step(imu, att, truth)
@@ -130,6 +142,50 @@ class ControllerProcess:
             self.first_reply_at = time.monotonic()
         if self.gcs:
             self._telemetry()
+
+    def _rebooted(self, t: int) -> bool:
+        """A rebooted vehicle starts again from t = 0 and repeats that sample until armed (its pre-flight
+        hold); a late copy of an old sample does not persist. So: t = 0 for RESTART_CONFIRM_S."""
+        if t != 0:
+            return False
+        now = time.monotonic()
+        if self._restart_seen_at is None:
+            self._restart_seen_at = now
+        return now - self._restart_seen_at >= RESTART_CONFIRM_S
+
+    def _reject(self, kind: str, value) -> None:
+        self.rejected_samples += 1
+        if self.rejected_samples <= 5:  # the first few in full, then only counted (SYS_STATUS)
+            log.warning("rejected %s with a NaN, inf or out-of-range value (%d so far): %s", kind, self.rejected_samples, value)
+
+    def _sys_status(self):
+        """The controller's link health, to the ground station, like the vehicle's: errors_comm =
+        undecodable, unsigned or foreign datagrams; errors_count1..4 = rejected samples (NaN, inf, out
+        of range), handler errors, stale samples (duplicates, reordered), repeated samples answered."""
+        stats = self.ep.parser.stats
+        c = [stats.bad_datagrams + self.ep.foreign_datagrams, self.rejected_samples, self.bad_messages,
+             self.stale_samples, self.repeats_answered]  # fmt: skip
+        return MAV.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, *(min(v, 65535) for v in c))
+
+    def counters(self) -> dict[str, int]:
+        stats = self.ep.parser.stats
+        return {
+            "bad_datagrams": stats.bad_datagrams, "foreign_datagrams": self.ep.foreign_datagrams,
+            "signing_rejected": stats.signing_rejected, "rejected_samples": self.rejected_samples,
+            "handler_errors": self.bad_messages, "stale_samples": self.stale_samples,
+            "repeated_samples": self.repeats_answered, "resets": self.resets,
+        }  # fmt: skip
+
+    def _announce_signing_rejects(self) -> None:
+        """Once per source (codec.ParseStats.note_signing): a STATUSTEXT to the ground station, and the log."""
+        for ep in (self.ep, self.gcs):
+            if ep is None:
+                continue
+            while ep.parser.stats.to_announce:
+                text = ep.parser.stats.to_announce.pop(0)
+                log.warning("%s (on %s)", text, ep.url)
+                if self.gcs:
+                    self.gcs.send(statustext(text, MAV.MAV_SEVERITY_WARNING))
 
     def _reset_for_new_flight(self) -> None:
         """Fresh estimator, gains and handshake: streams, OFFBOARD and arming are asked for again."""
@@ -207,10 +263,18 @@ class ControllerProcess:
     def _on_message(self, m, received_at: float) -> None:
         kind = m.get_type()
         if kind == "ATTITUDE":
-            self._attitude = codec.msg_to_attitude(m)
+            att = codec.msg_to_attitude(m)
+            if attitude_valid(att):
+                self._attitude = att
+            else:
+                self._reject("ATTITUDE", att)
         elif kind == "HIL_STATE_QUATERNION":
-            self._truth = codec.msg_to_truth_euler(m)
-        elif kind == "HIGHRES_IMU":
+            truth = codec.msg_to_truth_euler(m)
+            if all(v == v and abs(v) <= 3.1416 for v in truth):
+                self._truth = truth
+            else:
+                self._reject("HIL_STATE_QUATERNION", truth)
+        elif kind == "HIGHRES_IMU" and m.get_srcComponent() == VEHICLE_COMPID:
             self.on_sample(m, received_at)
         elif kind == "HEARTBEAT" and m.get_srcComponent() == VEHICLE_COMPID:
             if self.target is None:
@@ -299,7 +363,8 @@ class ControllerProcess:
                     beat = heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID)
                     self.ep.send(beat)
                     if self.gcs:
-                        self.gcs.send(beat)
+                        self.gcs.send(beat, self._sys_status())
+                    self._announce_signing_rejects()
                     if self.target is not None:  # TIMESYNC: clock offset and round trip, once a second
                         ts1 = time.monotonic_ns()
                         self._timesync_sent = {t for t in self._timesync_sent if ts1 - t < 5_000_000_000} | {ts1}
@@ -311,6 +376,8 @@ class ControllerProcess:
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:
+            self._announce_signing_rejects()
+            log.info("link counters: %s", ", ".join(f"{k} {v}" for k, v in self.counters().items()))
             self._write()
         return 0
 
@@ -324,6 +391,7 @@ class ControllerProcess:
         data["timesync_rtt_us"] = np.asarray(self.timesync_rtt_us, dtype=float)
         usage = process_usage()
         data["process"] = np.array([usage["cpu_s"], usage["rss_mb"], usage["wall_s"]])
+        data["counters"] = np.array(json.dumps(self.counters()))
         np.savez_compressed(out / "controller_record.npz", **data)
         log.info("wrote %s (%d steps; %d repeated samples answered from cache: the pre-flight hold and lockstep resends)",
                  out / "controller_record.npz", len(self.rows), self.repeats_answered)  # fmt: skip

@@ -118,6 +118,7 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, out
     turnaround = ctl.pop("turnaround_us")
     rtt = ctl.pop("timesync_rtt_us", np.zeros(0))
     ctl_process = ctl.pop("process", None)
+    ctl_counters = json.loads(str(ctl.pop("counters"))) if "counters" in ctl else None
     veh.pop("eta_d")
     vmetrics = json.loads((out / "metrics.json").read_text())["runs"][0]
     rec = FlightRecord.from_parts(
@@ -135,6 +136,8 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, out
         link["turnaround_us_p99"] = float(np.percentile(turnaround, 99))
     if len(rtt):
         link["timesync_rtt_us_p50"] = float(np.percentile(rtt, 50))
+    if ctl_counters is not None:
+        link["controller"] = ctl_counters
     run["link"] = link
     run["processes"] = {"vehicle": vmetrics.get("process")}
     if ctl_process is not None:

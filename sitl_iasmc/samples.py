@@ -64,3 +64,25 @@ class RateTarget:
     time_usec: int  # echoes the IMU sample (the message carries whole milliseconds)
     rates_rad_s: Vec3
     thrust: float  # collective, 0..1 of full thrust (4 b w_max^2)
+
+
+# What a controller accepts from the network as a sensor sample: finite, and inside what a real IMU
+# reports (2000 deg/s gyro, 32 g accelerometer, a 16 gauss magnetometer: generous for any airframe).
+GYRO_RANGE_RAD_S = 35.0
+ACCEL_RANGE_M_S2 = 32 * 9.81
+MAG_RANGE_GAUSS = 16.0
+
+
+def _within(values, bound: float) -> bool:
+    return all(v == v and -bound <= v <= bound for v in values)  # NaN fails v == v; inf fails the bound
+
+
+def imu_valid(s: ImuSample) -> bool:
+    return (s.time_usec >= 0 and _within(s.gyro_rad_s, GYRO_RANGE_RAD_S) and _within(s.accel_m_s2, ACCEL_RANGE_M_S2)
+            and _within(s.mag_gauss, MAG_RANGE_GAUSS))  # fmt: skip
+
+
+def attitude_valid(s: AttitudeSample) -> bool:
+    """Euler angles as MAVLink ATTITUDE gives them: roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2]."""
+    r, p, y = s.euler_rad
+    return _within((r, y), 3.1416) and _within((p,), 1.5708)

@@ -10,6 +10,7 @@ Rules, as PX4 enforces them:
 - In OFFBOARD, no setpoint for longer than COM_OF_LOSS_T engages the failsafe (level and descend,
   PX4's AUTO.LAND), announced by STATUSTEXT; it holds until disarmed or OFFBOARD is asked for again.
 - NaN, inf and out-of-range controls are rejected and counted (SYS_STATUS errors_count1), never applied.
+- A setpoint older than one already accepted (a duplicated or reordered datagram) is ignored and counted.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ STREAM_MIN_S = 1.0
 @dataclass
 class Counters:
     rejected_setpoints: int = 0  # NaN / inf / out of range
-    ignored_setpoints: int = 0  # valid, but not armed + OFFBOARD, or not addressed to us
+    ignored_setpoints: int = 0  # valid, but not armed + OFFBOARD, not addressed to us, or stale
     rejected_commands: int = 0  # COMMAND_LONG denied or unsupported
     malformed_datagrams: int = 0
     retransmits: int = 0
@@ -49,6 +50,7 @@ class Autopilot:
     counters: Counters = field(default_factory=Counters)
     _stream_start_s: float | None = None
     _last_setpoint_s: float | None = None
+    _newest_setpoint_usec: int = -1
 
     # --- state ----------------------------------------------------------------------------------
 
@@ -97,6 +99,10 @@ class Autopilot:
         if not ok:
             self.counters.rejected_setpoints += 1
             return None
+        if cmd.time_usec < self._newest_setpoint_usec:  # a late copy or a reordered datagram: never applied
+            self.counters.ignored_setpoints += 1
+            return None
+        self._newest_setpoint_usec = cmd.time_usec
         last = self._last_setpoint_s
         if last is None or now_s - last > 1.0 / STREAM_MIN_HZ:
             self._stream_start_s = now_s  # a new stream begins

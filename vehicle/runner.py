@@ -141,16 +141,27 @@ class VehicleProcess:
         return heartbeat(MAV.MAV_TYPE_QUADROTOR, MAV.MAV_AUTOPILOT_PX4, ap.base_mode(), ap.custom_mode(), ap.system_status())
 
     def _sys_status(self):
-        """Link health: errors_comm = undecodable datagrams; errors_count1..4 = rejected setpoints,
-        rejected commands, lockstep retransmits, ignored setpoints (valid, but not armed in OFFBOARD)."""
+        """Link health: errors_comm = undecodable, unsigned or foreign datagrams (from an address other
+        than the peer's); errors_count1..4 = rejected setpoints, rejected commands, lockstep retransmits,
+        ignored setpoints (valid, but not armed in OFFBOARD, or older than one already applied)."""
         c = self.autopilot.counters
         sensors = MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL | MAV.MAV_SYS_STATUS_SENSOR_3D_MAG
-        drops = self.offboard.parser.stats.bad_datagrams + (self.gcs.parser.stats.bad_datagrams if self.gcs else 0)
+        drops = sum(ep.parser.stats.bad_datagrams + ep.foreign_datagrams for ep in (self.offboard, self.gcs) if ep)
         return MAV.MAVLink_sys_status_message(
             sensors, sensors, sensors, 0, 12600, -1, -1, 0, min(drops, 65535),
             min(c.rejected_setpoints, 65535), min(c.rejected_commands, 65535), min(c.retransmits, 65535),
             min(c.ignored_setpoints, 65535),
         )  # fmt: skip
+
+    def counters(self) -> dict[str, int]:
+        c, eps = self.autopilot.counters, [ep for ep in (self.offboard, self.gcs) if ep]
+        return {
+            "bad_datagrams": sum(ep.parser.stats.bad_datagrams for ep in eps),
+            "foreign_datagrams": sum(ep.foreign_datagrams for ep in eps),
+            "signing_rejected": sum(ep.parser.stats.signing_rejected for ep in eps),
+            "rejected_setpoints": c.rejected_setpoints, "rejected_commands": c.rejected_commands,
+            "ignored_setpoints": c.ignored_setpoints, "retransmits": c.retransmits, "handler_errors": self.handler_errors,
+        }  # fmt: skip
 
     def broadcast(self, *msgs) -> None:
         self.offboard.send(*msgs)
@@ -194,6 +205,11 @@ class VehicleProcess:
             self._handle(self.gcs.receive(0.0), now, "gcs")
         if self.health:
             self.health.poll(self._heartbeat, now)
+        for ep in (self.offboard, self.gcs):
+            while ep is not None and ep.parser.stats.to_announce:  # signing rejects, once per source
+                text = ep.parser.stats.to_announce.pop(0)
+                log.warning("%s (on %s)", text, ep.url)
+                self.broadcast(statustext(text, MAV.MAV_SEVERITY_WARNING))
 
     def _handle(self, msgs, now: float, link: str = "offboard"):
         """Dispatch received messages; returns the newest accepted setpoint (or None)."""
@@ -298,7 +314,8 @@ class VehicleProcess:
     def run(self) -> int:
         signal.signal(signal.SIGTERM, self._on_signal)
         mode = "lockstep" if self.opts.lockstep else "realtime"
-        log.info("vehicle up (%s): offboard %s, gcs %s, %s%s", mode, self.opts.offboard_url, self.opts.gcs_url or "none",
+        log.info("vehicle up (%s): offboard %s (from %s), gcs %s, %s%s", mode, self.opts.offboard_url,
+                 self.offboard.local_address, self.opts.gcs_url or "none",
                  f"{self.duration_s:g} s" if self.steps_total else "until stopped",
                  ", signing on" if self.opts.signing_key else "")
         self.broadcast(self._heartbeat())
@@ -319,6 +336,7 @@ class VehicleProcess:
             log.info("interrupted")
         finally:
             self.broadcast(self._heartbeat(), statustext(SIM_COMPLETE))
+            log.info("link counters: %s", ", ".join(f"{k} {v}" for k, v in self.counters().items()))
             self._write()
         return 0
 
@@ -372,9 +390,14 @@ class VehicleProcess:
                 sent_at = time.monotonic()
                 continue
             if self.autopilot.failsafe:
+                # fly it at the wall-clock pace, still streaming samples: a restarted controller answers
+                # them, and once its setpoints have streamed long enough it may ask for OFFBOARD again
                 ahead = False
                 self._failsafe_step()
-                time.sleep(self.dt_s)  # fly the failsafe at the wall-clock pace
+                t_usec, gyro, sample = m.time_usec, self._gyro, self._sample
+                self.offboard.write(sample)
+                sent_at = time.monotonic()
+                time.sleep(self.dt_s)
                 self._handle(self.offboard.receive(0.0), time.monotonic())
                 self._service(time.monotonic())
                 continue
@@ -438,6 +461,7 @@ class VehicleProcess:
             "ignored_setpoints": c.ignored_setpoints,
             "deadline_misses": self.deadline_misses if not self.opts.lockstep else 0,
             "deadline_miss_steps": self.miss_steps[:50],
+            "vehicle": self.counters(),
         }
         mode = "lockstep" if self.opts.lockstep else "realtime"
         run = metrics.truth_metrics(data, self.params, mode, self.flight_wall_s, link)

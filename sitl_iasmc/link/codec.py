@@ -6,6 +6,7 @@ sample decoded here equals `wire.imu(sample)` bit for bit (a test checks it).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 
@@ -95,16 +96,37 @@ def _i16(v: float) -> int:
     return max(-32768, min(32767, int(round(v))))
 
 
+ANNOUNCED_SOURCES_MAX = 16  # STATUSTEXTs about signing rejects: one per source, this many sources at most
+
+
 @dataclass
 class ParseStats:
     datagrams: int = 0
     messages: int = 0
     bad_datagrams: int = 0  # undecodable bytes, bad CRC, missing / wrong / replayed signature
     errors: list[str] = field(default_factory=list)  # the last few reasons, for logs
+    # signing rejects by claimed source (sysid, compid) and reason: unsigned | wrong key | replayed
+    signing_rejects: dict[tuple[int, int], dict[str, int]] = field(default_factory=dict)
+    to_announce: list[str] = field(default_factory=list)  # one line per new source, taken by the process
 
     def note(self, reason: str) -> None:
         self.bad_datagrams += 1
         self.errors = (self.errors + [reason])[-10:]
+
+    def note_signing(self, source: tuple[int, int], reason: str) -> None:
+        per = self.signing_rejects.get(source)
+        if per is None:
+            n = len(self.signing_rejects)
+            per = self.signing_rejects[source] = {}
+            if n < ANNOUNCED_SOURCES_MAX:
+                self.to_announce.append(f"Signing: rejected {reason} msg from {source[0]}:{source[1]}")
+            elif n == ANNOUNCED_SOURCES_MAX:
+                self.to_announce.append("Signing: more sources rejected, counted only")
+        per[reason] = per.get(reason, 0) + 1
+
+    @property
+    def signing_rejected(self) -> int:
+        return sum(sum(v.values()) for v in self.signing_rejects.values())
 
 
 class DatagramParser:
@@ -114,10 +136,11 @@ class DatagramParser:
     into the next; bad bytes are counted, never raised.
     """
 
-    def __init__(self, mav):
+    def __init__(self, mav, signing_key: bytes | None = None):
         self.mav = mav
         self.mav.robust_parsing = True
         self.stats = ParseStats()
+        self._key = signing_key
 
     def parse(self, data: bytes) -> list:
         mav = self.mav
@@ -134,10 +157,24 @@ class DatagramParser:
         good = []
         for m in msgs:
             if m.get_type() == "BAD_DATA":
-                self.stats.note(f"bad data: {getattr(m, 'reason', '')}")
+                reason = getattr(m, "reason", "")
+                self.stats.note(f"bad data: {reason}")
+                if reason == "Invalid signature" and self._key is not None:
+                    self._classify(bytes(m.data))
             else:
                 good.append(m)
         if mav.buf_len() > 0:
             self.stats.note(f"{mav.buf_len()} trailing bytes")
         self.stats.messages += len(good)
         return good
+
+    def _classify(self, frame: bytes) -> None:
+        """Why a frame failed the signature check: none, another key, or ours on an old timestamp."""
+        if len(frame) < 12 or frame[0] != MAV.PROTOCOL_MARKER_V2:
+            return
+        source = (frame[5], frame[6])
+        if not frame[2] & MAV.MAVLINK_IFLAG_SIGNED:
+            self.stats.note_signing(source, "unsigned")
+            return
+        ours = hashlib.sha256(self._key + frame[:-6]).digest()[:6] == frame[-6:]
+        self.stats.note_signing(source, "replayed" if ours else "wrong-key")

@@ -3,11 +3,21 @@
 pymavlink's mavutil is the transport and nothing more: we send packed frames (several per datagram when
 they belong together) and parse each received datagram whole with `DatagramParser`, never relying on
 `recv_match` timeouts for simulation time.
+
+Who may talk to a UDP endpoint (pymavlink would answer every address that ever sent it a byte):
+- `udpout:` takes datagrams only from the address it sends to (a peer listening there answers from
+  it); anything else is a foreign datagram: counted, dropped, never parsed.
+- `udpin:` answers the senders of datagrams that decoded to MAVLink; bytes that do not decode never
+  make an address a peer. With `single_peer` (the controller's link to its autopilot) one address is
+  the peer; another takes over only after the peer has been silent for PEER_SILENT_S (a rebooted
+  vehicle on a new port), and until then its datagrams are foreign.
+Without signing, a sender that forges the peer's address can still be heard; signing is the defence.
 """
 
 from __future__ import annotations
 
 import select
+import socket
 import time
 
 from sitl_iasmc.link import signing
@@ -23,6 +33,10 @@ class Packet:
 
     def __init__(self, msgs: tuple, data: bytes):
         self.msgs, self.data, self.sent = msgs, data, False
+
+
+PEER_SILENT_S = 1.0
+CLIENT_EXPIRY_S = 10.0  # a multi-peer udpin: stop answering an address silent this long (one stays)
 
 
 class EndpointError(RuntimeError):
@@ -45,7 +59,8 @@ def check_url(url: str) -> None:
 
 
 class Endpoint:
-    def __init__(self, url: str, sysid: int, compid: int, signing_key: bytes | None = None, link_id: int = 0):
+    def __init__(self, url: str, sysid: int, compid: int, signing_key: bytes | None = None, link_id: int = 0,
+                 single_peer: bool = False):
         self.url = url
         self.stream = url.startswith("tcp")  # a byte stream: keep the parser's state across reads
         check_url(url)
@@ -57,8 +72,31 @@ class Endpoint:
         self.signed = signing_key is not None
         if signing_key is not None:
             signing.enable(self.conn, signing_key, link_id)
-        self.parser = DatagramParser(self.mav)
+        self.parser = DatagramParser(self.mav, signing_key)
         self.sent_datagrams = 0
+        self.foreign_datagrams = 0
+        conn = self.conn
+        self.udp = isinstance(conn, mavutil.mavudp) and not conn.broadcast
+        self.server = self.udp and conn.udp_server
+        self.single_peer = single_peer
+        self._clients: dict[tuple, float] = {}  # udpin: address -> when it last sent MAVLink
+        self._expected: tuple | None = None  # udpout: the resolved address we send to
+
+    @property
+    def local_address(self) -> str:
+        """host:port this endpoint's socket is bound to (udpout: the ephemeral port peers answer to)."""
+        try:
+            host, port = (self.conn.port.getsockname() if self.udp else ("?", 0))[:2]
+        except OSError:
+            return "?"
+        return f"{host}:{port}"
+
+    @property
+    def peer(self) -> tuple | None:
+        """The address answered (udpin) or sent to (udpout), if known."""
+        if self.server:
+            return max(self._clients, key=self._clients.get) if self._clients else None
+        return self._expected
 
     def fileno(self) -> int:
         return self.conn.fd  # mavutil keeps it current (a tcpin: server swaps in the accepted socket)
@@ -112,6 +150,13 @@ class Endpoint:
             return []
         msgs = []
         while True:
+            if self.udp:
+                if not self._receive_datagram(msgs):
+                    break
+                fd = self.fileno()
+                if not select.select([fd], [], [], 0.0)[0]:
+                    break
+                continue
             try:
                 data = self.conn.recv(65536) if self.stream else self.conn.recv()
             except OSError:
@@ -130,11 +175,58 @@ class Endpoint:
                 break
         return msgs
 
+    def _receive_datagram(self, msgs: list) -> bool:
+        """One UDP datagram, filtered by who sent it (module docstring); False when none is waiting."""
+        conn = self.conn
+        try:
+            data, addr = conn.port.recvfrom(65536)
+        except OSError:  # nothing waiting, or an ICMP "port unreachable" from our last send
+            return False
+        if not self.server:
+            if self._expected is None:
+                self._expected = _resolve(conn.destination_addr)
+            if self._expected is not None and addr != self._expected:
+                self.foreign_datagrams += 1
+                return True
+            msgs += self.parser.parse(data)
+            return True
+        got = self.parser.parse(data)
+        if not got:
+            return True  # undecodable (counted by the parser): never a peer
+        now = time.monotonic()
+        clients = self._clients
+        if addr not in clients:
+            if self.single_peer and clients:
+                peer, heard = max(clients.items(), key=lambda kv: kv[1])
+                if now - heard < PEER_SILENT_S:
+                    self.foreign_datagrams += 1
+                    return True
+                clients.clear()  # the peer went silent: the newcomer takes over
+            clients[addr] = now
+            self._expire(now)
+            conn.clients = set(clients)
+        else:
+            clients[addr] = now
+        msgs += got
+        return True
+
+    def _expire(self, now: float) -> None:
+        stale = [a for a, t in self._clients.items() if now - t > CLIENT_EXPIRY_S]
+        for a in stale[: len(self._clients) - 1]:
+            del self._clients[a]
+
     def close(self) -> None:
         try:
             self.conn.close()
         except OSError:
             pass
+
+
+def _resolve(addr: tuple) -> tuple | None:
+    try:
+        return (socket.gethostbyname(addr[0]), int(addr[1]))
+    except OSError:
+        return None  # not resolvable yet (a container still starting): try on the next datagram
 
 
 def heartbeat(mav_type: int, autopilot: int, base_mode: int = 0, custom_mode: int = 0, status: int = MAV.MAV_STATE_ACTIVE):
