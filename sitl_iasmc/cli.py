@@ -146,6 +146,27 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/run-SCENARIO)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--signing-key", metavar="FILE", help="sign the link between the processes with this 32-byte key")
+    run.add_argument("--faults", metavar="SPEC", help="put a fault relay between vehicle and controller, e.g. "
+                     "loss=0.2,dup=0.01,reorder=0.01,delay_ms=10,jitter_ms=5,seed=1 (see sitl-iasmc faults --help)")
+
+    flt = sub.add_parser("faults", help="a UDP relay with seeded loss, delay, jitter, duplication, reordering, corruption",
+                         description="A real UDP relay between two MAVLink endpoints (e.g. vehicle -> relay -> controller) "
+                                     "that damages datagrams on purpose, each direction on its own seeded random stream. "
+                                     "The flags apply both ways; --spec can set one direction with fwd.KEY (listen -> "
+                                     "forward side) or back.KEY.",
+                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    flt.add_argument("--listen", required=True, metavar="URL", help="udpin:HOST:PORT the first side sends to (e.g. the vehicle's --offboard)")
+    flt.add_argument("--forward", required=True, metavar="URL", help="udpout:HOST:PORT of the other side (e.g. the controller's --connect)")
+    flt.add_argument("--loss", type=float, default=0.0, metavar="P", help="probability a datagram is lost")
+    flt.add_argument("--delay-ms", type=float, default=0.0, metavar="D", help="one-way delay")
+    flt.add_argument("--jitter-ms", type=float, default=0.0, metavar="J", help="plus uniform -J..+J ms (may reorder)")
+    flt.add_argument("--dup", type=float, default=0.0, metavar="P", help="probability a datagram is sent twice")
+    flt.add_argument("--reorder", type=float, default=0.0, metavar="P", help="probability a datagram is sent after the next one")
+    flt.add_argument("--corrupt", type=float, default=0.0, metavar="P", help="probability one byte of a datagram is changed")
+    flt.add_argument("--seed", type=int, default=0, metavar="N", help="random seed")
+    flt.add_argument("--spec", metavar="SPEC", default="", help="KEY=VALUE,... over the flags, e.g. fwd.loss=0.3,back.delay_ms=5")
+    flt.add_argument("--stats", metavar="FILE", help="write what the relay did (JSON) here when it stops")
+    flt.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (0: until stopped)")
 
     prb = sub.add_parser("probe", help="health check: ask a process's --health port for its heartbeat",
                          description="Send a HEARTBEAT to a process's health port and wait for its own. Exit 0: it "
@@ -189,6 +210,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_param(args)
         if args.command == "probe":
             return cmd_probe(args)
+        if args.command == "faults":
+            return cmd_faults(args)
     except (ParamError, LinkSetupError) as exc:
         print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -355,6 +378,33 @@ def cmd_gcs(args: argparse.Namespace) -> int:
     return status
 
 
+def fault_plan(spec: str, flags: dict | None = None):
+    """The FaultPlan from flags (both directions) with a spec string over them; ParamError if bad."""
+    from sitl_iasmc.link.faults import FaultSpecError, parse_plan
+
+    base = ",".join(f"{k}={v}" for k, v in (flags or {}).items())
+    try:
+        return parse_plan(spec, parse_plan(base))
+    except FaultSpecError as exc:
+        raise ParamError(str(exc)) from None
+
+
+def cmd_faults(args: argparse.Namespace) -> int:
+    from sitl_iasmc.link.relay import Relay, RelayError
+
+    _logging(False)
+    flags = {"loss": args.loss, "delay_ms": args.delay_ms, "jitter_ms": args.jitter_ms, "dup": args.dup,
+             "reorder": args.reorder, "corrupt": args.corrupt, "seed": args.seed}  # fmt: skip
+    plan = fault_plan(args.spec, flags)
+    if args.duration < 0:
+        raise ParamError(f"--duration must be >= 0 (got {args.duration})")
+    try:
+        relay = Relay(args.listen, args.forward, plan, Path(args.stats) if args.stats else None)
+    except RelayError as exc:
+        raise LinkSetupError(str(exc)) from None
+    return relay.run(args.duration)
+
+
 def cmd_probe(args: argparse.Namespace) -> int:
     from sitl_iasmc.link.endpoint import EndpointError
     from sitl_iasmc.link.health import probe
@@ -433,6 +483,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     seeds = list(range(params.scenario.seed, params.scenario.seed + max(1, args.seeds)))
     out = out_dir(args.out or Path("out") / f"run-{params.scenario.name}")
     mode = "realtime" if args.realtime else "lockstep"
+    plan = fault_plan(args.faults) if args.faults else None  # refuse a bad spec before any process starts
     console = _console()
     runs, records = [], {}
     for seed in seeds:
@@ -442,10 +493,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             if args.signing_key:
                 _key(args.signing_key)  # refuse a bad key here, before any process starts
                 common += ["--signing-key", args.signing_key]
-            console.print(f"flying {controller} seed {seed} ({mode}, two processes) ...")
+            console.print(f"flying {controller} seed {seed} ({mode}, two processes"
+                          + (f", fault relay: {plan.describe()}" if plan else "") + ") ...")
             try:
                 fly_two_processes(common, controller, flight_dir, args.realtime, timeout_s=60 + 20 * params.scenario.duration_s,
-                                  output=args.output)
+                                  output=args.output, faults=args.faults)
             except RunError as exc:
                 print(f"sitl-iasmc run: {exc}", file=sys.stderr)
                 return 1
@@ -460,7 +512,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         console.print(claims_table(claims.check(runs, params)))
     link = runs[0].get("link", {})
     console.print(f"link: turnaround p50 {link.get('turnaround_us_p50', float('nan')):.0f} us, "
-                  f"p99 {link.get('turnaround_us_p99', float('nan')):.0f} us, retransmits {link.get('retransmits')}")
+                  f"p99 {link.get('turnaround_us_p99', float('nan')):.0f} us, retransmits {link.get('retransmits')}"
+                  + (f", deadline misses {link.get('deadline_misses')}" if args.realtime else ""))
+    if "faults" in link:
+        f = link["faults"]
+        console.print("fault relay: " + "; ".join(
+            f"{d} {f[d]['received']} in, {f[d]['dropped']} lost, {f[d]['duplicated']} dup, {f[d]['reordered']} reordered, "
+            f"{f[d]['corrupted']} corrupted" for d in ("fwd", "back")))  # fmt: skip
     console.print(f"metrics: {out / 'metrics.json'}" + (f"   figures: {len(figures)} PNGs in {out}" if figures else ""))
     return 0
 

@@ -68,11 +68,14 @@ def stop_all(children: list[Child], grace_s: float = 5.0) -> None:
 
 
 def fly_two_processes(common: list[str], controller: str, out: Path, realtime: bool, timeout_s: float,
-                      output: str = "motors", with_gcs: bool = True) -> None:
+                      output: str = "motors", with_gcs: bool = True, faults: str | None = None) -> None:
     """Run one flight: controller and vehicle processes (and the ground station recording flight.tlog,
-    unless with_gcs is False); raises RunError if one fails."""
+    unless with_gcs is False; and a fault relay between them, writing faults.json, given a fault
+    spec); raises RunError if one fails."""
     out.mkdir(parents=True, exist_ok=True)
     port, gcs_port = free_udp_port(), free_udp_port()
+    vehicle_port = port
+    (out / "faults.json").unlink(missing_ok=True)  # a previous flight's
     gcs_url = f"udpout:127.0.0.1:{gcs_port}" if with_gcs else "none"
     key = common[common.index("--signing-key") + 1] if "--signing-key" in common else None
     children = []
@@ -81,7 +84,11 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
                                        str(out / "flight.tlog")] + (["--signing-key", key] if key else []), out))  # fmt: skip
     ctl = _spawn("controller", ["controller", *common, "--connect", f"udpin:127.0.0.1:{port}", "--gcs", gcs_url,
                                 "--controller", controller, "--output", output, "--out", str(out)], out)  # fmt: skip
-    veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", gcs_url,
+    if faults:
+        vehicle_port = free_udp_port()
+        children.append(_spawn("faults", ["faults", "--listen", f"udpin:127.0.0.1:{vehicle_port}", "--forward",
+                                          f"udpout:127.0.0.1:{port}", "--spec", faults, "--stats", str(out / "faults.json")], out))  # fmt: skip
+    veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{vehicle_port}", "--gcs", gcs_url,
                              "--output", "motors" if output == "attitude-target" else output,
                              "--out", str(out), "--realtime" if realtime else "--lockstep"], out)  # fmt: skip
     children = [ctl, veh, *children]
@@ -138,6 +145,8 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, out
         link["timesync_rtt_us_p50"] = float(np.percentile(rtt, 50))
     if ctl_counters is not None:
         link["controller"] = ctl_counters
+    if (out / "faults.json").exists():
+        link["faults"] = json.loads((out / "faults.json").read_text())
     run["link"] = link
     run["processes"] = {"vehicle": vmetrics.get("process")}
     if ctl_process is not None:

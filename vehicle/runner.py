@@ -47,7 +47,8 @@ log = logging.getLogger("vehicle")
 
 SIM_COMPLETE = "SIM COMPLETE"
 PREFLIGHT_REPEAT_S = 0.02
-LOCKSTEP_RESEND_S = 0.02
+LOCKSTEP_RESEND_S = 0.02  # the first resend timeout; then 3 x the round trip (EWMA) + 1 ms, within the bounds
+LOCKSTEP_RESEND_BOUNDS_S = (0.002, 0.2)
 DESCENT_RATE_M_S = 1.0
 SPIN_S = 0.002  # poll this long before blocking while the answer is due (see Endpoint.receive)
 
@@ -374,6 +375,10 @@ class VehicleProcess:
             self.offboard.write(sample)
         sent_at = time.monotonic()
         ahead = False
+        resent = False
+        rtt_s = LOCKSTEP_RESEND_S / 3  # EWMA of answered-first-time round trips
+        resend_s = LOCKSTEP_RESEND_S
+        lo, hi = LOCKSTEP_RESEND_BOUNDS_S
         while not self._done() or ahead:
             if speculate and not ahead and cmd is None and not self.autopilot.failsafe:
                 self._advance()
@@ -388,6 +393,7 @@ class VehicleProcess:
                     break
                 self.offboard.write(sample)
                 sent_at = time.monotonic()
+                resent = False
                 continue
             if self.autopilot.failsafe:
                 # fly it at the wall-clock pace, still streaming samples: a restarted controller answers
@@ -401,15 +407,18 @@ class VehicleProcess:
                 self._handle(self.offboard.receive(0.0), time.monotonic())
                 self._service(time.monotonic())
                 continue
-            msgs = self.offboard.receive(LOCKSTEP_RESEND_S, spin_s=SPIN_S)
+            msgs = self.offboard.receive(max(0.0, sent_at + resend_s - time.monotonic()), spin_s=SPIN_S)
             now = time.monotonic()
             got = self._handle(msgs, now)
             if got is not None and got.time_usec == t_usec:
                 cmd = got
-            elif now - sent_at >= LOCKSTEP_RESEND_S:
+                if not resent:  # a lossy link's resend waits track the link's own round trip
+                    rtt_s = 0.9 * rtt_s + 0.1 * (now - sent_at)
+                    resend_s = min(hi, max(lo, 3.0 * rtt_s + 0.001))
+            elif now - sent_at >= resend_s:
                 self.offboard.write(sample)
                 self.autopilot.counters.retransmits += 1
-                sent_at = now
+                sent_at, resent = now, True
             self._service(now)
 
     def _realtime(self) -> None:
