@@ -23,13 +23,25 @@ class ReportError(ValueError):
     pass
 
 
+def _add(flights: list[dict[int, tuple]], t: int, row: tuple) -> None:
+    """Rows arrive in time order; a jump back to 0 (or by more than half a second, not a late
+    datagram) is the next flight."""
+    current = flights[-1]
+    last = next(reversed(current)) if current else None
+    if last is not None and t < last and (t == 0 or last - t > 500_000):
+        flights.append(current := {})
+    current[t] = row
+
+
 def record_from_tlog(path: str | Path) -> FlightRecord:
     path = Path(path)
     if not path.is_file():
         raise ReportError(f"{path}: no such file")
     log = mavutil.mavlink_connection(str(path), dialect="common", robust_parsing=True)
-    vehicle: dict[int, tuple] = {}
-    controller: dict[int, tuple] = {}
+    # one dict per flight and side: a tlog appended to by several flights (the ground station opens it
+    # for appending) holds several; each side's sample time going back starts its next flight
+    vehicle: list[dict[int, tuple]] = [{}]
+    controller: list[dict[int, tuple]] = [{}]
     meta: dict[str, str] = {}
     while True:
         m = log.recv_match(type=["DEBUG_FLOAT_ARRAY", "STATUSTEXT"])
@@ -38,14 +50,18 @@ def record_from_tlog(path: str | Path) -> FlightRecord:
         if m.get_type() == "STATUSTEXT":
             meta.update(telemetry.parse_scenario_text(m.text))
         elif m.name == telemetry.VEHICLE_NAME and m.array_id == telemetry.VEHICLE_ID:
-            vehicle[m.time_usec] = telemetry.vehicle_row(m)
+            _add(vehicle, m.time_usec, telemetry.vehicle_row(m))
         elif m.name == telemetry.CONTROLLER_NAME and m.array_id == telemetry.CONTROLLER_ID:
-            controller[m.time_usec] = telemetry.controller_row(m)
+            _add(controller, m.time_usec, telemetry.controller_row(m))
+    flights = max(len(vehicle), len(controller))
+    vehicle, controller = vehicle[-1], controller[-1]  # the last flight (its scenario text came last, too)
     common = sorted(set(vehicle) & set(controller))
     if not common:
         raise ReportError(f"{path}: no flight in it (no vehicle and controller telemetry at the same sample times)")
     t = np.array(common) * 1e-6
     dt = float(meta.get("dt", np.median(np.diff(t)) if len(t) > 1 else 0.005))
+    if flights > 1:
+        print(f"report: {path} holds {flights} flights; this is the last one")
     return FlightRecord.from_parts(
         columns([vehicle[k] for k in common], VEHICLE_COLUMNS),
         columns([controller[k] for k in common], CONTROLLER_COLUMNS),

@@ -8,6 +8,7 @@ stops every child and says so.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from sitl_iasmc import metrics
+from sitl_iasmc.link.health import HEALTH_ENV
 from sitl_iasmc.procutil import die_with_parent
 from sitl_iasmc.record import FlightRecord
 
@@ -49,7 +51,10 @@ class Child:
 def _spawn(name: str, args: list[str], out: Path) -> Child:
     log_path = out / f"{name}.log"
     fh = open(log_path, "w")  # noqa: SIM115 - closed with the process
-    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=fh, stderr=subprocess.STDOUT,
+    # one health port per container (link/health.py): run's own children must not all bind it; the
+    # vehicle alone answers there (fly_two_processes), so a probe of `run` sees the vehicle's heartbeat
+    env = {k: v for k, v in os.environ.items() if k != HEALTH_ENV}
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=fh, stderr=subprocess.STDOUT, env=env,
                             stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)  # fmt: skip
     return Child(name, proc, log_path)
 
@@ -90,7 +95,8 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
                                           f"udpout:127.0.0.1:{port}", "--spec", faults, "--stats", str(out / "faults.json")], out))  # fmt: skip
     veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{vehicle_port}", "--gcs", gcs_url,
                              "--output", "motors" if output == "attitude-target" else output,
-                             "--out", str(out), "--realtime" if realtime else "--lockstep"], out)  # fmt: skip
+                             "--out", str(out), "--realtime" if realtime else "--lockstep",
+                             "--health", os.environ.get(HEALTH_ENV) or "none"], out)  # fmt: skip
     children = [ctl, veh, *children]
     try:
         deadline = time.monotonic() + timeout_s

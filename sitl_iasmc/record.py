@@ -99,11 +99,21 @@ class FlightRecord:
 
     @classmethod
     def from_parts(cls, vehicle_data: dict[str, np.ndarray], controller_data: dict[str, np.ndarray], **meta: Any) -> "FlightRecord":
-        """Join the two sides' columns on their common control steps."""
-        n = min(len(vehicle_data["t_s"]), len(controller_data["t_s"]))
-        if not np.array_equal(vehicle_data["t_s"][:n], controller_data["t_s"][:n]):
+        """Join the two sides' columns on the vehicle's control steps.
+
+        Lockstep and in-process, the controller answered every step: its rows are the vehicle's, one for
+        one. In real time over a lossy link some samples never reached it; at those steps the rotors held
+        its previous command, and so does the record (its previous row). Steps after the controller's
+        last row are dropped (the vehicle flew on alone: a failsafe, or the end)."""
+        vt, ct = vehicle_data["t_s"], controller_data["t_s"]
+        if len(ct) == 0:
+            raise ValueError("the controller recorded no control steps")
+        n = int(np.searchsorted(vt, ct[-1], side="right"))
+        idx = np.clip(np.searchsorted(ct, vt[:n], side="right") - 1, 0, None)
+        if not np.isin(ct[ct <= vt[n - 1]], vt).all():  # (it may have answered a last sample never flown)
             raise ValueError("vehicle and controller records do not share their control steps")
-        data = {k: v[:n] for k, v in {**controller_data, **vehicle_data}.items()}
+        ctl = {k: v[idx] for k, v in controller_data.items()}
+        data = {**ctl, **{k: v[:n] for k, v in vehicle_data.items()}}
         return cls(data=data, **meta)
 
     def __getattr__(self, name: str) -> np.ndarray:
