@@ -160,10 +160,10 @@ class ControllerProcess:
 
     def _sys_status(self):
         """The controller's link health, to the ground station, like the vehicle's: errors_comm =
-        undecodable, unsigned or foreign datagrams; errors_count1..4 = rejected samples (NaN, inf, out
+        undecodable, unsigned or foreign datagrams and unknown message ids; errors_count1..4 = rejected samples (NaN, inf, out
         of range), handler errors, stale samples (duplicates, reordered), repeated samples answered."""
         stats = self.ep.parser.stats
-        c = [stats.bad_datagrams + self.ep.foreign_datagrams, self.rejected_samples, self.bad_messages,
+        c = [stats.bad_datagrams + stats.unknown_messages + self.ep.foreign_datagrams, self.rejected_samples, self.bad_messages,
              self.stale_samples, self.repeats_answered]  # fmt: skip
         return MAV.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, *(min(v, 65535) for v in c))
 
@@ -171,6 +171,8 @@ class ControllerProcess:
         stats = self.ep.parser.stats
         return {
             "bad_datagrams": stats.bad_datagrams, "foreign_datagrams": self.ep.foreign_datagrams,
+            "unknown_messages": stats.unknown_messages, "not_for_us": self.param_server.not_for_us,
+            "rejected_params": self.param_server.rejected_sets,
             "signing_rejected": stats.signing_rejected, "rejected_samples": self.rejected_samples,
             "handler_errors": self.bad_messages, "stale_samples": self.stale_samples,
             "repeated_samples": self.repeats_answered, "resets": self.resets,

@@ -34,6 +34,7 @@ class Counters:
     rejected_setpoints: int = 0  # NaN / inf / out of range
     ignored_setpoints: int = 0  # valid, but not armed + OFFBOARD, not addressed to us, or stale
     rejected_commands: int = 0  # COMMAND_LONG denied or unsupported
+    not_for_us: int = 0  # COMMAND_LONG for another system or component: not answered
     malformed_datagrams: int = 0
     retransmits: int = 0
 
@@ -127,6 +128,7 @@ class Autopilot:
         """COMMAND_LONG -> [COMMAND_ACK, (STATUSTEXT), (requested message)]; `link` names where it came
         from (SET_MESSAGE_INTERVAL changes that link's rates)."""
         if msg.target_system not in (VEHICLE_SYSID, 0) or msg.target_component not in (VEHICLE_COMPID, 0):
+            self.counters.not_for_us += 1
             return []  # for someone else: a real autopilot stays silent
         cmd = msg.command
         out: list = []

@@ -143,11 +143,12 @@ class VehicleProcess:
 
     def _sys_status(self):
         """Link health: errors_comm = undecodable, unsigned or foreign datagrams (from an address other
-        than the peer's); errors_count1..4 = rejected setpoints, rejected commands, lockstep retransmits,
+        than the peer's) and frames of unknown message ids; errors_count1..4 = rejected setpoints, rejected commands, lockstep retransmits,
         ignored setpoints (valid, but not armed in OFFBOARD, or older than one already applied)."""
         c = self.autopilot.counters
         sensors = MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL | MAV.MAV_SYS_STATUS_SENSOR_3D_MAG
-        drops = sum(ep.parser.stats.bad_datagrams + ep.foreign_datagrams for ep in (self.offboard, self.gcs) if ep)
+        drops = sum(ep.parser.stats.bad_datagrams + ep.parser.stats.unknown_messages + ep.foreign_datagrams
+                    for ep in (self.offboard, self.gcs) if ep)  # fmt: skip
         return MAV.MAVLink_sys_status_message(
             sensors, sensors, sensors, 0, 12600, -1, -1, 0, min(drops, 65535),
             min(c.rejected_setpoints, 65535), min(c.rejected_commands, 65535), min(c.retransmits, 65535),
@@ -159,9 +160,11 @@ class VehicleProcess:
         return {
             "bad_datagrams": sum(ep.parser.stats.bad_datagrams for ep in eps),
             "foreign_datagrams": sum(ep.foreign_datagrams for ep in eps),
+            "unknown_messages": sum(ep.parser.stats.unknown_messages for ep in eps),
             "signing_rejected": sum(ep.parser.stats.signing_rejected for ep in eps),
             "rejected_setpoints": c.rejected_setpoints, "rejected_commands": c.rejected_commands,
             "ignored_setpoints": c.ignored_setpoints, "retransmits": c.retransmits, "handler_errors": self.handler_errors,
+            "not_for_us": c.not_for_us + self.param_server.not_for_us, "rejected_params": self.param_server.rejected_sets,
         }  # fmt: skip
 
     def broadcast(self, *msgs) -> None:

@@ -104,6 +104,7 @@ class ParseStats:
     datagrams: int = 0
     messages: int = 0
     bad_datagrams: int = 0  # undecodable bytes, bad CRC, missing / wrong / replayed signature
+    unknown_messages: int = 0  # well-formed frames with a message id the common dialect lacks: dropped
     errors: list[str] = field(default_factory=list)  # the last few reasons, for logs
     # signing rejects by claimed source (sysid, compid) and reason: unsigned | wrong key | replayed
     signing_rejects: dict[tuple[int, int], dict[str, int]] = field(default_factory=dict)
@@ -161,6 +162,8 @@ class DatagramParser:
                 self.stats.note(f"bad data: {reason}")
                 if reason == "Invalid signature" and self._key is not None:
                     self._classify(bytes(m.data))
+            elif isinstance(m, MAV.MAVLink_unknown):
+                self.stats.unknown_messages += 1
             else:
                 good.append(m)
         if mav.buf_len() > 0:

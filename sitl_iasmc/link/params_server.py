@@ -60,6 +60,7 @@ class ParamServer:
             raise ValueError("duplicate parameter names")
         self.sysid, self.compid = sysid, compid
         self.rejected_sets = 0
+        self.not_for_us = 0  # parameter messages addressed to another component (normal on a shared link)
 
     def _value(self, p: Param):
         return MAV.MAVLink_param_value_message(p.name.encode(), float(p.get()), REAL32, len(self.params), self.params.index(p))
@@ -69,7 +70,10 @@ class ParamServer:
 
     def handle(self, msg) -> list:
         kind = msg.get_type()
-        if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") or not self._for_us(msg):
+        if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            return []
+        if not self._for_us(msg):
+            self.not_for_us += 1
             return []
         if kind == "PARAM_REQUEST_LIST":
             return [self._value(p) for p in self.params]
