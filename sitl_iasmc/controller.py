@@ -249,6 +249,7 @@ class ControllerProcess:
         if not self.streams_requested:
             dt_us = int(round(self.params.scenario.control_dt_s * 1e6))
             att_us = int(round(1e6 / self.params.sensors.attitude_rate_hz))
+            log.info("requesting streams: HIGHRES_IMU every %d us, ATTITUDE every %d us", dt_us, att_us)
             self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_HIGHRES_IMU, dt_us, retry=True)
             self._command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, att_us, retry=True)
             self.streams_requested = True

@@ -1,0 +1,110 @@
+"""Crash and restart (issue 6, item 4): a SIGKILLed controller, its restart, a restarted vehicle behind
+an unchanged address. (A SIGKILLed ground station's tlog: tests/groundstation/test_station.py.)"""
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from sitl_iasmc.frames import quat_to_euler
+from sitl_iasmc.link.mavlink import MAV, PX4_MAIN_MODE_OFFBOARD, px4_main_mode
+from sitl_iasmc.orchestra import free_udp_port
+from tests.integration.peers import Peer, processes
+
+pytestmark = pytest.mark.timeout(240)
+
+K_INIT = (0.2, 0.2, 0.3)  # iasmc.k_init of paper-attitude
+
+
+def _offboard_active(m) -> bool:
+    return (m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+            and px4_main_mode(m.custom_mode) == PX4_MAIN_MODE_OFFBOARD and m.system_status == MAV.MAV_STATE_ACTIVE)  # fmt: skip
+
+
+def _iasmc_rows(gcs: Peer) -> list:
+    return [m for m in gcs.of("DEBUG_FLOAT_ARRAY") if m.name == "IASMC"]
+
+
+@pytest.mark.parametrize("mode", ["--lockstep", "--realtime"])
+def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_scratch(tmp_path, mode):
+    gcs = Peer()
+    port = free_udp_port()
+    ctl_args = ("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+    with processes() as spawn:
+        first = spawn(*ctl_args)
+        spawn("vehicle", mode, "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+        gcs.wait_for(_offboard_active, 30)
+        gcs.pump(1.5)
+        k_before = _iasmc_rows(gcs)[-1].data[3:6]
+        killed_at = time.monotonic()
+        first.send_signal(signal.SIGKILL)
+        first.wait(5)
+        t, _ = gcs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 5)
+        assert 0.9 <= t - killed_at <= 1.0 + 0.005 + 0.1  # COM_OF_LOSS_T + one control period (+ scheduling)
+        gcs.log.clear()
+        gcs.pump(3.0)
+        late = gcs.of("HIL_STATE_QUATERNION")[-40:]  # the failsafe's last ~0.8 s
+        assert max(abs(math.degrees(a)) for s in late for a in quat_to_euler(tuple(s.attitude_quaternion))[:2]) < 2.0
+        assert 0.5 < np.mean([s.vz / 100.0 for s in late]) < 1.5  # level, descending at about 1 m/s
+        assert gcs.of("HEARTBEAT")[-1].system_status == MAV.MAV_STATE_CRITICAL
+
+        # the restart: heartbeat, streams asked for, setpoints for 1.2 s, OFFBOARD; still armed (PX4 keeps a
+        # landing vehicle armed), so no arming needed; a fresh EKF and fresh gains
+        log_path = tmp_path / "second.log"
+        with open(log_path, "w") as log:
+            gcs.log.clear()
+            restarted_at = time.monotonic()
+            spawn(*ctl_args, log=log)
+            t, _ = gcs.wait_for(_offboard_active, 20)
+            assert t - restarted_at < 10
+            gcs.pump(2.0)
+        rows = _iasmc_rows(gcs)
+        assert rows, "the new controller's telemetry"
+        k_first = rows[0].data[3:6]
+        # one step of adaptation from k_init (the reference moved on while the vehicle flew level), where
+        # the killed controller's gains had adapted far away
+        assert all(abs(k - k0) < 0.15 for k, k0 in zip(k_first, K_INIT)), (k_first, k_before)
+        assert max(abs(a - b) for a, b in zip(k_before, K_INIT)) > 0.3, k_before
+        states = gcs.of("HIL_STATE_QUATERNION")
+        tail = states[-50:]
+        assert all(math.isfinite(s.rollspeed) for s in states)
+        assert tail[-1].time_usec > tail[0].time_usec  # the flight goes on
+        # and tracks again: desired (the controller's telemetry) against true (the vehicle's), last 100 steps
+        desired = {m.time_usec: m.data[19:22] for m in rows}
+        true = {m.time_usec: m.data[7:10] for m in gcs.of("DEBUG_FLOAT_ARRAY") if m.name == "VEHICLE"}
+        common = sorted(set(desired) & set(true))[-100:]
+        assert len(common) == 100
+        err = max(abs(math.degrees(d - a)) for t in common for d, a in zip(desired[t], true[t]))
+        assert err < 3.0, err
+        text = log_path.read_text()
+        assert "requesting streams" in text and "asking for OFFBOARD" in text and "OFFBOARD accepted" in text
+        assert not any("Failsafe" in m.text for m in gcs.of("STATUSTEXT"))
+
+
+def test_a_vehicle_restarted_behind_the_same_address_is_noticed_and_flown_afresh(tmp_path):
+    """Through the fault relay the controller's peer address stays the same when the vehicle restarts:
+    only the vehicle's clock going back to t = 0, and staying there (its pre-flight hold), tells it."""
+    gcs = Peer()
+    ctl_port, relay_port = free_udp_port(), free_udp_port()
+    armed = lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # noqa: E731
+    vehicle = ("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{relay_port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+    with open(tmp_path / "controller.log", "w") as ctl_log, processes() as spawn:
+        spawn("controller", "--connect", f"udpin:127.0.0.1:{ctl_port}", "--gcs", "none", log=ctl_log)
+        spawn("faults", "--listen", f"udpin:127.0.0.1:{relay_port}", "--forward", f"udpout:127.0.0.1:{ctl_port}",
+              "--dup", "0.05", "--reorder", "0.05", "--seed", "3")  # fmt: skip
+        first = spawn(*vehicle)
+        gcs.wait_for(armed, 30)
+        gcs.pump(1.0)
+        first.send_signal(signal.SIGKILL)
+        first.wait(5)
+        gcs.log.clear()
+        spawn(*vehicle)
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 20)
+        gcs.wait_for(armed, 30)
+        gcs.pump(1.0)
+        assert all(math.isfinite(s.rollspeed) for s in gcs.of("HIL_STATE_QUATERNION"))
+    log = (tmp_path / "controller.log").read_text()
+    assert log.count("vehicle restarted, resetting EKF and gains") == 1  # and duplicates/reordering never looked like one
+    assert log.count("arm accepted") >= 2
