@@ -23,7 +23,7 @@ import numpy as np
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.frames import euler_to_quat
 from sitl_iasmc.link import codec, ftp, telemetry
-from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
+from sitl_iasmc.link.endpoint import Budget, Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import (
     CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
@@ -81,6 +81,7 @@ class ControllerProcess:
         self.rejected_samples = 0  # NaN / inf / out of range (samples.imu_valid, attitude_valid)
         self.stale_samples = 0  # older than the newest answered: a duplicate or reordered datagram
         self._restart_seen_at: float | None = None
+        self.refusals = Budget(5, 1.0)  # refusal STATUSTEXTs (and log lines) a second, at most
         self.timesync_rtt_us: list[float] = []
         self._turnaround = 0.0
         self._last_reply_at: float | None = None
@@ -304,9 +305,13 @@ class ControllerProcess:
     def _on_param(self, m, ep) -> None:
         replies = self.param_server.handle(m)
         refused = [r for r in replies if r.get_type() == "STATUSTEXT"]
-        for r in refused:
-            log.warning("%s", r.text)
-        if m.get_type() == "PARAM_SET" and replies and not refused:
+        if refused:
+            if self.refusals.allow():
+                for r in refused:
+                    log.warning("%s", r.text)
+            else:  # a flood of bad PARAM_SETs: each answered with the unchanged value and counted, not all told
+                replies = [r for r in replies if r not in refused]
+        elif m.get_type() == "PARAM_SET" and replies:
             log.info("parameter %s = %g", replies[0].param_id, replies[0].param_value)
         for r in replies:  # one datagram each: a long list stays under any MTU
             ep.send(r)

@@ -11,6 +11,7 @@ Rules, as PX4 enforces them:
   PX4's AUTO.LAND), announced by STATUSTEXT; it holds until disarmed or OFFBOARD is asked for again.
 - NaN, inf and out-of-range controls are rejected and counted (SYS_STATUS errors_count1), never applied.
 - A setpoint older than one already accepted (a duplicated or reordered datagram) is ignored and counted.
+- Body-rate setpoints beyond 2000 deg/s (what the gyro can measure) are rejected like NaN.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from sitl_iasmc.link.mavlink import (
     MAV, PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_MANUAL, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID,
     px4_custom_mode, px4_main_mode,
 )  # fmt: skip
-from sitl_iasmc.samples import ActuatorCommand, RateTarget, controls_valid
+from sitl_iasmc.samples import GYRO_RANGE_RAD_S, ActuatorCommand, RateTarget, controls_valid
 from vehicle.streams import StreamRates
 
 PX4_AUTO_SUB_MODE_LAND = 6
@@ -86,24 +87,31 @@ class Autopilot:
 
     # --- inputs ---------------------------------------------------------------------------------
 
-    def on_setpoint(self, msg, now_s: float) -> ActuatorCommand | RateTarget | None:
-        """SET_ACTUATOR_CONTROL_TARGET or SET_ATTITUDE_TARGET: what to apply now, or None (counted)."""
+    def on_setpoint(self, msg, now_s: float, sample_usec: int | None = None) -> ActuatorCommand | RateTarget | None:
+        """SET_ACTUATOR_CONTROL_TARGET or SET_ATTITUDE_TARGET: what to apply now, or None (counted).
+
+        sample_usec is the newest sample time sent: a setpoint echoing a time up to it orders the stream
+        (an older one is stale); one claiming a later time echoes nothing we sent (a controller on its own
+        clock, or a forgery) and orders nothing, so it cannot make the real stream look stale."""
         if msg.target_system not in (VEHICLE_SYSID, 0) or msg.target_component not in (VEHICLE_COMPID, 0):
             self.counters.ignored_setpoints += 1
             return None
         if msg.get_type() == "SET_ATTITUDE_TARGET":
             cmd = msg_to_rate_target(msg)
-            ok = bool(msg.type_mask & ATTITUDE_IGNORE) and _finite(*cmd.rates_rad_s, cmd.thrust) and 0.0 <= cmd.thrust <= 1.0
+            ok = (bool(msg.type_mask & ATTITUDE_IGNORE) and _finite(*cmd.rates_rad_s, cmd.thrust) and 0.0 <= cmd.thrust <= 1.0
+                  and all(abs(r) <= GYRO_RANGE_RAD_S for r in cmd.rates_rad_s))  # fmt: skip
         else:
             cmd = msg_to_command(msg, self.output)
             ok = controls_valid(cmd)
         if not ok:
             self.counters.rejected_setpoints += 1
             return None
-        if cmd.time_usec < self._newest_setpoint_usec:  # a late copy or a reordered datagram: never applied
+        echo = sample_usec is None or cmd.time_usec <= sample_usec
+        if echo and cmd.time_usec < self._newest_setpoint_usec:  # a late copy or a reordered datagram: never applied
             self.counters.ignored_setpoints += 1
             return None
-        self._newest_setpoint_usec = cmd.time_usec
+        if echo:
+            self._newest_setpoint_usec = cmd.time_usec
         last = self._last_setpoint_s
         if last is None or now_s - last > 1.0 / STREAM_MIN_HZ:
             self._stream_start_s = now_s  # a new stream begins
@@ -132,7 +140,9 @@ class Autopilot:
             return []  # for someone else: a real autopilot stays silent
         cmd = msg.command
         out: list = []
-        if cmd == MAV.MAV_CMD_COMPONENT_ARM_DISARM:
+        if not _finite(msg.param1, msg.param2) or max(abs(msg.param1), abs(msg.param2)) > 2**31:
+            result = MAV.MAV_RESULT_DENIED  # NaN, inf or huge where a mode, a message id or an interval goes
+        elif cmd == MAV.MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm(msg.param1 >= 0.5, out)
         elif cmd == MAV.MAV_CMD_DO_SET_MODE:
             result = self._set_mode(int(msg.param1), int(msg.param2), now_s, out)

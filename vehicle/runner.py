@@ -29,7 +29,7 @@ from sitl_iasmc import metrics
 from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.link import codec, ftp, telemetry, wire
-from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
+from sitl_iasmc.link.endpoint import Budget, Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.link.params_server import ParamServer
@@ -109,6 +109,7 @@ class VehicleProcess:
         self.collect_every = Every(60.0)
         self.flight_wall_s = 0.0
         self.handler_errors = 0
+        self.refusals = Budget(5, 1.0)  # refusal STATUSTEXTs (and log lines) a second, at most
         self.boot_ns = time.monotonic_ns()
         self._last_state = None
         self.deadline_misses = 0
@@ -235,11 +236,13 @@ class VehicleProcess:
         """One message; returns an accepted setpoint, if it was one."""
         kind = m.get_type()
         if kind in ("SET_ACTUATOR_CONTROL_TARGET", "SET_ATTITUDE_TARGET"):
-            return self.autopilot.on_setpoint(m, now)
+            return self.autopilot.on_setpoint(m, now, self.model.time_usec)
         if kind.startswith("PARAM_"):
             ep = self.gcs if link == "gcs" and self.gcs else self.offboard
             for r in self.param_server.handle(m):
                 if r.get_type() == "STATUSTEXT":
+                    if not self.refusals.allow():
+                        continue  # a flood of bad PARAM_SETs: counted (SYS_STATUS), not all told
                     log.warning("%s", r.text)
                 ep.send(r)
             return None
@@ -253,9 +256,12 @@ class VehicleProcess:
             return None
         if kind == "COMMAND_LONG":
             replies = self.autopilot.on_command_long(m, now, link)
-            for r in replies:
-                if r.get_type() == "STATUSTEXT":
-                    log.info("%s", r.text)
+            texts = [r for r in replies[1:] if r.get_type() == "STATUSTEXT"]
+            if texts and not self.refusals.allow():  # a flood of commands: answered, not all told
+                replies = [r for r in replies if r not in texts]
+                texts = []
+            for r in texts:
+                log.info("%s", r.text)
             if replies:  # the ACK to its sender's link; STATUSTEXT to everyone
                 (self.gcs if link == "gcs" and self.gcs else self.offboard).send(replies[0])
                 if replies[1:]:
@@ -318,11 +324,11 @@ class VehicleProcess:
     def run(self) -> int:
         signal.signal(signal.SIGTERM, self._on_signal)
         mode = "lockstep" if self.opts.lockstep else "realtime"
+        self.broadcast(self._heartbeat())  # (binds the udpout sockets: their local ports are known from here)
         log.info("vehicle up (%s): offboard %s (from %s), gcs %s, %s%s", mode, self.opts.offboard_url,
                  self.offboard.local_address, self.opts.gcs_url or "none",
                  f"{self.duration_s:g} s" if self.steps_total else "until stopped",
                  ", signing on" if self.opts.signing_key else "")
-        self.broadcast(self._heartbeat())
         # No collector pauses in flight: start-up objects frozen, automatic collection off, the young
         # generations collected once a minute (_service). Passes over the growing flight record stalled
         # the 1 kHz loop by about a millisecond each time.

@@ -250,3 +250,18 @@ class Every:
             self._next = now + self.period_s
             return True
         return False
+
+
+class Budget:
+    """At most `count` events per `period_s` of wall clock: bounds what a flood can make a process say."""
+
+    def __init__(self, count: int, period_s: float):
+        self.count, self.period_s = count, period_s
+        self._start, self._used = -period_s, 0
+
+    def allow(self, now: float | None = None) -> bool:
+        now = time.monotonic() if now is None else now
+        if now - self._start >= self.period_s:
+            self._start, self._used = now, 0
+        self._used += 1
+        return self._used <= self.count

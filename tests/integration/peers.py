@@ -48,10 +48,13 @@ class Peer:
         self.log: list[tuple[float, object]] = []
 
     def pump(self, seconds: float) -> None:
+        """Collect for `seconds` (0: what is waiting now)."""
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            for m in self.ep.receive(0.01):
+        while True:
+            for m in self.ep.receive(min(0.01, max(0.0, end - time.monotonic()))):
                 self.log.append((time.monotonic(), m))
+            if time.monotonic() >= end:
+                break
 
     def wait_for(self, predicate, timeout_s: float):
         end = time.monotonic() + timeout_s

@@ -1,0 +1,192 @@
+"""Hostile input (issue 6, item 5), loopback only, bounded in count and time: floods of random bytes,
+truncated and bit-flipped frames, valid frames with NaN / inf / huge values, unknown message ids and
+wrong target ids, at least 50,000 datagrams within 10 s at the vehicle's and the controller's ports.
+
+Three views: the flood from the peer's own address (so it reaches the parser and every handler), at
+the vehicle and at the controller; and a flood from a third address at both during a real flight."""
+
+import json
+import math
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from sitl_iasmc.link.mavlink import MAV, PX4_MAIN_MODE_OFFBOARD, px4_main_mode
+from sitl_iasmc.orchestra import free_udp_port
+from tests.integration.hostile import controller_flood, expected, link_counters, udp_drops, vehicle_flood
+from tests.integration.peers import Peer, processes
+
+pytestmark = pytest.mark.timeout(240)
+
+FLOOD = 55_000
+FLOOD_S = 10.0
+
+
+def _flood(send, datagrams: list[bytes], between=None) -> float:
+    """Send FLOOD datagrams (cycling through the given ones) within FLOOD_S, in 10 ms bursts."""
+    start = time.monotonic()
+    bursts = int(FLOOD_S / 0.011)
+    per = -(-FLOOD // bursts)
+    sent = 0
+    while sent < FLOOD:
+        for _ in range(min(per, FLOOD - sent)):
+            send(datagrams[sent % len(datagrams)])
+            sent += 1
+        if between:
+            between()
+        time.sleep(max(0.0, start + (sent / per) * 0.011 - time.monotonic()))
+    elapsed = time.monotonic() - start
+    assert elapsed <= FLOOD_S + 0.5, elapsed
+    return elapsed
+
+
+def _stop(proc) -> None:
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(15)
+
+
+def test_a_flood_from_the_peers_address_is_counted_and_nothing_in_it_is_applied(tmp_path):
+    pool, kinds = vehicle_flood(seed=1, per_kind=500)  # 5,500 distinct datagrams, 10 passes
+    expect = expected(kinds, FLOOD)
+    peer, gcs = Peer(sysid=1, compid=191), Peer()  # the peer: where the vehicle sends offboard traffic
+    log_path = tmp_path / "vehicle.log"
+    with open(log_path, "w") as log, processes() as spawn:
+        veh = spawn("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{peer.port}",
+                    "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=log)  # fmt: skip
+        peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
+        _, sample = peer.wait_for(lambda m: m.get_type() == "HIGHRES_IMU", 5)
+        vehicle_addr = peer.ep.peer or peer.ep.conn.clients and next(iter(peer.ep.conn.clients))
+        sock = peer.ep.conn.port
+        _flood(lambda d: sock.sendto(d, vehicle_addr), pool, between=lambda: (peer.pump(0), gcs.pump(0)))
+        gcs.pump(1.0)
+        assert veh.poll() is None
+        beats = [m for m in gcs.of("HEARTBEAT") if m.get_srcComponent() == 1]
+        assert len(beats) >= 9 and not beats[-1].base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # the wrong-target ARMs
+        # the vehicle still does what its real peer asks: parameters intact, OFFBOARD and arming by the rules
+        peer.ep.send(MAV.MAVLink_param_request_read_message(1, 1, b"COM_OF_LOSS_T", -1))
+        _, value = peer.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "COM_OF_LOSS_T", 5)
+        assert value.param_value == 1.0  # the NaN / huge / wrong-target PARAM_SETs changed nothing
+        end = time.monotonic() + 1.3
+        while time.monotonic() < end:
+            peer.ep.send(MAV.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.3] * 4 + [0.0] * 4))
+            peer.pump(0.02)
+        for cmd, p1, p2 in ((MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD),
+                            (MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0)):  # fmt: skip
+            peer.ep.send(MAV.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.3] * 4 + [0.0] * 4))
+            peer.ep.send(MAV.MAVLink_command_long_message(1, 1, cmd, 0, p1, p2, 0, 0, 0, 0, 0))
+            _, ack = peer.wait_for(lambda m, c=cmd: m.get_type() == "COMMAND_ACK" and m.command == c, 5)
+            assert ack.result == MAV.MAV_RESULT_ACCEPTED, ack
+        last = -1
+        for _ in range(40):  # fly 40 lockstep steps, answering each sample
+            _, imu = peer.wait_for(lambda m, t=last: m.get_type() == "HIGHRES_IMU" and m.time_usec > t, 5)
+            last = imu.time_usec
+            peer.ep.send(MAV.MAVLink_set_actuator_control_target_message(last, 0, 1, 1, [0.3] * 4 + [0.0] * 4))
+        assert last >= 35 * 5000
+        gcs.pump(0.5)
+        states = gcs.of("HIL_STATE_QUATERNION")
+        assert states and all(math.isfinite(v) for s in states for v in (*s.attitude_quaternion, s.rollspeed, s.vz))
+        drops = udp_drops(vehicle_addr[1])
+        _stop(veh)
+    got = link_counters(log_path.read_text())
+    assert drops == 0, f"the kernel dropped {drops} datagrams: the accounting below would be short"
+    for key in ("rejected_setpoints", "rejected_commands", "rejected_params", "not_for_us"):
+        assert got[key] == expect[key], (key, got[key], expect[key])
+    assert got["ignored_setpoints"] >= expect["ignored_setpoints"]  # (+ the hold's own, before OFFBOARD)
+    # a damaged frame can turn into a well-formed frame of an unknown id (MAVLink checks no CRC there)
+    junk = expect["bad_datagrams"] + expect["unknown_messages"]
+    assert got["bad_datagrams"] + got["unknown_messages"] >= junk and got["bad_datagrams"] >= 0.9 * expect["bad_datagrams"]
+    assert got["handler_errors"] == 0
+    text = log_path.read_text()
+    assert "Traceback" not in text
+
+
+def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_counted(tmp_path):
+    pool, kinds = controller_flood(seed=2, per_kind=1000)  # 9,000 distinct, cycled
+    expect = expected(kinds, FLOOD)
+    port = free_udp_port()
+    gcs = Peer()
+    log_path = tmp_path / "controller.log"
+    with open(log_path, "w") as log, processes() as spawn:
+        ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=log)
+        vehicle = Peer(sysid=1, compid=1)  # the test plays the vehicle: it is the controller's peer
+        target = ("127.0.0.1", port)
+        beat = vehicle.ep.pack(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)).data
+        time.sleep(1.5)
+        vehicle.ep.conn.port.sendto(beat, target)
+        step = {"t": 0, "sent": 0}
+        answers = []
+
+        def sample():
+            step["t"] += 5000
+            msg = MAV.MAVLink_highres_imu_message(step["t"], 0, 0, -9.81, 0.01, -0.01, 0.0, 0.2, 0, 0.4, 0, 0, 0, 0, 0x1FF, 0)
+            vehicle.ep.conn.port.sendto(vehicle.ep.pack(msg).data, target)
+            step["sent"] += 1
+            vehicle.pump(0)
+            gcs.pump(0)
+
+        sock = vehicle.ep.conn.port
+        _flood(lambda d: sock.sendto(d, target), pool, between=sample)
+        vehicle.pump(1.0)
+        answers = [m for m in vehicle.of("SET_ACTUATOR_CONTROL_TARGET")]
+        assert ctl.poll() is None
+        drops = udp_drops(port)
+        gcs.pump(1.5)
+        _stop(ctl)
+    # every valid sample answered, with finite, in-range rotor commands
+    assert len({m.time_usec for m in answers}) == step["sent"] > 800
+    assert all(math.isfinite(v) and 0.0 <= v <= 1.0 for m in answers for v in m.controls[:4])
+    rows = [m for m in gcs.of("DEBUG_FLOAT_ARRAY") if m.name == "IASMC"]
+    assert rows and all(math.isfinite(v) for m in rows for v in m.data[:34])  # s, k, torque, EKF state
+    status = [m for m in gcs.of("SYS_STATUS") if m.get_srcComponent() == 191]
+    assert status and status[-1].errors_count1 > 0  # rejected samples, as the ground station sees them
+    got = link_counters(log_path.read_text())
+    assert drops == 0, f"the kernel dropped {drops} datagrams"
+    for key in ("rejected_samples", "rejected_params", "not_for_us"):
+        assert got[key] == expect[key], (key, got[key], expect[key])
+    junk = expect["bad_datagrams"] + expect["unknown_messages"]
+    assert got["bad_datagrams"] + got["unknown_messages"] >= junk
+    assert got["handler_errors"] == 0 and got["resets"] == 0
+
+
+def test_a_third_party_flood_during_a_flight_changes_nothing_but_the_counters(tmp_path):
+    """Datagrams from an address that is not the peer's: the vehicle drops them unread, the controller
+    parses them (it listens for anyone) but takes MAVLink only from its autopilot's address."""
+    pool_v, _ = vehicle_flood(seed=3, per_kind=500)
+    pool_c, _ = controller_flood(seed=4, per_kind=500)
+    out = tmp_path / "flight"
+    out.mkdir()
+    port, gcs_port = free_udp_port(), free_udp_port()
+    with open(out / "vehicle.log", "w") as vlog, open(out / "controller.log", "w") as clog, processes() as spawn:
+        spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", "--out", str(out), log=clog)
+        veh = spawn("vehicle", "--realtime", "--set", "scenario.duration_s=16", "--offboard", f"udpout:127.0.0.1:{port}",
+                    "--gcs", "none", "--out", str(out), log=vlog)  # fmt: skip
+        deadline = time.monotonic() + 30
+        while "flight starts" not in (text := (out / "vehicle.log").read_text()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        vehicle_port = int(re.search(r"\(from [\d.]+:(\d+)\)", text).group(1))
+        stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        stranger.bind(("127.0.0.1", 0))
+        time.sleep(2.0)
+        i = {"n": 0}
+
+        def both(d):
+            stranger.sendto(d, ("127.0.0.1", vehicle_port))
+            stranger.sendto(pool_c[i["n"] % len(pool_c)], ("127.0.0.1", port))
+            i["n"] += 1
+
+        _flood(both, pool_v)
+        drops = udp_drops(vehicle_port), udp_drops(port)
+        assert veh.wait(60) == 0
+    run = json.loads((out / "metrics.json").read_text())["runs"][0]
+    assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
+    veh_c, ctl_c = link_counters((out / "vehicle.log").read_text()), link_counters((out / "controller.log").read_text())
+    assert drops == (0, 0), drops
+    assert veh_c["foreign_datagrams"] == FLOOD and veh_c["bad_datagrams"] == 0 and veh_c["rejected_setpoints"] == 0
+    assert ctl_c["foreign_datagrams"] + ctl_c["bad_datagrams"] + ctl_c["unknown_messages"] >= FLOOD
+    assert ctl_c["rejected_samples"] == 0 and ctl_c["resets"] == 0  # nothing of it reached the handlers
+    assert "Failsafe" not in (out / "vehicle.log").read_text()
