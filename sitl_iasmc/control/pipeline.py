@@ -59,6 +59,9 @@ class ControlStatus:
     rate: RateStatus
 
 
+MAX_GAP_S = 0.1
+
+
 class FlightController:
     def __init__(self, params: Params, controller: str = "iasmc", output: str = "motors"):
         if output not in ("motors", "torques"):
@@ -93,6 +96,7 @@ class FlightController:
 
         `thrust_n` replaces the hover feed-forward (the vehicle's failsafe descends with it)."""
         dt = self.nominal_dt if self._last_usec is None else (imu.time_usec - self._last_usec) * 1e-6
+        dt = min(dt, MAX_GAP_S)  # samples lost for longer are a gap, not one long step to integrate across
         first = self._last_usec is None
         self._last_usec = imu.time_usec
         gyro = imu.gyro_rad_s

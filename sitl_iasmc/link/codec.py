@@ -144,6 +144,7 @@ class DatagramParser:
         self._key = signing_key
 
     def parse(self, data: bytes) -> list:
+        """The messages in one datagram; a datagram with any undecodable bytes counts once as bad."""
         mav = self.mav
         mav.buf = bytearray()
         mav.buf_index = 0
@@ -155,11 +156,11 @@ class DatagramParser:
         except Exception as exc:  # pymavlink raises several types on malformed input
             self.stats.note(f"{type(exc).__name__}: {exc}")
             return []
-        good = []
+        good, reasons = [], []
         for m in msgs:
             if m.get_type() == "BAD_DATA":
                 reason = getattr(m, "reason", "")
-                self.stats.note(f"bad data: {reason}")
+                reasons.append(f"bad data: {reason}")
                 if reason == "Invalid signature" and self._key is not None:
                     self._classify(bytes(m.data))
             elif isinstance(m, MAV.MAVLink_unknown):
@@ -167,7 +168,9 @@ class DatagramParser:
             else:
                 good.append(m)
         if mav.buf_len() > 0:
-            self.stats.note(f"{mav.buf_len()} trailing bytes")
+            reasons.append(f"{mav.buf_len()} trailing bytes")
+        if reasons:
+            self.stats.note("; ".join(reasons))
         self.stats.messages += len(good)
         return good
 
