@@ -386,6 +386,9 @@ class ControllerProcess:
         finally:
             self._announce_signing_rejects()
             log.info("link counters: %s", ", ".join(f"{k} {v}" for k, v in self.counters().items()))
+            for ep in (self.ep, self.gcs):
+                if ep is not None and ep.parser.stats.signing_rejects:
+                    log.info("signing rejects on %s: %s", ep.url, ep.parser.stats.signing_summary())
             self._write()
         return 0
 

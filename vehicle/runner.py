@@ -48,7 +48,7 @@ log = logging.getLogger("vehicle")
 SIM_COMPLETE = "SIM COMPLETE"
 PREFLIGHT_REPEAT_S = 0.02
 LOCKSTEP_RESEND_S = 0.02  # the first resend timeout; then 3 x the round trip (EWMA) + 1 ms, within the bounds
-LOCKSTEP_RESEND_BOUNDS_S = (0.002, 0.2)
+LOCKSTEP_RESEND_BOUNDS_S = (0.005, 0.2)  # at least a control period: a slow answer is not a lost one
 DESCENT_RATE_M_S = 1.0
 SPIN_S = 0.002  # poll this long before blocking while the answer is due (see Endpoint.receive)
 
@@ -347,6 +347,9 @@ class VehicleProcess:
         finally:
             self.broadcast(self._heartbeat(), statustext(SIM_COMPLETE))
             log.info("link counters: %s", ", ".join(f"{k} {v}" for k, v in self.counters().items()))
+            for ep in (self.offboard, self.gcs):
+                if ep is not None and ep.parser.stats.signing_rejects:
+                    log.info("signing rejects on %s: %s", ep.url, ep.parser.stats.signing_summary())
             self._write()
         return 0
 

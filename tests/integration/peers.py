@@ -42,9 +42,9 @@ def processes():
 class Peer:
     """A listening pymavlink endpoint that collects everything it receives, with arrival times."""
 
-    def __init__(self, sysid: int = 255, compid: int = 190):
+    def __init__(self, sysid: int = 255, compid: int = 190, signing_key: bytes | None = None, link_id: int = 7):
         self.port = free_udp_port()
-        self.ep = Endpoint(f"udpin:127.0.0.1:{self.port}", sysid, compid)
+        self.ep = Endpoint(f"udpin:127.0.0.1:{self.port}", sysid, compid, signing_key, link_id)
         self.log: list[tuple[float, object]] = []
 
     def pump(self, seconds: float) -> None:
