@@ -81,6 +81,8 @@ class Endpoint:
         self.single_peer = single_peer
         self._clients: dict[tuple, float] = {}  # udpin: address -> when it last sent MAVLink
         self._expected: tuple | None = None  # udpout: the resolved address we send to
+        if self.udp:
+            _big_receive_buffer(conn.port)
 
     @property
     def local_address(self) -> str:
@@ -218,6 +220,21 @@ class Endpoint:
     def close(self) -> None:
         try:
             self.conn.close()
+        except OSError:
+            pass
+
+
+RCVBUF_BYTES = 4 << 20
+
+
+def _big_receive_buffer(sock: socket.socket) -> None:
+    """Room for a burst (a flood, a stalled loop) before the kernel drops datagrams: 4 MiB where
+    allowed (SO_RCVBUFFORCE needs CAP_NET_ADMIN), else as much as net.core.rmem_max lets us."""
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, 33, RCVBUF_BYTES)  # SO_RCVBUFFORCE (Linux)
+    except OSError:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         except OSError:
             pass
 

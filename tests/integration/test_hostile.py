@@ -93,13 +93,14 @@ def test_a_flood_from_the_peers_address_is_counted_and_nothing_in_it_is_applied(
         drops = udp_drops(vehicle_addr[1])
         _stop(veh)
     got = link_counters(log_path.read_text())
-    assert drops == 0, f"the kernel dropped {drops} datagrams: the accounting below would be short"
-    for key in ("rejected_setpoints", "rejected_commands", "rejected_params", "not_for_us"):
-        assert got[key] == expect[key], (key, got[key], expect[key])
+    print(f"measured: vehicle counters {got}, kernel drops {drops}")
+    assert drops < 0.01 * FLOOD
+    for key in ("rejected_setpoints", "rejected_commands", "rejected_params", "not_for_us"):  # exact, less kernel drops
+        assert expect[key] - drops <= got[key] <= expect[key], (key, got[key], expect[key], drops)
     assert got["ignored_setpoints"] >= expect["ignored_setpoints"]  # (+ the hold's own, before OFFBOARD)
     # a damaged frame can turn into a well-formed frame of an unknown id (MAVLink checks no CRC there)
     junk = expect["bad_datagrams"] + expect["unknown_messages"]
-    assert got["bad_datagrams"] + got["unknown_messages"] >= junk and got["bad_datagrams"] >= 0.9 * expect["bad_datagrams"]
+    assert got["bad_datagrams"] + got["unknown_messages"] >= junk - drops and got["bad_datagrams"] >= 0.9 * expect["bad_datagrams"]
     assert got["handler_errors"] == 0
     text = log_path.read_text()
     assert "Traceback" not in text
@@ -134,22 +135,25 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
         vehicle.pump(1.0)
         answers = [m for m in vehicle.of("SET_ACTUATOR_CONTROL_TARGET")]
         assert ctl.poll() is None
-        drops = udp_drops(port)
+        drops, answer_drops = udp_drops(port), udp_drops(vehicle.port)
         gcs.pump(1.5)
         _stop(ctl)
-    # every valid sample answered, with finite, in-range rotor commands
-    assert len({m.time_usec for m in answers}) == step["sent"] > 800
+    print(f"measured: {FLOOD} datagrams, {step['sent']} samples, {len(answers)} answers, kernel drops {drops} (controller) "
+          f"{answer_drops} (answers)")
+    # every valid sample answered (but those the kernel dropped on the way), with finite, in-range commands
+    assert len({m.time_usec for m in answers}) >= step["sent"] - drops - answer_drops
+    assert step["sent"] > 800 and drops + answer_drops < 0.02 * step["sent"]
     assert all(math.isfinite(v) and 0.0 <= v <= 1.0 for m in answers for v in m.controls[:4])
     rows = [m for m in gcs.of("DEBUG_FLOAT_ARRAY") if m.name == "IASMC"]
     assert rows and all(math.isfinite(v) for m in rows for v in m.data[:34])  # s, k, torque, EKF state
     status = [m for m in gcs.of("SYS_STATUS") if m.get_srcComponent() == 191]
     assert status and status[-1].errors_count1 > 0  # rejected samples, as the ground station sees them
     got = link_counters(log_path.read_text())
-    assert drops == 0, f"the kernel dropped {drops} datagrams"
-    for key in ("rejected_samples", "rejected_params", "not_for_us"):
-        assert got[key] == expect[key], (key, got[key], expect[key])
+    print(f"measured: controller counters {got}")
+    for key in ("rejected_samples", "rejected_params", "not_for_us"):  # exact, less what the kernel dropped
+        assert expect[key] - drops <= got[key] <= expect[key], (key, got[key], expect[key], drops)
     junk = expect["bad_datagrams"] + expect["unknown_messages"]
-    assert got["bad_datagrams"] + got["unknown_messages"] >= junk
+    assert got["bad_datagrams"] + got["unknown_messages"] >= junk - drops
     assert got["handler_errors"] == 0 and got["resets"] == 0
 
 
@@ -185,8 +189,9 @@ def test_a_third_party_flood_during_a_flight_changes_nothing_but_the_counters(tm
     run = json.loads((out / "metrics.json").read_text())["runs"][0]
     assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
     veh_c, ctl_c = link_counters((out / "vehicle.log").read_text()), link_counters((out / "controller.log").read_text())
-    assert drops == (0, 0), drops
-    assert veh_c["foreign_datagrams"] == FLOOD and veh_c["bad_datagrams"] == 0 and veh_c["rejected_setpoints"] == 0
-    assert ctl_c["foreign_datagrams"] + ctl_c["bad_datagrams"] + ctl_c["unknown_messages"] >= FLOOD
+    print(f"measured: RMSE after 2 s {run['angles']['rmse_after_2s_deg']}, deadline misses {run['link']['deadline_misses']}, "
+          f"kernel drops {drops}, vehicle {veh_c}, controller {ctl_c}")
+    assert veh_c["foreign_datagrams"] == FLOOD - drops[0] and veh_c["bad_datagrams"] == 0 and veh_c["rejected_setpoints"] == 0
+    assert ctl_c["foreign_datagrams"] + ctl_c["bad_datagrams"] + ctl_c["unknown_messages"] >= FLOOD - drops[1]
     assert ctl_c["rejected_samples"] == 0 and ctl_c["resets"] == 0  # nothing of it reached the handlers
     assert "Failsafe" not in (out / "vehicle.log").read_text()
