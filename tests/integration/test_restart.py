@@ -42,12 +42,15 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
         first.send_signal(signal.SIGKILL)
         first.wait(5)
         t, _ = gcs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 5)
-        assert 0.9 <= t - killed_at <= 1.0 + 0.005 + 0.1  # COM_OF_LOSS_T + one control period (+ scheduling)
+        failsafe_after = t - killed_at
+        assert 0.9 <= failsafe_after <= 1.0 + 0.005 + 0.1  # COM_OF_LOSS_T + one control period (+ scheduling)
         gcs.log.clear()
         gcs.pump(3.0)
         late = gcs.of("HIL_STATE_QUATERNION")[-40:]  # the failsafe's last ~0.8 s
         assert max(abs(math.degrees(a)) for s in late for a in quat_to_euler(tuple(s.attitude_quaternion))[:2]) < 2.0
-        assert 0.5 < np.mean([s.vz / 100.0 for s in late]) < 1.5  # level, descending at about 1 m/s
+        tilt = max(abs(math.degrees(a)) for s in late for a in quat_to_euler(tuple(s.attitude_quaternion))[:2])
+        vz = float(np.mean([s.vz / 100.0 for s in late]))
+        assert 0.5 < vz < 1.5  # level, descending at about 1 m/s
         assert gcs.of("HEARTBEAT")[-1].system_status == MAV.MAV_STATE_CRITICAL
 
         # the restart: heartbeat, streams asked for, setpoints for 1.2 s, OFFBOARD; still armed (PX4 keeps a
@@ -58,7 +61,8 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
             restarted_at = time.monotonic()
             spawn(*ctl_args, log=log)
             t, _ = gcs.wait_for(_offboard_active, 20)
-            assert t - restarted_at < 10
+            back_after = t - restarted_at
+            assert back_after < 10
             gcs.pump(2.0)
         rows = _iasmc_rows(gcs)
         assert rows, "the new controller's telemetry"
@@ -78,6 +82,10 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
         assert len(common) == 100
         err = max(abs(math.degrees(d - a)) for t in common for d, a in zip(desired[t], true[t]))
         assert err < 3.0, err
+        print(f"measured ({mode}): failsafe {failsafe_after:.3f} s after SIGKILL; in failsafe max tilt {tilt:.2f} deg, "
+              f"descent {vz:.2f} m/s; OFFBOARD again {back_after:.2f} s after the restart (process start included); "
+              f"first k {[round(v, 3) for v in k_first]} (killed controller's {[round(v, 3) for v in k_before]}); "
+              f"tracking error after {err:.2f} deg")
         text = log_path.read_text()
         assert "requesting streams" in text and "asking for OFFBOARD" in text and "OFFBOARD accepted" in text
         assert not any("Failsafe" in m.text for m in gcs.of("STATUSTEXT"))
