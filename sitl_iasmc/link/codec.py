@@ -148,7 +148,10 @@ class DatagramParser:
         self._key = signing_key
 
     def parse(self, data: bytes) -> list:
-        """The messages in one datagram; a datagram with any undecodable bytes counts once as bad."""
+        """The messages in one datagram, or none: a datagram with any undecodable bytes is dropped whole
+        and counted once as bad. Its frames belong together (an IMU sample and the attitude measured at
+        that instant): half a damaged datagram would make a lockstep step differ from the clean one, where
+        dropping it makes the sender resend it whole."""
         mav = self.mav
         mav.buf = bytearray()
         mav.buf_index = 0
@@ -175,6 +178,7 @@ class DatagramParser:
             reasons.append(f"{mav.buf_len()} trailing bytes")
         if reasons:
             self.stats.note("; ".join(reasons))
+            return []
         self.stats.messages += len(good)
         return good
 
