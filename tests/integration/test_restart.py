@@ -116,3 +116,42 @@ def test_a_vehicle_restarted_behind_the_same_address_is_noticed_and_flown_afresh
     log = (tmp_path / "controller.log").read_text()
     assert log.count("vehicle restarted, resetting EKF and gains") == 1  # and duplicates/reordering never looked like one
     assert log.count("arm accepted") >= 2
+
+
+def _walk_tlog(data: bytes) -> tuple[int, int]:
+    """(whole records, bytes of a cut last record) of a MAVLink 2 tlog: 8-byte time, then a frame."""
+    i = n = 0
+    while i + 8 + 3 <= len(data):
+        assert data[i + 8] == 0xFD, f"record {n} at byte {i} does not start a MAVLink 2 frame"
+        size = 8 + 10 + data[i + 9] + 2 + (13 if data[i + 10] & 1 else 0)
+        if i + size > len(data):
+            break
+        i, n = i + size, n + 1
+    return n, len(data) - i
+
+
+def test_a_ground_station_killed_mid_flight_leaves_a_tlog_readable_to_its_last_whole_record(tmp_path):
+    from sitl_iasmc.link.mavlink import mavutil
+
+    port, gcs_port = free_udp_port(), free_udp_port()
+    tlog = tmp_path / "flight.tlog"
+    with processes() as spawn:
+        gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(tlog))
+        spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}")
+        # lockstep: about 10,000 messages a second to the ground station
+        veh = spawn("vehicle", "--set", "scenario.duration_s=20", "--offboard", f"udpout:127.0.0.1:{port}",
+                    "--gcs", f"udpout:127.0.0.1:{gcs_port}")  # fmt: skip
+        deadline = time.monotonic() + 30
+        while (not tlog.exists() or tlog.stat().st_size < 500_000) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        gcs.send_signal(signal.SIGKILL)
+        gcs.wait(5)
+        assert veh.wait(120) == 0  # the flight went on without its ground station
+    data = tlog.read_bytes()
+    whole, cut = _walk_tlog(data)
+    log = mavutil.mavlink_connection(str(tlog), dialect="common")
+    parsed = 0
+    while log.recv_match() is not None:
+        parsed += 1
+    print(f"measured: killed at {len(data)} bytes: {whole} whole records, {cut} bytes of a cut one; pymavlink read {parsed}")
+    assert whole > 5000 and parsed == whole  # every whole record, nothing invented from the cut tail
