@@ -191,6 +191,7 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
     counters = dict(item.rsplit(" ", 1) for item in vehicle_log.split("link counters: ")[1].splitlines()[0].split(", "))
     assert int(counters["signing_rejected"]) == injected
     line = next(ln for ln in vehicle_log.splitlines() if "signing rejects on udpout" in ln)
+    print(f"measured: {injected} forged or replayed frames, {counters['signing_rejected']} rejected; {line.split(': ', 1)[1]}")
     assert "1:191 unsigned 32, replayed 31" in line and "7:7 wrong-key 32" in line  # 30 + 1 + 1; 29 + 1 + 1, line
     # one STATUSTEXT per offending source, as the ground station recorded them
     from sitl_iasmc.link.mavlink import mavutil
