@@ -50,6 +50,16 @@ def junk(rng: random.Random, valid: list[bytes], kind: str) -> bytes:
     return bytes(buf)
 
 
+def _adder(out: list[bytes], kinds: list[str]):
+    """add(counter, *frames): frames onto the pool, each with the counter that must count it."""
+
+    def add(counter: str, *frames: bytes) -> None:
+        out.extend(frames)
+        kinds.extend([counter] * len(frames))
+
+    return add
+
+
 def vehicle_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
     """What a compromised or broken peer might send a vehicle, and how many of each the vehicle must count."""
     rng = random.Random(seed)
@@ -58,10 +68,7 @@ def vehicle_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
              f.frame(MAV.MAVLink_set_actuator_control_target_message(1000, 0, 1, 1, [0.5] * 8)),
              f.frame(MAV.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))]  # fmt: skip
     out, kinds = [], []
-
-    def add(counter: str, *frames: bytes) -> None:
-        out.extend(frames)
-        kinds.extend([counter] * len(frames))
+    add = _adder(out, kinds)
 
     for _ in range(per_kind):
         for kind in ("random", "truncated", "bitflip"):
@@ -90,10 +97,7 @@ def controller_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
     valid = [f.frame(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)),
              f.frame(MAV.MAVLink_highres_imu_message(5000, 0, 0, -9.8, 0, 0, 0, 0.2, 0, 0.4, 0, 0, 0, 0, 0x1FF, 0))]  # fmt: skip
     out, kinds = [], []
-
-    def add(counter: str, *frames: bytes) -> None:
-        out.extend(frames)
-        kinds.extend([counter] * len(frames))
+    add = _adder(out, kinds)
 
     for _ in range(per_kind):
         for kind in ("random", "truncated", "bitflip"):
