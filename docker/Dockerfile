@@ -6,7 +6,8 @@
 # and by nobody else (chmod 600, chown 1000), or the processes refuse it.
 ARG PYTHON_IMAGE=python:3.11-slim-bookworm
 
-# --- build: a virtual environment with the project and its dependencies (all wheels, no compiler) ---
+# --- build: a virtual environment with the project and its dependencies (wheels, and pure-Python sdists such as
+# filterpy: no compiler needed) ---
 FROM ${PYTHON_IMAGE} AS build
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1
 RUN python -m venv /opt/venv

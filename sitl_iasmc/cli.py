@@ -25,7 +25,7 @@ class OutputDirError(RuntimeError):
     """An output folder that cannot be made or written."""
 
 
-def out_dir(path: str | Path) -> Path:
+def out_dir(path: str | Path, flag: str = "--out") -> Path:
     """The output folder, made if needed; a clear error (not a traceback) if that cannot be."""
     p = Path(path)
     try:
@@ -34,7 +34,16 @@ def out_dir(path: str | Path) -> Path:
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        raise OutputDirError(f"--out {p}: cannot write there ({exc.strerror})") from None
+        raise OutputDirError(f"{flag} {p}: cannot write there ({exc.strerror})") from None
+    return p
+
+
+def out_file(path: str | Path, flag: str) -> Path:
+    """An output file whose folder is made if needed, checked before any work starts."""
+    p = Path(path)
+    if p.is_dir():
+        raise OutputDirError(f"{flag} {p}: is a folder; give a file name")
+    out_dir(p.parent, flag)
     return p
 
 
@@ -57,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"sitl-iasmc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    from sitl_iasmc.link.health import DEFAULT_PROBE_URL, default_url
+    from sitl_iasmc.link.health import DEFAULT_PROBE_URL, default_url, probe_default
 
     health_default = default_url()
 
@@ -171,7 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     prb = sub.add_parser("probe", help="health check: ask a process's --health port for its heartbeat",
                          description="Send a HEARTBEAT to a process's health port and wait for its own. Exit 0: it "
                                      "answered and is not in a CRITICAL/EMERGENCY state (the vehicle's failsafe); 1: not.")
-    prb.add_argument("--connect", default=DEFAULT_PROBE_URL, metavar="URL", help=f"the health port (default: {DEFAULT_PROBE_URL})")
+    prb.add_argument("--connect", default=probe_default(), metavar="URL",
+                     help=f"udpout: to the health port (default: from $SITL_IASMC_HEALTH, else {DEFAULT_PROBE_URL})")
     prb.add_argument("--timeout", type=float, default=3.0, metavar="S", help="seconds to wait (default: 3)")
 
     bench = sub.add_parser("bench", help="print benchmark numbers (not a test)",
@@ -358,8 +368,8 @@ def cmd_gcs(args: argparse.Namespace) -> int:
     _logging(args.verbose)
     if args.duration < 0:
         raise ParamError(f"--duration must be >= 0 (got {args.duration})")
-    report_dir = out_dir(args.report) if args.report else None
-    tlog = Path(args.tlog) if args.tlog else (report_dir / "flight.tlog" if report_dir else None)
+    report_dir = out_dir(args.report, "--report") if args.report else None
+    tlog = out_file(args.tlog, "--tlog") if args.tlog else (report_dir / "flight.tlog" if report_dir else None)
     opts = StationOptions(args.listen, tlog, args.headless, args.duration, _key(args.signing_key), _url(args.health))
     try:
         status = GroundStation(opts).run()
@@ -399,7 +409,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
     if args.duration < 0:
         raise ParamError(f"--duration must be >= 0 (got {args.duration})")
     try:
-        relay = Relay(args.listen, args.forward, plan, Path(args.stats) if args.stats else None)
+        relay = Relay(args.listen, args.forward, plan, out_file(args.stats, "--stats") if args.stats else None)
     except RelayError as exc:
         raise LinkSetupError(str(exc)) from None
     return relay.run(args.duration)
@@ -409,6 +419,11 @@ def cmd_probe(args: argparse.Namespace) -> int:
     from sitl_iasmc.link.endpoint import EndpointError
     from sitl_iasmc.link.health import probe
 
+    if not args.timeout > 0:
+        raise ParamError(f"--timeout must be > 0 (got {args.timeout})")
+    if args.connect.startswith("udpin:"):
+        raise LinkSetupError(f"--connect {args.connect}: the probe sends, so it takes udpout:HOST:PORT "
+                             "(the process listens on the udpin: URL given to its --health)")
     try:
         healthy, line = probe(args.connect, args.timeout)
     except EndpointError as exc:
@@ -483,6 +498,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     seeds = list(range(params.scenario.seed, params.scenario.seed + max(1, args.seeds)))
     out = out_dir(args.out or Path("out") / f"run-{params.scenario.name}")
     mode = "realtime" if args.realtime else "lockstep"
+    if args.faults is not None and not args.faults.strip():
+        raise ParamError("--faults: an empty spec (e.g. --faults loss=0.2,seed=1)")
     plan = fault_plan(args.faults) if args.faults else None  # refuse a bad spec before any process starts
     console = _console()
     runs, records = [], {}

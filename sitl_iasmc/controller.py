@@ -38,6 +38,8 @@ from sitl_iasmc.tuning import controller_params
 log = logging.getLogger("controller")
 
 SIM_COMPLETE = "SIM COMPLETE"
+SIM_STOPPED = "SIM STOPPED"
+SILENT_S = 2.0  # no sample for this long after some: say so (once)
 STREAM_BEFORE_OFFBOARD_S = 1.2  # PX4 wants >= 1 s of setpoints before OFFBOARD
 COMMAND_RETRY_S = 0.5
 COMMAND_TRIES = 10
@@ -81,6 +83,8 @@ class ControllerProcess:
         self.rejected_samples = 0  # NaN / inf / out of range (samples.imu_valid, attitude_valid)
         self.stale_samples = 0  # older than the newest answered: a duplicate or reordered datagram
         self._restart_seen_at: float | None = None
+        self._last_sample_at: float | None = None
+        self._silent_since: float | None = None
         self.refusals = Budget(5, 1.0)  # refusal STATUSTEXTs (and log lines) a second, at most
         self.timesync_rtt_us: list[float] = []
         self._turnaround = 0.0
@@ -108,6 +112,10 @@ class ControllerProcess:
         if not imu_valid(imu):
             self._reject("HIGHRES_IMU", imu)
             return
+        self._last_sample_at = now = time.monotonic()
+        if self._silent_since is not None:
+            log.info("samples again after %.1f s", now - self._silent_since)
+            self._silent_since = None
         if self.last_usec is not None and t == self.last_usec:
             self.ep.write(self.last_reply)  # a resend: same answer, state untouched
             self.repeats_answered += 1
@@ -299,7 +307,7 @@ class ControllerProcess:
         elif kind == "STATUSTEXT":
             text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
             log.info("vehicle: %s", text)
-            if text.startswith(SIM_COMPLETE) and self.opts.exit_on_complete:
+            if text.startswith((SIM_COMPLETE, SIM_STOPPED)) and self.opts.exit_on_complete:
                 self.stop = True
 
     def _on_param(self, m, ep) -> None:
@@ -368,6 +376,9 @@ class ControllerProcess:
                 if self.collect_every.due(now):
                     gc.collect(1)  # once a minute; reference counting frees the rest
                 if self.heartbeat_every.due(now):
+                    if self._last_sample_at is not None and self._silent_since is None and now - self._last_sample_at > SILENT_S:
+                        self._silent_since = self._last_sample_at
+                        log.warning("no samples from the autopilot for %.0f s (it stopped, or the link is down): waiting", SILENT_S)
                     beat = heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID)
                     self.ep.send(beat)
                     if self.gcs:

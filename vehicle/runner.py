@@ -46,6 +46,7 @@ from vehicle.streams import OFF, StreamRates
 log = logging.getLogger("vehicle")
 
 SIM_COMPLETE = "SIM COMPLETE"
+SIM_STOPPED = "SIM STOPPED"  # stopped (Ctrl-C, SIGTERM) before the scenario's end
 PREFLIGHT_REPEAT_S = 0.02
 LOCKSTEP_RESEND_S = 0.02  # the first resend timeout; then 3 x the round trip (EWMA) + 1 ms, within the bounds
 LOCKSTEP_RESEND_BOUNDS_S = (0.005, 0.2)  # at least a control period: a slow answer is not a lost one
@@ -113,6 +114,7 @@ class VehicleProcess:
         self.boot_ns = time.monotonic_ns()
         self._last_state = None
         self.deadline_misses = 0
+        self.failsafe_steps = 0
         self._pending = None
         self._attitude = None
         self.miss_steps: list[int] = []
@@ -314,6 +316,7 @@ class VehicleProcess:
 
     def _failsafe_step(self) -> None:
         """The vehicle's own controller: level, descending (PX4 AUTO.LAND, roughly)."""
+        self.failsafe_steps += 1
         t = self._truth
         af = self.params.airframe
         vz = t.velocity_ned_m_s[2]
@@ -334,6 +337,7 @@ class VehicleProcess:
         # the 1 kHz loop by about a millisecond each time.
         gc.freeze()
         gc.disable()
+        start = None
         try:
             self._preflight()
             start = time.monotonic()
@@ -341,11 +345,17 @@ class VehicleProcess:
                 self._lockstep()
             else:
                 self._realtime()
-            self.flight_wall_s = time.monotonic() - start
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:
-            self.broadcast(self._heartbeat(), statustext(SIM_COMPLETE))
+            if start is not None:
+                self.flight_wall_s = time.monotonic() - start
+            done = self.steps_total is not None and self.steps >= self.steps_total
+            end = SIM_COMPLETE if done else f"{SIM_STOPPED} at {self.steps * self.dt_s:.2f}s"
+            fs = f", {self.failsafe_steps * self.dt_s:.2f} s of it in failsafe" if self.failsafe_steps else ""
+            log.info("%s: %d steps (%.2f s simulated)%s", "flight complete" if done else "flight stopped", self.steps,
+                     self.steps * self.dt_s, fs)  # fmt: skip
+            self.broadcast(self._heartbeat(), statustext(end))
             log.info("link counters: %s", ", ".join(f"{k} {v}" for k, v in self.counters().items()))
             for ep in (self.offboard, self.gcs):
                 if ep is not None and ep.parser.stats.signing_rejects:
@@ -487,6 +497,8 @@ class VehicleProcess:
         mode = "lockstep" if self.opts.lockstep else "realtime"
         run = metrics.truth_metrics(data, self.params, mode, self.flight_wall_s, link)
         run["process"] = process_usage()
+        run["flight"] = {"completed": self.steps_total is not None and self.steps >= self.steps_total,
+                         "steps": self.steps, "failsafe_steps": self.failsafe_steps}  # fmt: skip
         (out / "metrics.json").write_text(json.dumps(metrics.document([run]), indent=2) + "\n")
         log.info("wrote %s", out / "metrics.json")
 

@@ -64,6 +64,8 @@ class Endpoint:
         self.url = url
         self.stream = url.startswith("tcp")  # a byte stream: keep the parser's state across reads
         check_url(url)
+        if url.startswith("udpin:"):
+            _refuse_if_bound(url)
         try:
             self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid, dialect="common")
         except Exception as exc:  # noqa: BLE001 - pymavlink raises many kinds for a bad URL
@@ -222,6 +224,19 @@ class Endpoint:
             self.conn.close()
         except OSError:
             pass
+
+
+def _refuse_if_bound(url: str) -> None:
+    """pymavlink binds udpin: with SO_REUSEADDR, so a second process on the same port would bind too and
+    the two would silently split the traffic: try the port without it first."""
+    host, _, port = url[len("udpin:"):].rpartition(":")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind((host, int(port)))
+        except OSError as exc:
+            if exc.errno == 98:  # EADDRINUSE
+                raise EndpointError(f"{url!r}: port {port} is already in use by another process") from None
+            # other errors (a bad address, say) are pymavlink's to report
 
 
 RCVBUF_BYTES = 4 << 20

@@ -7,7 +7,10 @@ meet the same faults.
 
 The spec (`run --faults`, `faults --spec`): comma-separated KEY=VALUE, e.g.
 `loss=0.2,dup=0.01,reorder=0.01,delay_ms=10,jitter_ms=5,seed=1`. A key applies to both directions;
-`fwd.KEY` (listen side -> forward side, e.g. vehicle -> controller) or `back.KEY` to one.
+`fwd.KEY` (listen side -> forward side, e.g. vehicle -> controller) or `back.KEY` to one. Items apply
+left to right, so a later key overrides an earlier one (`loss=0.1,back.loss=0.3`, not the reverse).
+`reordered` counts the reorder fault only; jitter reorders too, uncounted (the receivers count stale
+datagrams).
 - loss, dup, reorder, corrupt: probabilities per datagram, 0..1
 - delay_ms: fixed one-way delay; jitter_ms: plus uniform -J..+J (never below 0), so jitter larger
   than the gap between datagrams also reorders them, as a real queueing link can

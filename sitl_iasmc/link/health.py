@@ -11,9 +11,10 @@ probe never becomes the peer of a flight link. It handles HEARTBEAT only: nothin
 from __future__ import annotations
 
 import os
+import socket
 import time
 
-from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat
+from sitl_iasmc.link.endpoint import Endpoint, EndpointError, Every, heartbeat
 from sitl_iasmc.link.mavlink import GCS_SYSID, MAV
 
 HEALTH_ENV = "SITL_IASMC_HEALTH"
@@ -27,8 +28,21 @@ def default_url() -> str | None:
     return os.environ.get(HEALTH_ENV) or None
 
 
+def probe_default() -> str:
+    """probe --connect's default: the address the environment's health port listens on, else
+    DEFAULT_PROBE_URL (udpin:0.0.0.0:P is probed at 127.0.0.1:P)."""
+    url = default_url()
+    if not url or not url.startswith("udpin:"):
+        return DEFAULT_PROBE_URL
+    host, _, port = url[len("udpin:"):].rpartition(":")
+    return f"udpout:{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
+
+
 class HealthPort:
     def __init__(self, url: str, sysid: int, compid: int):
+        if not url.startswith("udpin:"):
+            raise EndpointError(f"--health {url!r}: the health port listens: udpin:HOST:PORT (e.g. udpin:127.0.0.1:14600)"
+                                + (f" (from ${HEALTH_ENV})" if url == default_url() else ""))
         self.ep = Endpoint(url, sysid, compid)
         self._every = Every(POLL_S)
         self.answered = 0
@@ -54,6 +68,12 @@ def probe(url: str = DEFAULT_PROBE_URL, timeout_s: float = 3.0) -> tuple[bool, s
     """Ask the process behind url for its heartbeat. Healthy: one arrives within timeout_s and its
     system state is not CRITICAL or EMERGENCY (the vehicle's failsafe). Returns (healthy, one line)."""
     ep = Endpoint(url, GCS_SYSID, PROBE_COMPID)
+    host = url.split(":")[1] if url.count(":") >= 2 else ""
+    try:
+        socket.gethostbyname(host)
+    except OSError:
+        ep.close()
+        raise EndpointError(f"--connect {url!r}: cannot resolve {host!r}") from None
     try:
         ask = heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID)
         deadline = time.monotonic() + timeout_s

@@ -114,6 +114,7 @@ class Relay:
             **{d: vars(self.models[d].counts) for d in DIRECTIONS},
             "foreign_datagrams": self.foreign,
             "unroutable": self.unroutable,
+            "undelivered": len(self._queue) + sum(m.holding for m in self.models.values()),  # delayed when it stopped
         }
 
     def summary(self) -> str:
@@ -121,13 +122,20 @@ class Relay:
         for d in DIRECTIONS:
             c = self.models[d].counts
             parts.append(f"{d}: {c.received} in, {c.sent} out, {c.dropped} lost, {c.duplicated} dup, {c.reordered} reordered, "
-                         f"{c.corrupted} corrupted")  # fmt: skip
-        return "; ".join(parts) + (f"; {self.foreign} foreign" if self.foreign else "")
+                         f"{c.corrupted} corrupted, {c.delayed} delayed")  # fmt: skip
+        pending = len(self._queue) + sum(m.holding for m in self.models.values())
+        return ("; ".join(parts) + (f"; {self.foreign} foreign" if self.foreign else "")
+                + (f"; {pending} still delayed (not sent)" if pending else ""))  # fmt: skip
+
+    def _on_sigterm(self, *_) -> None:
+        log.info("SIGTERM: stopping")
+        self.stop = True
 
     def run(self, duration_s: float = 0.0) -> int:
-        signal.signal(signal.SIGTERM, lambda *_: setattr(self, "stop", True))
+        signal.signal(signal.SIGTERM, self._on_sigterm)
         log.info("relay %s:%d -> %s:%d, %s", *self.listen_addr, *self.forward_addr, self.plan.describe())
         started = last_summary = time.monotonic()
+        last_line = ""
         try:
             while not self.stop:
                 now = time.monotonic()
@@ -148,7 +156,10 @@ class Relay:
                     self._receive(sock, now)
                 if now - last_summary >= SUMMARY_S:
                     last_summary = now
-                    log.info("%s", self.summary())
+                    line = self.summary()
+                    if line != last_line:  # an idle relay says nothing new
+                        log.info("%s", line)
+                        last_line = line
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:

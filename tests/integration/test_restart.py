@@ -107,6 +107,7 @@ def test_a_vehicle_restarted_behind_the_same_address_is_noticed_and_flown_afresh
         gcs.pump(1.0)
         first.send_signal(signal.SIGKILL)
         first.wait(5)
+        time.sleep(3.0)  # the controller says it hears nothing
         gcs.log.clear()
         spawn(*vehicle)
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 20)
@@ -115,6 +116,7 @@ def test_a_vehicle_restarted_behind_the_same_address_is_noticed_and_flown_afresh
         assert all(math.isfinite(s.rollspeed) for s in gcs.of("HIL_STATE_QUATERNION"))
     log = (tmp_path / "controller.log").read_text()
     assert log.count("vehicle restarted, resetting EKF and gains") == 1  # and duplicates/reordering never looked like one
+    assert "no samples from the autopilot for 2 s" in log and "samples again after" in log
     assert log.count("arm accepted") >= 2
 
 

@@ -72,3 +72,33 @@ def test_bench_json_has_the_promised_keys(what):
     result = json.loads(proc.stdout)
     assert {"wall_s", "steps_per_s", "realtime_factor"} <= set(result)
     assert result["steps"] == 2400 and result["wall_s"] > 0
+
+
+def test_output_paths_and_urls_are_checked_before_any_work_with_one_line(tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    cases = [
+        (("gcs", "--headless", "--tlog", str(tmp_path), "--duration", "1"), "--tlog", "is a folder"),
+        (("gcs", "--headless", "--report", str(a_file), "--duration", "1"), "--report", "cannot write there"),
+        (("faults", "--listen", "udpin:127.0.0.1:1", "--forward", "udpout:127.0.0.1:2", "--stats", str(a_file / "x.json")),
+         "--stats", "cannot write there"),
+        (("probe", "--connect", "udpin:127.0.0.1:14600"), "--connect", "takes udpout:HOST:PORT"),
+        (("probe", "--timeout", "-1"), "--timeout", "must be > 0"),
+        (("run", "--faults", ""), "--faults", "an empty spec"),
+        (("vehicle", "--health", "udpout:127.0.0.1:5"), "--health", "udpin:HOST:PORT"),
+    ]  # fmt: skip
+    for args, flag, words in cases:
+        proc = run(*args, timeout=60)
+        assert proc.returncode == 2 and flag in proc.stderr and words in proc.stderr, (args, proc.stderr)
+        assert "Traceback" not in proc.stderr
+
+
+def test_a_udp_port_taken_by_another_process_is_refused(tmp_path):
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as pymavlink binds: would let a second one in
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        proc = run("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", timeout=60)
+    assert proc.returncode == 2 and f"port {port} is already in use by another process" in proc.stderr, proc.stderr
