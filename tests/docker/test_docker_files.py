@@ -34,6 +34,7 @@ import yaml  # the test extra's pyyaml
 from sitl_iasmc.cli import build_parser
 from sitl_iasmc.orchestra import free_udp_port
 from sitl_iasmc.procutil import die_with_parent
+from tests.integration.peers import stop_all
 
 REPO = Path(__file__).resolve().parents[2]
 DOCKERFILE = REPO / "docker" / "Dockerfile"
@@ -242,15 +243,7 @@ def _processes(logs: Path):
     try:
         yield spawn
     finally:
-        for p in started:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in started:
-            try:
-                p.wait(60)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_all(started, grace_s=60)  # the ground station writes its report on SIGTERM
 
 
 def _probe(cmd: list[str], timeout_s: float = 30.0) -> subprocess.CompletedProcess:

@@ -28,15 +28,20 @@ def processes():
     try:
         yield spawn
     finally:
-        for p in started:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in started:
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_all(started)
+
+
+def stop_all(started: list[subprocess.Popen], grace_s: float = 5.0) -> None:
+    """SIGTERM each process still running, then SIGKILL any that outlive grace_s."""
+    for p in started:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in started:
+        try:
+            p.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
 
 
 class Peer:
