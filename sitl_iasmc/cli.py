@@ -55,6 +55,14 @@ def _add_param_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
 
 
+def _add_health_arg(p: argparse.ArgumentParser) -> None:
+    from sitl_iasmc.link.health import default_url
+
+    p.add_argument("--health", default=default_url(), metavar="URL|none",
+                   help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
+                        "(default: $SITL_IASMC_HEALTH, else none)")
+
+
 def _params(args: argparse.Namespace) -> Params:
     return load_params(args.scenario, args.config, args.overrides, args.seed)
 
@@ -66,9 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"sitl-iasmc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    from sitl_iasmc.link.health import DEFAULT_PROBE_URL, default_url, probe_default
+    from sitl_iasmc.link.health import DEFAULT_PROBE_URL, probe_default
 
-    health_default = default_url()
 
     sim = sub.add_parser("sim", help="fly a scenario in one process (no sockets); metrics, figures, table",
                          description="Fly a scenario in-process and write metrics.json, figures and a table.")
@@ -94,9 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     veh.add_argument("--duration", type=float, metavar="S", help="seconds to fly (default: the scenario's; 0: until stopped)")
     veh.add_argument("--out", metavar="DIR", help="write vehicle_record.npz and a truth-only metrics.json here")
     veh.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
-    veh.add_argument("--health", default=health_default, metavar="URL|none",
-                     help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
-                          "(default: $SITL_IASMC_HEALTH, else none)")
+    _add_health_arg(veh)
     veh.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     ctl = sub.add_parser("controller", help="the companion controller: EKF + PD + IASMC over MAVLink",
@@ -110,9 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "attitude-target: SET_ATTITUDE_TARGET body rates + thrust, for PX4 >= 1.14 and ArduPilot")
     ctl.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
     ctl.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
-    ctl.add_argument("--health", default=health_default, metavar="URL|none",
-                     help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
-                          "(default: $SITL_IASMC_HEALTH, else none)")
+    _add_health_arg(ctl)
     ctl.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     gcs = sub.add_parser("gcs", help="the ground station: records a .tlog, shows a live dashboard",
@@ -124,9 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     gcs.add_argument("--signing-key", metavar="FILE", help="32-byte key file (mode 600): sign and require signatures")
     gcs.add_argument("--report", metavar="DIR", help="at the end, write the report of the recorded flight here "
                      "(metrics.json, figures; the tlog goes to DIR/flight.tlog unless --tlog is given)")
-    gcs.add_argument("--health", default=health_default, metavar="URL|none",
-                     help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
-                          "(default: $SITL_IASMC_HEALTH, else none)")
+    _add_health_arg(gcs)
     gcs.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
     par = sub.add_parser("param", help="list, get or set parameters of the controller and the vehicle",

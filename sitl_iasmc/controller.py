@@ -23,7 +23,7 @@ import numpy as np
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.frames import euler_to_quat
 from sitl_iasmc.link import codec, ftp, telemetry
-from sitl_iasmc.link.endpoint import Budget, Endpoint, Every, heartbeat, statustext
+from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import (
     CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
@@ -32,7 +32,7 @@ from sitl_iasmc.params import Params
 from sitl_iasmc.link.params_server import ParamServer
 from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import CONTROLLER_COLUMNS, RowStore, columns, controller_row
-from sitl_iasmc.samples import RateTarget, attitude_valid, imu_valid
+from sitl_iasmc.samples import RateTarget, attitude_valid, imu_valid, within
 from sitl_iasmc.tuning import controller_params
 
 log = logging.getLogger("controller")
@@ -85,7 +85,6 @@ class ControllerProcess:
         self._restart_seen_at: float | None = None
         self._last_sample_at: float | None = None
         self._silent_since: float | None = None
-        self.refusals = Budget(5, 1.0)  # refusal STATUSTEXTs (and log lines) a second, at most
         self.timesync_rtt_us: list[float] = []
         self._turnaround = 0.0
         self._last_reply_at: float | None = None
@@ -190,10 +189,7 @@ class ControllerProcess:
     def _announce_signing_rejects(self) -> None:
         """Once per source (codec.ParseStats.note_signing): a STATUSTEXT to the ground station, and the log."""
         for ep in (self.ep, self.gcs):
-            if ep is None:
-                continue
-            while ep.parser.stats.to_announce:
-                text = ep.parser.stats.to_announce.pop(0)
+            for text in ep.parser.stats.take_announcements() if ep else ():
                 log.warning("%s (on %s)", text, ep.url)
                 if self.gcs:
                     self.gcs.send(statustext(text, MAV.MAV_SEVERITY_WARNING))
@@ -282,7 +278,7 @@ class ControllerProcess:
                 self._reject("ATTITUDE", att)
         elif kind == "HIL_STATE_QUATERNION":
             truth = codec.msg_to_truth_euler(m)
-            if all(v == v and abs(v) <= 3.1416 for v in truth):
+            if within(truth, 3.1416):
                 self._truth = truth
             else:
                 self._reject("HIL_STATE_QUATERNION", truth)
@@ -311,15 +307,12 @@ class ControllerProcess:
                 self.stop = True
 
     def _on_param(self, m, ep) -> None:
+        before = self.param_server.rejected_sets
         replies = self.param_server.handle(m)
-        refused = [r for r in replies if r.get_type() == "STATUSTEXT"]
-        if refused:
-            if self.refusals.allow():
-                for r in refused:
-                    log.warning("%s", r.text)
-            else:  # a flood of bad PARAM_SETs: each answered with the unchanged value and counted, not all told
-                replies = [r for r in replies if r not in refused]
-        elif m.get_type() == "PARAM_SET" and replies:
+        for r in replies:
+            if r.get_type() == "STATUSTEXT":
+                log.warning("%s", r.text)
+        if m.get_type() == "PARAM_SET" and replies and self.param_server.rejected_sets == before:
             log.info("parameter %s = %g", replies[0].param_id, replies[0].param_value)
         for r in replies:  # one datagram each: a long list stays under any MTU
             ep.send(r)

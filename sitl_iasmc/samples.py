@@ -46,14 +46,19 @@ class ActuatorCommand:
     output: str = "motors"
 
 
+def within(values, bound: float) -> bool:
+    """Every value finite and in -bound..bound (NaN fails v == v; inf fails the bound)."""
+    return all(v == v and -bound <= v <= bound for v in values)
+
+
 def controls_valid(cmd: ActuatorCommand) -> bool:
     """Finite and in range for its format: motors 0..1; torques -1..1 and thrust 0..1."""
     c = cmd.controls
-    if len(c) != 4 or not all(v == v and abs(v) != float("inf") for v in c):
+    if len(c) != 4 or not within(c, 1.0):
         return False
     if cmd.output == "torques":
-        return all(-1.0 <= v <= 1.0 for v in c[:3]) and 0.0 <= c[3] <= 1.0
-    return cmd.output == "motors" and all(0.0 <= v <= 1.0 for v in c)
+        return c[3] >= 0.0
+    return cmd.output == "motors" and all(v >= 0.0 for v in c)
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,16 +78,12 @@ ACCEL_RANGE_M_S2 = 32 * 9.81
 MAG_RANGE_GAUSS = 16.0
 
 
-def _within(values, bound: float) -> bool:
-    return all(v == v and -bound <= v <= bound for v in values)  # NaN fails v == v; inf fails the bound
-
-
 def imu_valid(s: ImuSample) -> bool:
-    return (s.time_usec >= 0 and _within(s.gyro_rad_s, GYRO_RANGE_RAD_S) and _within(s.accel_m_s2, ACCEL_RANGE_M_S2)
-            and _within(s.mag_gauss, MAG_RANGE_GAUSS))  # fmt: skip
+    return (s.time_usec >= 0 and within(s.gyro_rad_s, GYRO_RANGE_RAD_S) and within(s.accel_m_s2, ACCEL_RANGE_M_S2)
+            and within(s.mag_gauss, MAG_RANGE_GAUSS))  # fmt: skip
 
 
 def attitude_valid(s: AttitudeSample) -> bool:
     """Euler angles as MAVLink ATTITUDE gives them: roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2]."""
     r, p, y = s.euler_rad
-    return _within((r, y), 3.1416) and _within((p,), 1.5708)
+    return within((r, y), 3.1416) and within((p,), 1.5708)

@@ -24,7 +24,7 @@ from sitl_iasmc.link.mavlink import (
     MAV, PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_MANUAL, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID,
     px4_custom_mode, px4_main_mode,
 )  # fmt: skip
-from sitl_iasmc.samples import GYRO_RANGE_RAD_S, ActuatorCommand, RateTarget, controls_valid
+from sitl_iasmc.samples import GYRO_RANGE_RAD_S, ActuatorCommand, RateTarget, controls_valid, within
 from vehicle.streams import StreamRates
 
 PX4_AUTO_SUB_MODE_LAND = 6
@@ -98,8 +98,8 @@ class Autopilot:
             return None
         if msg.get_type() == "SET_ATTITUDE_TARGET":
             cmd = msg_to_rate_target(msg)
-            ok = (bool(msg.type_mask & ATTITUDE_IGNORE) and _finite(*cmd.rates_rad_s, cmd.thrust) and 0.0 <= cmd.thrust <= 1.0
-                  and all(abs(r) <= GYRO_RANGE_RAD_S for r in cmd.rates_rad_s))  # fmt: skip
+            ok = (bool(msg.type_mask & ATTITUDE_IGNORE) and within(cmd.rates_rad_s, GYRO_RANGE_RAD_S)
+                  and within((cmd.thrust,), 1.0) and cmd.thrust >= 0.0)  # fmt: skip
         else:
             cmd = msg_to_command(msg, self.output)
             ok = controls_valid(cmd)
@@ -140,7 +140,7 @@ class Autopilot:
             return []  # for someone else: a real autopilot stays silent
         cmd = msg.command
         out: list = []
-        if not _finite(msg.param1, msg.param2) or max(abs(msg.param1), abs(msg.param2)) > 2**31:
+        if not within((msg.param1, msg.param2), 2**31):
             result = MAV.MAV_RESULT_DENIED  # NaN, inf or huge where a mode, a message id or an interval goes
         elif cmd == MAV.MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm(msg.param1 >= 0.5, out)
@@ -198,10 +198,6 @@ class Autopilot:
         if msg_id == MAV.MAVLINK_MSG_ID_HEARTBEAT:
             return MAV.MAV_RESULT_ACCEPTED  # the runner sends heartbeats anyway
         return MAV.MAV_RESULT_UNSUPPORTED
-
-
-def _finite(*values: float) -> bool:
-    return all(v == v and abs(v) != float("inf") for v in values)
 
 
 def autopilot_version():

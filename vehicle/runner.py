@@ -110,7 +110,7 @@ class VehicleProcess:
         self.collect_every = Every(60.0)
         self.flight_wall_s = 0.0
         self.handler_errors = 0
-        self.refusals = Budget(5, 1.0)  # refusal STATUSTEXTs (and log lines) a second, at most
+        self.refusals = Budget(5, 1.0)  # command refusal STATUSTEXTs (and log lines) a second, at most
         self.boot_ns = time.monotonic_ns()
         self._last_state = None
         self.deadline_misses = 0
@@ -150,8 +150,8 @@ class VehicleProcess:
         ignored setpoints (valid, but not armed in OFFBOARD, or older than one already applied)."""
         c = self.autopilot.counters
         sensors = MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL | MAV.MAV_SYS_STATUS_SENSOR_3D_MAG
-        drops = sum(ep.parser.stats.bad_datagrams + ep.parser.stats.unknown_messages + ep.foreign_datagrams
-                    for ep in (self.offboard, self.gcs) if ep)  # fmt: skip
+        k = self.counters()
+        drops = k["bad_datagrams"] + k["unknown_messages"] + k["foreign_datagrams"]
         return MAV.MAVLink_sys_status_message(
             sensors, sensors, sensors, 0, 12600, -1, -1, 0, min(drops, 65535),
             min(c.rejected_setpoints, 65535), min(c.rejected_commands, 65535), min(c.retransmits, 65535),
@@ -213,8 +213,7 @@ class VehicleProcess:
         if self.health:
             self.health.poll(self._heartbeat, now)
         for ep in (self.offboard, self.gcs):
-            while ep is not None and ep.parser.stats.to_announce:  # signing rejects, once per source
-                text = ep.parser.stats.to_announce.pop(0)
+            for text in ep.parser.stats.take_announcements() if ep else ():  # signing rejects, once per source
                 log.warning("%s (on %s)", text, ep.url)
                 self.broadcast(statustext(text, MAV.MAV_SEVERITY_WARNING))
 
@@ -243,8 +242,6 @@ class VehicleProcess:
             ep = self.gcs if link == "gcs" and self.gcs else self.offboard
             for r in self.param_server.handle(m):
                 if r.get_type() == "STATUSTEXT":
-                    if not self.refusals.allow():
-                        continue  # a flood of bad PARAM_SETs: counted (SYS_STATUS), not all told
                     log.warning("%s", r.text)
                 ep.send(r)
             return None
@@ -272,8 +269,12 @@ class VehicleProcess:
 
     # --- the loops ---------------------------------------------------------------------------------
 
+    def _completed(self) -> bool:
+        """The scenario flown to its end (not stopped early, nor flown until stopped)."""
+        return self.steps_total is not None and self.steps >= self.steps_total
+
     def _done(self) -> bool:
-        return self.stop or (self.steps_total is not None and self.steps >= self.steps_total)
+        return self.stop or self._completed()
 
     def _apply(self, cmd, at_usec: int, gyro) -> None:
         """Queue cmd as given at at_usec (None: the rotors hold the last one).
@@ -350,7 +351,7 @@ class VehicleProcess:
         finally:
             if start is not None:
                 self.flight_wall_s = time.monotonic() - start
-            done = self.steps_total is not None and self.steps >= self.steps_total
+            done = self._completed()
             end = SIM_COMPLETE if done else f"{SIM_STOPPED} at {self.steps * self.dt_s:.2f}s"
             fs = f", {self.failsafe_steps * self.dt_s:.2f} s of it in failsafe" if self.failsafe_steps else ""
             log.info("%s: %d steps (%.2f s simulated)%s", "flight complete" if done else "flight stopped", self.steps,
@@ -497,8 +498,7 @@ class VehicleProcess:
         mode = "lockstep" if self.opts.lockstep else "realtime"
         run = metrics.truth_metrics(data, self.params, mode, self.flight_wall_s, link)
         run["process"] = process_usage()
-        run["flight"] = {"completed": self.steps_total is not None and self.steps >= self.steps_total,
-                         "steps": self.steps, "failsafe_steps": self.failsafe_steps}  # fmt: skip
+        run["flight"] = {"completed": self._completed(), "steps": self.steps, "failsafe_steps": self.failsafe_steps}
         (out / "metrics.json").write_text(json.dumps(metrics.document([run]), indent=2) + "\n")
         log.info("wrote %s", out / "metrics.json")
 

@@ -125,6 +125,11 @@ class ParseStats:
                 self.to_announce.append("Signing: more sources rejected, counted only")
         per[reason] = per.get(reason, 0) + 1
 
+    def take_announcements(self) -> list[str]:
+        """The signing-reject lines not yet told (each source once), emptied."""
+        lines, self.to_announce = self.to_announce, []
+        return lines
+
     def signing_summary(self) -> str:
         """'1:191 unsigned 3, replayed 2; 7:7 wrong-key 1' (for the log at exit)."""
         return "; ".join(f"{a}:{b} " + ", ".join(f"{r} {n}" for r, n in per.items()) for (a, b), per in self.signing_rejects.items())

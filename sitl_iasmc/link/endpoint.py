@@ -201,8 +201,7 @@ class Endpoint:
         clients = self._clients
         if addr not in clients:
             if self.single_peer and clients:
-                peer, heard = max(clients.items(), key=lambda kv: kv[1])
-                if now - heard < PEER_SILENT_S:
+                if now - max(clients.values()) < PEER_SILENT_S:
                     self.foreign_datagrams += 1
                     return True
                 clients.clear()  # the peer went silent: the newcomer takes over

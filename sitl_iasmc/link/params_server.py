@@ -2,7 +2,8 @@
 
 PARAM_REQUEST_LIST -> every PARAM_VALUE (with index and count); PARAM_REQUEST_READ (by name, or by
 index when the name is empty) -> one PARAM_VALUE; PARAM_SET -> applied live if finite and in range,
-answered with the new value; otherwise answered with the unchanged value and a STATUSTEXT saying why.
+answered with the new value; otherwise answered with the unchanged value and a STATUSTEXT saying why
+(at most 5 such STATUSTEXTs a second: a flood of bad sets is answered and counted, not all told).
 Names have at most 16 characters (the protocol's limit). All values are REAL32.
 """
 
@@ -12,7 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from sitl_iasmc.link.endpoint import statustext
+from sitl_iasmc.link.endpoint import Budget, statustext
 from sitl_iasmc.link.mavlink import MAV
 
 REAL32 = MAV.MAV_PARAM_TYPE_REAL32
@@ -61,6 +62,7 @@ class ParamServer:
         self.sysid, self.compid = sysid, compid
         self.rejected_sets = 0
         self.not_for_us = 0  # parameter messages addressed to another component (normal on a shared link)
+        self._told = Budget(5, 1.0)
 
     def _value(self, p: Param):
         return MAV.MAVLink_param_value_message(p.name.encode(), float(p.get()), REAL32, len(self.params), self.params.index(p))
@@ -86,12 +88,14 @@ class ParamServer:
             return [self._value(p)] if p else []
         p = self.by_name.get(name)
         if p is None:
-            self.rejected_sets += 1
-            return [statustext(f"PARAM_SET {name}: no such parameter", MAV.MAV_SEVERITY_WARNING)]
+            return self._refuse([], f"PARAM_SET {name}: no such parameter")
         value = float(msg.param_value)
         if not math.isfinite(value) or not p.lo <= value <= p.hi:
-            self.rejected_sets += 1
             why = "not finite" if not math.isfinite(value) else f"range {p.lo:g}..{p.hi:g}"
-            return [self._value(p), statustext(f"{name} {value:g} refused: {why}", MAV.MAV_SEVERITY_WARNING)]
+            return self._refuse([self._value(p)], f"{name} {value:g} refused: {why}")
         p.set(value)
         return [self._value(p)]
+
+    def _refuse(self, replies: list, why: str) -> list:
+        self.rejected_sets += 1
+        return replies + ([statustext(why, MAV.MAV_SEVERITY_WARNING)] if self._told.allow() else [])

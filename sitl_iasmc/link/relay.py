@@ -20,6 +20,7 @@ import socket
 import time
 from pathlib import Path
 
+from sitl_iasmc.link.endpoint import EndpointError, check_url
 from sitl_iasmc.link.faults import DIRECTIONS, FaultPlan, models
 
 log = logging.getLogger("faults")
@@ -34,9 +35,11 @@ class RelayError(RuntimeError):
 def _address(url: str, scheme: str, flag: str) -> tuple[str, int]:
     if not url.startswith(scheme):
         raise RelayError(f"{flag} {url!r}: the relay takes {scheme}HOST:PORT here")
+    try:
+        check_url(url)
+    except EndpointError as exc:
+        raise RelayError(f"{flag} {exc}") from None
     host, _, port = url[len(scheme):].rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise RelayError(f"{flag} {url!r}: expected {scheme}HOST:PORT with a port from 1 to 65535")
     try:
         return socket.gethostbyname(host), int(port)
     except OSError as exc:

@@ -8,25 +8,27 @@ from __future__ import annotations
 
 import random
 
-from sitl_iasmc.link.mavlink import MAV, mavutil
+from sitl_iasmc.link import signing
+from sitl_iasmc.link.mavlink import MAV
 
 NAN, INF = float("nan"), float("inf")
 BAD_FLOATS = (NAN, INF, -INF, 1e30, -1e30, 3.4e38)
 
 
 class Forge:
-    """Frames as a given (sysid, compid) would pack them, unsigned."""
+    """Frames from a given source (sysid, compid): unsigned, or signed with some key (right or wrong)."""
 
-    def __init__(self, sysid: int, compid: int):
-        self.conn = mavutil.mavlink_connection("udpout:127.0.0.1:9", source_system=sysid, source_component=compid, dialect="common")
+    def __init__(self, sysid: int, compid: int, key: bytes | None = None, link_id: int = 7):
+        self.mav = MAV.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        if key is not None:
+            self.mav.signing.secret_key, self.mav.signing.sign_outgoing, self.mav.signing.link_id = key, True, link_id
 
     def frame(self, msg) -> bytes:
-        data = msg.pack(self.conn.mav)
-        self.conn.mav.seq = (self.conn.mav.seq + 1) % 256
+        if self.mav.signing.sign_outgoing:
+            signing.catch_up(self.mav)
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
         return data
-
-    def close(self) -> None:
-        self.conn.close()
 
 
 def unknown_frame(rng: random.Random, sysid: int, compid: int) -> bytes:
@@ -86,7 +88,6 @@ def vehicle_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
         add("not_for_us", f.frame(MAV.MAVLink_command_long_message(9, 9, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)),
             f.frame(MAV.MAVLink_param_set_message(9, 1, b"COM_OF_LOSS_T", 5.0, 9)))
         add("ignored_setpoints", f.frame(MAV.MAVLink_set_actuator_control_target_message(0, 0, 9, 9, [0.9] * 8)))
-    f.close()
     return out, kinds
 
 
@@ -110,7 +111,6 @@ def controller_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
         add("unknown_messages", unknown_frame(rng, 1, 1))
         add("not_for_us", f.frame(MAV.MAVLink_param_set_message(1, 77, b"SM_GAM_P", 3.0, 9)),
             f.frame(MAV.MAVLink_param_request_list_message(4, 191)))
-    f.close()
     return out, kinds
 
 

@@ -60,7 +60,7 @@ def test_a_flood_from_the_peers_address_is_counted_and_nothing_in_it_is_applied(
                     "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=log)  # fmt: skip
         peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
         _, sample = peer.wait_for(lambda m: m.get_type() == "HIGHRES_IMU", 5)
-        vehicle_addr = peer.ep.peer or peer.ep.conn.clients and next(iter(peer.ep.conn.clients))
+        vehicle_addr = peer.ep.peer  # the vehicle's udpout socket, which the peer answers
         sock = peer.ep.conn.port
         _flood(lambda d: sock.sendto(d, vehicle_addr), pool, between=lambda: (peer.pump(0), gcs.pump(0)))
         gcs.pump(1.0)

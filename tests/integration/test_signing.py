@@ -10,8 +10,9 @@ import time
 import pytest
 
 from sitl_iasmc.link.mavlink import MAV
-from sitl_iasmc.link.signing import signing_now, write_key
+from sitl_iasmc.link.signing import write_key
 from sitl_iasmc.orchestra import free_udp_port
+from tests.integration.hostile import Forge, link_counters
 from tests.integration.peers import Peer, processes
 
 pytestmark = pytest.mark.timeout(240)
@@ -46,10 +47,7 @@ def test_unsigned_and_wrong_key_commands_are_refused(tmp_path):
         _, hb = peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
         arm = MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         peer.ep.send(arm)  # unsigned
-        wrong = MAV.MAVLink(None, srcSystem=1, srcComponent=191)  # signed, but with another key
-        wrong.signing.secret_key, wrong.signing.sign_outgoing, wrong.signing.link_id = write_key(other), True, 9
-        wrong.signing.timestamp = signing_now()
-        peer.ep.write(arm.pack(wrong))
+        peer.ep.write(Forge(1, 191, write_key(other), link_id=9).frame(arm))  # signed, but with another key
         peer.pump(1.5)
         assert not peer.of("COMMAND_ACK")  # neither was answered ...
         statuses = peer.of("SYS_STATUS")
@@ -72,22 +70,6 @@ def test_a_bad_key_file_is_refused_with_a_clear_error(tmp_path, content, mode, w
 
 
 # --- the full suite (issue 6, item 6) ---------------------------------------------------------------
-
-
-class Forger:
-    """Frames from a given source: unsigned, or signed with some key (right or wrong)."""
-
-    def __init__(self, sysid: int, compid: int, key: bytes | None = None, link_id: int = 7):
-        self.mav = MAV.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-        if key is not None:
-            self.mav.signing.secret_key, self.mav.signing.sign_outgoing, self.mav.signing.link_id = key, True, link_id
-
-    def frame(self, msg) -> bytes:
-        if self.mav.signing.sign_outgoing:
-            self.mav.signing.timestamp = max(self.mav.signing.timestamp, signing_now())
-        data = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) % 256
-        return data
 
 
 def _setpoint(t: int, value: float):
@@ -118,8 +100,8 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
     k, wrong_key = write_key(key), write_key(other)
     peer = Peer(sysid=1, compid=191, signing_key=k)  # the controller's seat, signing with the right key
     gcs_port = free_udp_port()
-    unsigned, wrong = Forger(1, 191), Forger(7, 7, wrong_key)
-    replayer = Forger(1, 191, k, link_id=3)
+    unsigned, wrong = Forge(1, 191), Forge(7, 7, wrong_key)
+    replayer = Forge(1, 191, k, link_id=3)
     injected = 0
 
     def inject(*frames: bytes) -> None:
@@ -188,7 +170,7 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
         gcs.terminate()
         gcs.wait(15)
     vehicle_log = (tmp_path / "vehicle.log").read_text()
-    counters = dict(item.rsplit(" ", 1) for item in vehicle_log.split("link counters: ")[1].splitlines()[0].split(", "))
+    counters = link_counters(vehicle_log)
     assert int(counters["signing_rejected"]) == injected
     line = next(ln for ln in vehicle_log.splitlines() if "signing rejects on udpout" in ln)
     print(f"measured: {injected} forged or replayed frames, {counters['signing_rejected']} rejected; {line.split(': ', 1)[1]}")
@@ -217,15 +199,15 @@ def test_the_controller_refuses_forged_and_replayed_parameter_sets(tmp_path):
                     "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=clog)  # fmt: skip
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191, 20)
         target = (1, 191)
-        signed = Forger(255, 190, k, link_id=8)
+        signed = Forge(255, 190, k, link_id=8)
         first = signed.frame(_param_set(b"SM_GAM_P", 4.5, target))
         gcs.ep.write(first)
         assert _read_param(gcs, "SM_GAM_P", target) == 4.5
         gcs.ep.send(_param_set(b"SM_GAM_P", 5.5, target))
         assert _read_param(gcs, "SM_GAM_P", target) == 5.5
         gcs.ep.write(first)  # replayed
-        gcs.ep.write(Forger(255, 190).frame(_param_set(b"SM_GAM_P", 6.5, target)))  # unsigned
-        gcs.ep.write(Forger(9, 9, os.urandom(32)).frame(_param_set(b"SM_GAM_P", 7.5, target)))  # wrong key
+        gcs.ep.write(Forge(255, 190).frame(_param_set(b"SM_GAM_P", 6.5, target)))  # unsigned
+        gcs.ep.write(Forge(9, 9, os.urandom(32)).frame(_param_set(b"SM_GAM_P", 7.5, target)))  # wrong key
         gcs.pump(1.5)
         assert _read_param(gcs, "SM_GAM_P", target) == 5.5
         texts = sorted(m.text for m in gcs.of("STATUSTEXT") if m.text.startswith("Signing:"))

@@ -23,7 +23,7 @@ def test_a_spec_sets_both_directions_and_a_prefix_one():
     ("seed=x", "seed='x': expected an integer"),
 ])  # fmt: skip
 def test_a_bad_spec_names_what_is_wrong(spec, words):
-    with pytest.raises(FaultSpecError, match=None) as exc:
+    with pytest.raises(FaultSpecError) as exc:
         parse_plan(spec)
     assert words in str(exc.value)
 
