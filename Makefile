@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 
 DISSECTOR := out/wireshark/mavlink_2_common.lua
 
-.PHONY: venv run test bench dissector clean
+.PHONY: venv run test test-fast lint bench dissector clean
 
 venv: $(STAMP)
 
@@ -25,6 +25,14 @@ run: venv
 
 test: venv dissector
 	$(PY) -m pytest -q
+
+# The unit tests only (no processes, no sockets): a minute at most, for while you work.
+test-fast: venv
+	$(PY) -m pytest -q -m unit
+
+lint: venv
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 bench: venv
 	$(VENV)/bin/sitl-iasmc bench all

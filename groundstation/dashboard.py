@@ -6,8 +6,8 @@ import math
 import time
 
 from rich.console import Group
-from rich.table import Table
 from rich.markup import escape
+from rich.table import Table
 from rich.text import Text
 
 from sitl_iasmc.frames import quat_to_euler, wrap_pi
@@ -38,11 +38,14 @@ def render(gs) -> Group:
         rates = sorted(((s.rate_hz(k, now), k) for k in s.arrivals), reverse=True)[:4]
         age = now - s.last_heard
         links.add_row(
-            f"{sysid}:{compid}", s.name, s.mode, "yes" if s.armed else "no",
+            f"{sysid}:{compid}",
+            s.name,
+            s.mode,
+            "yes" if s.armed else "no",
             Text("FAILSAFE", style="bold red") if s.failsafe else "-",
             Text(f"{age:4.1f} s ago" + (" LOST" if age > 3.0 else ""), style="bold red" if age > 3.0 else ""),
             ", ".join(f"{k} {r:.0f}" for r, k in rates),
-        )  # fmt: skip
+        )
 
     att = Table(title=escape("attitude [deg] and rates [deg/s]: roll pitch yaw"), expand=False)
     for col in ("", "actual (truth)", "setpoint", "error"):
@@ -68,15 +71,21 @@ def render(gs) -> Group:
     dbg = controller.latest.get("DEBUG_FLOAT_ARRAY") if controller else None
     if dbg is not None:
         d = dbg.data
-        inner.add_row(" ".join(f"{x:.2f}" for x in d[3:6]), " ".join(f"{x:+.3f}" for x in d[0:3]),
-                      " ".join(f"{x:+.4f}" for x in d[6:9]), f"{d[18]:.0f}")  # fmt: skip
+        inner.add_row(
+            " ".join(f"{x:.2f}" for x in d[3:6]),
+            " ".join(f"{x:+.3f}" for x in d[0:3]),
+            " ".join(f"{x:+.4f}" for x in d[6:9]),
+            f"{d[18]:.0f}",
+        )
 
     health = Table(title="rejected / counted (vehicle SYS_STATUS)", expand=False)
     for col in ("undecodable", "bad setpoints", "bad commands", "retransmits", "ignored setpoints"):
         health.add_column(col, justify="right")
     st = vehicle.latest.get("SYS_STATUS") if vehicle else None
     if st is not None:
-        health.add_row(*(str(v) for v in (st.errors_comm, st.errors_count1, st.errors_count2, st.errors_count3, st.errors_count4)))
+        health.add_row(
+            *(str(v) for v in (st.errors_comm, st.errors_count1, st.errors_count2, st.errors_count3, st.errors_count4))
+        )
 
     texts = Table(title="STATUSTEXT", expand=False, show_header=False)
     texts.add_column("t")

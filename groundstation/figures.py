@@ -166,7 +166,9 @@ def comparison_figures(records: list[FlightRecord], out: Path) -> list[Path]:
     """Overlays of several controllers flown on identical noise and disturbance."""
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    fig, axes = _three("Angle errors by controller (identical noise and disturbance)", tuple(f"e {a} [deg]" for a in ANGLES))
+    fig, axes = _three(
+        "Angle errors by controller (identical noise and disturbance)", tuple(f"e {a} [deg]" for a in ANGLES)
+    )
     for rec in records:
         err = np.degrees(wrap(rec.eta_d - rec.eta_true))
         for i, ax in enumerate(axes):

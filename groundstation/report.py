@@ -65,9 +65,13 @@ def record_from_tlog(path: str | Path) -> FlightRecord:
     return FlightRecord.from_parts(
         columns([vehicle[k] for k in common], VEHICLE_COLUMNS),
         columns([controller[k] for k in common], CONTROLLER_COLUMNS),
-        scenario=meta.get("scenario", "unknown"), controller=meta.get("controller", "unknown"),
-        seed=int(meta.get("seed", -1)), mode="tlog", control_dt_s=dt, duration_s=len(common) * dt,
-    )  # fmt: skip
+        scenario=meta.get("scenario", "unknown"),
+        controller=meta.get("controller", "unknown"),
+        seed=int(meta.get("seed", -1)),
+        mode="tlog",
+        control_dt_s=dt,
+        duration_s=len(common) * dt,
+    )
 
 
 def report(tlog: str | Path, out: Path, figures: bool = True) -> dict:

@@ -25,7 +25,16 @@ log = logging.getLogger("gcs")
 TLOG_FLUSH_S = 0.05
 RATE_WINDOW_S = 2.0
 LOST_S = 3.0  # a source silent this long is shown as lost
-PX4_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED", 8: "RATTITUDE"}
+PX4_MODES = {
+    1: "MANUAL",
+    2: "ALTCTL",
+    3: "POSCTL",
+    4: "AUTO",
+    5: "ACRO",
+    6: "OFFBOARD",
+    7: "STABILIZED",
+    8: "RATTITUDE",
+}
 
 
 class TlogWriter:
@@ -81,7 +90,9 @@ class Source:
             self.system_status = msg.system_status
             if msg.base_mode & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and msg.autopilot == MAV.MAV_AUTOPILOT_PX4:
                 main = px4_main_mode(msg.custom_mode)
-                self.mode = PX4_MODES.get(main, str(main)) + (".LAND" if main == 4 and (msg.custom_mode >> 24) == 6 else "")
+                self.mode = PX4_MODES.get(main, str(main)) + (
+                    ".LAND" if main == 4 and (msg.custom_mode >> 24) == 6 else ""
+                )
             else:
                 self.mode = "-"
 
@@ -99,7 +110,11 @@ class Source:
 
     @property
     def name(self) -> str:
-        kind = {MAV.MAV_TYPE_QUADROTOR: "vehicle", MAV.MAV_TYPE_ONBOARD_CONTROLLER: "controller", MAV.MAV_TYPE_GCS: "gcs"}
+        kind = {
+            MAV.MAV_TYPE_QUADROTOR: "vehicle",
+            MAV.MAV_TYPE_ONBOARD_CONTROLLER: "controller",
+            MAV.MAV_TYPE_GCS: "gcs",
+        }
         return kind.get(self.mav_type, "?")
 
 
@@ -143,7 +158,11 @@ class GroundStation:
 
     def run(self) -> int:
         signal.signal(signal.SIGTERM, lambda *_: setattr(self, "stop", True))
-        log.info("ground station listening on %s%s", self.opts.listen_url, f", recording {self.opts.tlog}" if self.tlog else "")
+        log.info(
+            "ground station listening on %s%s",
+            self.opts.listen_url,
+            f", recording {self.opts.tlog}" if self.tlog else "",
+        )
         beat, summary = Every(1.0), Every(1.0)
         live = None
         if not self.opts.headless:
@@ -187,8 +206,9 @@ class GroundStation:
         for (sysid, compid), s in sorted(self.sources.items()):
             total = sum(s.rate_hz(k, now) for k in s.arrivals)
             lost = now - s.last_heard > LOST_S
-            parts.append(f"{s.name}[{sysid}:{compid}] {total:.0f} msg/s {s.mode}{' ARMED' if s.armed else ''}"
-                         f"{' FAILSAFE' if s.failsafe else ''}{f' LOST ({now - s.last_heard:.0f} s)' if lost else ''}")  # fmt: skip
+            parts.append(
+                f"{s.name}[{sysid}:{compid}] {total:.0f} msg/s {s.mode}{' ARMED' if s.armed else ''}"
+                f"{' FAILSAFE' if s.failsafe else ''}{f' LOST ({now - s.last_heard:.0f} s)' if lost else ''}"
+            )
         bad = self.ep.parser.stats.bad_datagrams
         return "; ".join(parts) + (f"; {bad} bad datagrams" if bad else "")
-

@@ -27,9 +27,7 @@ def allocation_matrix(frame: str, thrust_coeff: float, drag_coeff: float, arm_m:
     """A such that [U1, U2, U3, U4] = A @ [w1^2, w2^2, w3^2, w4^2]."""
     b, d, l = thrust_coeff, drag_coeff, arm_m
     if frame == "plus":
-        return np.array(
-            [[b, b, b, b], [0.0, -b * l, 0.0, b * l], [-b * l, 0.0, b * l, 0.0], [d, -d, d, -d]]
-        )
+        return np.array([[b, b, b, b], [0.0, -b * l, 0.0, b * l], [-b * l, 0.0, b * l, 0.0], [d, -d, d, -d]])
     if frame == "x":
         a = l / math.sqrt(2.0)
         # (x, y) of each rotor in FRD and its spin: +1 counter-clockwise seen from above.
@@ -55,7 +53,7 @@ class Mixer:
     speed_sq_max: float
 
     @classmethod
-    def from_params(cls, airframe: AirframeParams, rotor: RotorParams) -> "Mixer":
+    def from_params(cls, airframe: AirframeParams, rotor: RotorParams) -> Mixer:
         a = allocation_matrix(
             airframe.frame, airframe.thrust_coeff_n_s2, airframe.drag_coeff_nm_s2, airframe.arm_length_m
         )

@@ -95,8 +95,14 @@ def _fly(overrides: list[str], realtime: bool) -> dict[str, Any]:
 def lockstep() -> dict[str, Any]:
     run = _fly([], realtime=False)
     t = run["timing"]
-    return {"steps": t["steps"], "wall_s": t["wall_s"], "steps_per_s": t["steps_per_s"], "realtime_factor": t["realtime_factor"],
-            "turnaround_us_p50": run["link"]["turnaround_us_p50"], "turnaround_us_p99": run["link"]["turnaround_us_p99"]}  # fmt: skip
+    return {
+        "steps": t["steps"],
+        "wall_s": t["wall_s"],
+        "steps_per_s": t["steps_per_s"],
+        "realtime_factor": t["realtime_factor"],
+        "turnaround_us_p50": run["link"]["turnaround_us_p50"],
+        "turnaround_us_p99": run["link"]["turnaround_us_p99"],
+    }
 
 
 def realtime(rate_hz: int, seconds: float = 5.0) -> dict[str, Any]:

@@ -26,10 +26,15 @@ from sitl_iasmc.link import codec, ftp, telemetry
 from sitl_iasmc.link.endpoint import Endpoint, Every, heartbeat, statustext
 from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import (
-    CONTROLLER_COMPID, MAV, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID, px4_main_mode,
-)  # fmt: skip
-from sitl_iasmc.params import Params
+    CONTROLLER_COMPID,
+    MAV,
+    PX4_MAIN_MODE_OFFBOARD,
+    VEHICLE_COMPID,
+    VEHICLE_SYSID,
+    px4_main_mode,
+)
 from sitl_iasmc.link.params_server import ParamServer
+from sitl_iasmc.params import Params
 from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import CONTROLLER_COLUMNS, RowStore, columns, controller_row
 from sitl_iasmc.samples import RateTarget, attitude_valid, imu_valid, within
@@ -62,11 +67,19 @@ class ControllerOptions:
 class ControllerProcess:
     def __init__(self, params: Params, opts: ControllerOptions):
         self.params, self.opts = params, opts
-        self.ep = Endpoint(opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=3, single_peer=True)
-        self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=4) if opts.gcs_url else None
+        self.ep = Endpoint(
+            opts.connect_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=3, single_peer=True
+        )
+        self.gcs = (
+            Endpoint(opts.gcs_url, VEHICLE_SYSID, CONTROLLER_COMPID, opts.signing_key, link_id=4)
+            if opts.gcs_url
+            else None
+        )
         self.health = HealthPort(opts.health_url, VEHICLE_SYSID, CONTROLLER_COMPID) if opts.health_url else None
         # attitude-target: the autopilot runs its own rate loop on our body-rate setpoints
-        self.fc = FlightController(params, opts.controller, "motors" if opts.output == "attitude-target" else opts.output)
+        self.fc = FlightController(
+            params, opts.controller, "motors" if opts.output == "attitude-target" else opts.output
+        )
         self.full_thrust_n = 4.0 * params.airframe.thrust_coeff_n_s2 * params.rotor.speed_max_rad_s**2
         self.use_truth = params.scenario.attitude_feedback == "truth"
         self.param_server = ParamServer(controller_params(self.fc), VEHICLE_SYSID, CONTROLLER_COMPID)
@@ -123,7 +136,9 @@ class ControllerProcess:
             if not self._rebooted(t):
                 self.stale_samples += 1  # a late duplicate or a reordered datagram: already answered
                 return
-            log.warning("vehicle time went back (%d -> %d us): vehicle restarted, resetting EKF and gains", self.last_usec, t)
+            log.warning(
+                "vehicle time went back (%d -> %d us): vehicle restarted, resetting EKF and gains", self.last_usec, t
+            )
             self._reset_for_new_flight()
         self._restart_seen_at = None
         if self._last_reply_at is not None:
@@ -134,7 +149,9 @@ class ControllerProcess:
         target = self.target or (VEHICLE_SYSID, VEHICLE_COMPID)
         if self.opts.output == "attitude-target":
             st = self.fc.last_status
-            reply = codec.rate_target_to_msg(RateTarget(t, st.rate_sp, min(1.0, st.thrust_n / self.full_thrust_n)), *target)
+            reply = codec.rate_target_to_msg(
+                RateTarget(t, st.rate_sp, min(1.0, st.thrust_n / self.full_thrust_n)), *target
+            )
         else:
             reply = codec.command_to_msg(cmd, *target)
         self.last_reply = self.ep.pack(reply)
@@ -164,27 +181,39 @@ class ControllerProcess:
     def _reject(self, kind: str, value) -> None:
         self.rejected_samples += 1
         if self.rejected_samples <= 5:  # the first few in full, then only counted (SYS_STATUS)
-            log.warning("rejected %s with a NaN, inf or out-of-range value (%d so far): %s", kind, self.rejected_samples, value)
+            log.warning(
+                "rejected %s with a NaN, inf or out-of-range value (%d so far): %s", kind, self.rejected_samples, value
+            )
 
     def _sys_status(self):
         """The controller's link health, to the ground station, like the vehicle's: errors_comm =
         undecodable, unsigned or foreign datagrams and unknown message ids; errors_count1..4 = rejected samples (NaN, inf, out
         of range), handler errors, stale samples (duplicates, reordered), repeated samples answered."""
         stats = self.ep.parser.stats
-        c = [stats.bad_datagrams + stats.unknown_messages + self.ep.foreign_datagrams, self.rejected_samples, self.bad_messages,
-             self.stale_samples, self.repeats_answered]  # fmt: skip
+        c = [
+            stats.bad_datagrams + stats.unknown_messages + self.ep.foreign_datagrams,
+            self.rejected_samples,
+            self.bad_messages,
+            self.stale_samples,
+            self.repeats_answered,
+        ]
         return MAV.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, *(min(v, 65535) for v in c))
 
     def counters(self) -> dict[str, int]:
         stats = self.ep.parser.stats
         return {
-            "bad_datagrams": stats.bad_datagrams, "foreign_datagrams": self.ep.foreign_datagrams,
-            "unknown_messages": stats.unknown_messages, "not_for_us": self.param_server.not_for_us,
+            "bad_datagrams": stats.bad_datagrams,
+            "foreign_datagrams": self.ep.foreign_datagrams,
+            "unknown_messages": stats.unknown_messages,
+            "not_for_us": self.param_server.not_for_us,
             "rejected_params": self.param_server.rejected_sets,
-            "signing_rejected": stats.signing_rejected, "rejected_samples": self.rejected_samples,
-            "handler_errors": self.bad_messages, "stale_samples": self.stale_samples,
-            "repeated_samples": self.repeats_answered, "resets": self.resets,
-        }  # fmt: skip
+            "signing_rejected": stats.signing_rejected,
+            "rejected_samples": self.rejected_samples,
+            "handler_errors": self.bad_messages,
+            "stale_samples": self.stale_samples,
+            "repeated_samples": self.repeats_answered,
+            "resets": self.resets,
+        }
 
     def _announce_signing_rejects(self) -> None:
         """Once per source (codec.ParseStats.note_signing): a STATUSTEXT to the ground station, and the log."""
@@ -214,9 +243,17 @@ class ControllerProcess:
         msgs = [telemetry.controller_msg(st, self._turnaround)]
         if self.steps % self.att_target_every == 1 or self.att_target_every == 1:
             q = euler_to_quat(*st.setpoint.eta)
-            msgs.append(MAV.MAVLink_attitude_target_message(
-                st.time_usec // 1000, 0, list(q), st.rate_sp[0], st.rate_sp[1], st.rate_sp[2], st.thrust_n / self.full_thrust_n
-            ))  # fmt: skip
+            msgs.append(
+                MAV.MAVLink_attitude_target_message(
+                    st.time_usec // 1000,
+                    0,
+                    list(q),
+                    st.rate_sp[0],
+                    st.rate_sp[1],
+                    st.rate_sp[2],
+                    st.thrust_n / self.full_thrust_n,
+                )
+            )
         if self.steps == 1:
             msgs.append(statustext(telemetry.scenario_text(controller=self.opts.controller, output=self.opts.output)))
         self.gcs.send(*msgs)
@@ -335,8 +372,13 @@ class ControllerProcess:
 
     def run(self) -> int:
         signal.signal(signal.SIGTERM, lambda *_: setattr(self, "stop", True))
-        log.info("controller %s (%s output) listening on %s%s", self.opts.controller, self.opts.output, self.opts.connect_url,
-                 ", signing on" if self.opts.signing_key else "")
+        log.info(
+            "controller %s (%s output) listening on %s%s",
+            self.opts.controller,
+            self.opts.output,
+            self.opts.connect_url,
+            ", signing on" if self.opts.signing_key else "",
+        )
         gc.freeze()  # no collector pauses in flight: see vehicle/runner.py
         gc.disable()
         try:
@@ -369,9 +411,16 @@ class ControllerProcess:
                 if self.collect_every.due(now):
                     gc.collect(1)  # once a minute; reference counting frees the rest
                 if self.heartbeat_every.due(now):
-                    if self._last_sample_at is not None and self._silent_since is None and now - self._last_sample_at > SILENT_S:
+                    if (
+                        self._last_sample_at is not None
+                        and self._silent_since is None
+                        and now - self._last_sample_at > SILENT_S
+                    ):
                         self._silent_since = self._last_sample_at
-                        log.warning("no samples from the autopilot for %.0f s (it stopped, or the link is down): waiting", SILENT_S)
+                        log.warning(
+                            "no samples from the autopilot for %.0f s (it stopped, or the link is down): waiting",
+                            SILENT_S,
+                        )
                     beat = heartbeat(MAV.MAV_TYPE_ONBOARD_CONTROLLER, MAV.MAV_AUTOPILOT_INVALID)
                     self.ep.send(beat)
                     if self.gcs:
@@ -402,11 +451,15 @@ class ControllerProcess:
             return
         out.mkdir(parents=True, exist_ok=True)
         data = columns(self.rows, CONTROLLER_COLUMNS)
-        data["turnaround_us"] = self.turnaround_us.table()[-len(self.rows):, 0]
+        data["turnaround_us"] = self.turnaround_us.table()[-len(self.rows) :, 0]
         data["timesync_rtt_us"] = np.asarray(self.timesync_rtt_us, dtype=float)
         usage = process_usage()
         data["process"] = np.array([usage["cpu_s"], usage["rss_mb"], usage["wall_s"]])
         data["counters"] = np.array(json.dumps(self.counters()))
         np.savez_compressed(out / "controller_record.npz", **data)
-        log.info("wrote %s (%d steps; %d repeated samples answered from cache: the pre-flight hold and lockstep resends)",
-                 out / "controller_record.npz", len(self.rows), self.repeats_answered)  # fmt: skip
+        log.info(
+            "wrote %s (%d steps; %d repeated samples answered from cache: the pre-flight hold and lockstep resends)",
+            out / "controller_record.npz",
+            len(self.rows),
+            self.repeats_answered,
+        )

@@ -26,10 +26,16 @@ def euler_to_matrix(phi: float, theta: float, psi: float) -> Mat3:
     st, ct = math.sin(theta), math.cos(theta)
     sp, cp = math.sin(psi), math.cos(psi)
     return (
-        ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
-        ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
-        -st, sf * ct, cf * ct,
-    )  # fmt: skip
+        ct * cp,
+        sf * st * cp - cf * sp,
+        cf * st * cp + sf * sp,
+        ct * sp,
+        sf * st * sp + cf * cp,
+        cf * st * sp - sf * cp,
+        -st,
+        sf * ct,
+        cf * ct,
+    )
 
 
 def euler_to_quat(phi: float, theta: float, psi: float) -> Quat:
@@ -56,10 +62,16 @@ def quat_to_euler(q: Quat) -> Vec3:
 def quat_to_matrix(q: Quat) -> Mat3:
     w, x, y, z = q
     return (
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    )  # fmt: skip
+        1 - 2 * (y * y + z * z),
+        2 * (x * y - w * z),
+        2 * (x * z + w * y),
+        2 * (x * y + w * z),
+        1 - 2 * (x * x + z * z),
+        2 * (y * z - w * x),
+        2 * (x * z - w * y),
+        2 * (y * z + w * x),
+        1 - 2 * (x * x + y * y),
+    )
 
 
 def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> Vec3:
@@ -85,12 +97,6 @@ def body_rates_dot(eta: Vec3, eta_dot: Vec3, eta_ddot: Vec3) -> Vec3:
     sf, cf = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
     p_dot = ddphi - ct * dtheta * dpsi - st * ddpsi
-    q_dot = (
-        -sf * dphi * dtheta + cf * ddtheta
-        + cf * ct * dphi * dpsi - sf * st * dtheta * dpsi + sf * ct * ddpsi
-    )  # fmt: skip
-    r_dot = (
-        -cf * dphi * dtheta - sf * ddtheta
-        - sf * ct * dphi * dpsi - cf * st * dtheta * dpsi + cf * ct * ddpsi
-    )  # fmt: skip
+    q_dot = -sf * dphi * dtheta + cf * ddtheta + cf * ct * dphi * dpsi - sf * st * dtheta * dpsi + sf * ct * ddpsi
+    r_dot = -cf * dphi * dtheta - sf * ddtheta - sf * ct * dphi * dpsi - cf * st * dtheta * dpsi + cf * ct * ddpsi
     return (p_dot, q_dot, r_dot)

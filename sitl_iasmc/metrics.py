@@ -101,7 +101,9 @@ def timing(duration_s: float, steps: int, wall_s: float) -> dict[str, Any]:
     }
 
 
-def truth_metrics(data: dict[str, np.ndarray], params, mode: str, wall_s: float, link: dict[str, Any]) -> dict[str, Any]:
+def truth_metrics(
+    data: dict[str, np.ndarray], params, mode: str, wall_s: float, link: dict[str, Any]
+) -> dict[str, Any]:
     """What the vehicle can compute alone: angles against the scenario's reference, timing, link."""
     t = data["t_s"]
     dt = params.scenario.control_dt_s
@@ -140,9 +142,13 @@ def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None
             "rmse_after_2s_deg_s": _list(_rms(rate_err[after2])),
         },
         "torque": {
-            "tv_nm_s": _list(_over(np.sum, np.abs(np.diff(tau, axis=0))) / window_s if len(tau) > 1 else np.full(3, math.nan)),
+            "tv_nm_s": _list(
+                _over(np.sum, np.abs(np.diff(tau, axis=0))) / window_s if len(tau) > 1 else np.full(3, math.nan)
+            ),
             "hf_share_20hz": _list(hf_share(tau, dt, 20.0)),
-            "effort_mean_after_3s_nm": _num(np.mean(np.linalg.norm(rec.torque_applied[after3], axis=1))) if after3.any() else None,
+            "effort_mean_after_3s_nm": _num(np.mean(np.linalg.norm(rec.torque_applied[after3], axis=1)))
+            if after3.any()
+            else None,
             "saturated_fraction": _list(np.mean(rec.saturated, axis=0)),
         },
         "sliding": {

@@ -54,8 +54,15 @@ def _spawn(name: str, args: list[str], out: Path) -> Child:
     # one health port per container (link/health.py): run's own children must not all bind it; the
     # vehicle alone answers there (fly_two_processes), so a probe of `run` sees the vehicle's heartbeat
     env = {k: v for k, v in os.environ.items() if k != HEALTH_ENV}
-    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=fh, stderr=subprocess.STDOUT, env=env,
-                            stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl_iasmc", *args],
+        stdout=fh,
+        stderr=subprocess.STDOUT,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,
+        preexec_fn=die_with_parent,
+    )
     return Child(name, proc, log_path)
 
 
@@ -72,8 +79,16 @@ def stop_all(children: list[Child], grace_s: float = 5.0) -> None:
             c.proc.wait()
 
 
-def fly_two_processes(common: list[str], controller: str, out: Path, realtime: bool, timeout_s: float,
-                      output: str = "motors", with_gcs: bool = True, faults: str | None = None) -> None:
+def fly_two_processes(
+    common: list[str],
+    controller: str,
+    out: Path,
+    realtime: bool,
+    timeout_s: float,
+    output: str = "motors",
+    with_gcs: bool = True,
+    faults: str | None = None,
+) -> None:
     """Run one flight: controller and vehicle processes (and the ground station recording flight.tlog,
     unless with_gcs is False; and a fault relay between them, writing faults.json, given a fault
     spec); raises RunError if one fails."""
@@ -85,18 +100,70 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
     key = common[common.index("--signing-key") + 1] if "--signing-key" in common else None
     children = []
     if with_gcs:
-        children.append(_spawn("gcs", ["gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog",
-                                       str(out / "flight.tlog")] + (["--signing-key", key] if key else []), out))  # fmt: skip
-    ctl = _spawn("controller", ["controller", *common, "--connect", f"udpin:127.0.0.1:{port}", "--gcs", gcs_url,
-                                "--controller", controller, "--output", output, "--out", str(out)], out)  # fmt: skip
+        children.append(
+            _spawn(
+                "gcs",
+                ["gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(out / "flight.tlog")]
+                + (["--signing-key", key] if key else []),
+                out,
+            )
+        )
+    ctl = _spawn(
+        "controller",
+        [
+            "controller",
+            *common,
+            "--connect",
+            f"udpin:127.0.0.1:{port}",
+            "--gcs",
+            gcs_url,
+            "--controller",
+            controller,
+            "--output",
+            output,
+            "--out",
+            str(out),
+        ],
+        out,
+    )
     if faults:
         vehicle_port = free_udp_port()
-        children.append(_spawn("faults", ["faults", "--listen", f"udpin:127.0.0.1:{vehicle_port}", "--forward",
-                                          f"udpout:127.0.0.1:{port}", "--spec", faults, "--stats", str(out / "faults.json")], out))  # fmt: skip
-    veh = _spawn("vehicle", ["vehicle", *common, "--offboard", f"udpout:127.0.0.1:{vehicle_port}", "--gcs", gcs_url,
-                             "--output", "motors" if output == "attitude-target" else output,
-                             "--out", str(out), "--realtime" if realtime else "--lockstep",
-                             "--health", os.environ.get(HEALTH_ENV) or "none"], out)  # fmt: skip
+        children.append(
+            _spawn(
+                "faults",
+                [
+                    "faults",
+                    "--listen",
+                    f"udpin:127.0.0.1:{vehicle_port}",
+                    "--forward",
+                    f"udpout:127.0.0.1:{port}",
+                    "--spec",
+                    faults,
+                    "--stats",
+                    str(out / "faults.json"),
+                ],
+                out,
+            )
+        )
+    veh = _spawn(
+        "vehicle",
+        [
+            "vehicle",
+            *common,
+            "--offboard",
+            f"udpout:127.0.0.1:{vehicle_port}",
+            "--gcs",
+            gcs_url,
+            "--output",
+            "motors" if output == "attitude-target" else output,
+            "--out",
+            str(out),
+            "--realtime" if realtime else "--lockstep",
+            "--health",
+            os.environ.get(HEALTH_ENV) or "none",
+        ],
+        out,
+    )
     children = [ctl, veh, *children]
     try:
         deadline = time.monotonic() + timeout_s
@@ -121,7 +188,9 @@ def fly_two_processes(common: list[str], controller: str, out: Path, realtime: b
         stop_all(children)
 
 
-def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, output: str = "motors") -> tuple[dict, FlightRecord]:
+def merged_metrics(
+    out: Path, params, controller: str, seed: int, mode: str, output: str = "motors"
+) -> tuple[dict, FlightRecord]:
     """One RUN from the two processes' records, with every group `sim` has plus `link`.
 
     With `attitude-target` the vehicle's own rate loop made the torques: the controller's inner-loop
@@ -135,9 +204,15 @@ def merged_metrics(out: Path, params, controller: str, seed: int, mode: str, out
     veh.pop("eta_d")
     vmetrics = json.loads((out / "metrics.json").read_text())["runs"][0]
     rec = FlightRecord.from_parts(
-        veh, ctl, scenario=params.scenario.name, controller=controller, seed=seed, mode=mode,
-        control_dt_s=params.scenario.control_dt_s, duration_s=len(veh["t_s"]) * params.scenario.control_dt_s,
-    )  # fmt: skip
+        veh,
+        ctl,
+        scenario=params.scenario.name,
+        controller=controller,
+        seed=seed,
+        mode=mode,
+        control_dt_s=params.scenario.control_dt_s,
+        duration_s=len(veh["t_s"]) * params.scenario.control_dt_s,
+    )
     run = metrics.run_metrics(rec, vmetrics["timing"]["wall_s"], mode)
     if output == "attitude-target":
         run["sliding"] = run["gains"] = None

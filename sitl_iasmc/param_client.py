@@ -50,7 +50,9 @@ class ParamClient:
             if found and time.monotonic() > end - DISCOVER_S + 1.2:
                 break
         if self.target:
-            raise ParamClientError(f"no heartbeat from {self.target[0]}:{self.target[1]} on {self.ep.url} within {DISCOVER_S} s")
+            raise ParamClientError(
+                f"no heartbeat from {self.target[0]}:{self.target[1]} on {self.ep.url} within {DISCOVER_S} s"
+            )
         if not found:
             raise ParamClientError(f"no MAVLink component heard on {self.ep.url} within {DISCOVER_S} s")
         return sorted(found)

@@ -178,7 +178,7 @@ class Params:
     iasmc: IasmcParams = IasmcParams()
     pid: PidParams = PidParams()
 
-    def replace(self, **sections: Any) -> "Params":
+    def replace(self, **sections: Any) -> Params:
         return dataclasses.replace(self, **sections)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:

@@ -47,9 +47,19 @@ def vehicle_row(truth, bias_true, applied_wrench) -> tuple[float, ...]:
 def controller_row(imu, st) -> tuple[float, ...]:
     rs = st.rate
     return (
-        imu.time_usec * 1e-6, *st.setpoint.eta, *st.euler_est, *st.euler_ekf, *st.euler_gyro_only, *st.bias_ekf,
-        *st.rate_sp, *imu.gyro_rad_s, *rs.torque_cmd_nm, *rs.sliding, *rs.gain, *rs.saturated,
-    )  # fmt: skip
+        imu.time_usec * 1e-6,
+        *st.setpoint.eta,
+        *st.euler_est,
+        *st.euler_ekf,
+        *st.euler_gyro_only,
+        *st.bias_ekf,
+        *st.rate_sp,
+        *imu.gyro_rad_s,
+        *rs.torque_cmd_nm,
+        *rs.sliding,
+        *rs.gain,
+        *rs.saturated,
+    )
 
 
 class RowStore:
@@ -78,7 +88,11 @@ class RowStore:
 
 def columns(rows, layout: dict[str, int]) -> dict[str, np.ndarray]:
     """Named columns from a list of rows or a RowStore."""
-    table = rows.table() if isinstance(rows, RowStore) else np.asarray(rows, dtype=float).reshape(len(rows), sum(layout.values()))
+    table = (
+        rows.table()
+        if isinstance(rows, RowStore)
+        else np.asarray(rows, dtype=float).reshape(len(rows), sum(layout.values()))
+    )
     data, i = {}, 0
     for name, width in layout.items():
         col = table[:, i : i + width]
@@ -98,7 +112,9 @@ class FlightRecord:
     data: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
-    def from_parts(cls, vehicle_data: dict[str, np.ndarray], controller_data: dict[str, np.ndarray], **meta: Any) -> "FlightRecord":
+    def from_parts(
+        cls, vehicle_data: dict[str, np.ndarray], controller_data: dict[str, np.ndarray], **meta: Any
+    ) -> FlightRecord:
         """Join the two sides' columns on the vehicle's control steps.
 
         Lockstep and in-process, the controller answered every step: its rows are the vehicle's, one for
@@ -127,7 +143,7 @@ class FlightRecord:
         np.savez_compressed(path, __meta__=np.array(repr(meta)), **self.data)
 
     @classmethod
-    def load(cls, path: str | Path) -> "FlightRecord":
+    def load(cls, path: str | Path) -> FlightRecord:
         import ast
 
         with np.load(path) as npz:

@@ -40,9 +40,7 @@ class HarmonicReference:
                 (params.amplitude3_deg, params.freq3_rad_s, params.phase3_rad),
             ]
         # Per axis: a list of (amplitude rad, frequency rad/s, phase rad), zero amplitudes dropped.
-        self._axes = [
-            [(math.radians(a[i]), w[i], p[i]) for a, w, p in rows if a[i] != 0.0] for i in range(3)
-        ]
+        self._axes = [[(math.radians(a[i]), w[i], p[i]) for a, w, p in rows if a[i] != 0.0] for i in range(3)]
 
     def at(self, t: float) -> AttitudeSetpoint:
         eta, eta_dot, eta_ddot = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]

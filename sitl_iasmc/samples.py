@@ -79,8 +79,12 @@ MAG_RANGE_GAUSS = 16.0
 
 
 def imu_valid(s: ImuSample) -> bool:
-    return (s.time_usec >= 0 and within(s.gyro_rad_s, GYRO_RANGE_RAD_S) and within(s.accel_m_s2, ACCEL_RANGE_M_S2)
-            and within(s.mag_gauss, MAG_RANGE_GAUSS))  # fmt: skip
+    return (
+        s.time_usec >= 0
+        and within(s.gyro_rad_s, GYRO_RANGE_RAD_S)
+        and within(s.accel_m_s2, ACCEL_RANGE_M_S2)
+        and within(s.mag_gauss, MAG_RANGE_GAUSS)
+    )
 
 
 def attitude_valid(s: AttitudeSample) -> bool:

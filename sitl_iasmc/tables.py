@@ -49,14 +49,24 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
         table.add_column(c.upper(), justify="right")
     for label, group, key, digits in ROWS:
         if group == "gains":  # PID has no adaptive gain
-            cells = [_v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
-                     if c != "pid" else "n/a" for c in controllers]  # fmt: skip
+            cells = [
+                _v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
+                if c != "pid"
+                else "n/a"
+                for c in controllers
+            ]
             table.add_row(label, *cells)
             continue
-        cells = [_v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits) for c in controllers]
+        cells = [
+            _v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
+            for c in controllers
+        ]
         table.add_row(label, *cells)
     if any("timing" in r for r in runs):
-        rtf = [np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan]) for c in controllers]
+        rtf = [
+            np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan])
+            for c in controllers
+        ]
         table.add_row("real-time factor", *(f"{v:.1f}x" for v in rtf))
     return table
 

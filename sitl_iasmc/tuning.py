@@ -37,18 +37,31 @@ def controller_params(fc) -> list[Param]:
         params.append(tuple_param(f"OL_KP_{a}", out, "kp", i, 0.0, 50.0, "outer-loop P gain (1/s)"))
     for i, a in enumerate(AXES):
         params.append(tuple_param(f"OL_KD_{a}", out, "kd", i, 0.0, 20.0, "outer-loop D gain"))
-    params.append(Param("OL_RATE_MAX", lambda: math.degrees(out.rate_limit), lambda v: setattr(out, "rate_limit", math.radians(v)),
-                        10.0, 2000.0, "body-rate setpoint limit (deg/s)"))  # fmt: skip
+    params.append(
+        Param(
+            "OL_RATE_MAX",
+            lambda: math.degrees(out.rate_limit),
+            lambda v: setattr(out, "rate_limit", math.radians(v)),
+            10.0,
+            2000.0,
+            "body-rate setpoint limit (deg/s)",
+        )
+    )
     loop = fc.rate_loop
     if fc.name in ("iasmc", "smc"):
-        fields = [("SM_LAM", "lambda_per_s", 0.01, 200.0, "sliding surface lambda (1/s)"),
-                  ("SM_PHI", "boundary_rad_s", 1e-4, 10.0, "boundary layer phi (rad/s)"),
-                  ("SM_GAM", "gamma", 0.0, 1000.0, "adaptation rate gamma"),
-                  ("SM_RHO", "rho", 0.0, 1000.0, "gain decay rho"),
-                  ("SM_KMAX", "k_max", 0.0, 1000.0, "gain bound k_max")]  # fmt: skip
+        fields = [
+            ("SM_LAM", "lambda_per_s", 0.01, 200.0, "sliding surface lambda (1/s)"),
+            ("SM_PHI", "boundary_rad_s", 1e-4, 10.0, "boundary layer phi (rad/s)"),
+            ("SM_GAM", "gamma", 0.0, 1000.0, "adaptation rate gamma"),
+            ("SM_RHO", "rho", 0.0, 1000.0, "gain decay rho"),
+            ("SM_KMAX", "k_max", 0.0, 1000.0, "gain bound k_max"),
+        ]
     else:
-        fields = [("PID_P", "kp_per_s", 0.0, 1000.0, "rate P (1/s)"), ("PID_I", "ki_per_s2", 0.0, 10000.0, "rate I (1/s^2)"),
-                  ("PID_D", "kd", 0.0, 10.0, "rate D")]  # fmt: skip
+        fields = [
+            ("PID_P", "kp_per_s", 0.0, 1000.0, "rate P (1/s)"),
+            ("PID_I", "ki_per_s2", 0.0, 10000.0, "rate I (1/s^2)"),
+            ("PID_D", "kd", 0.0, 10.0, "rate D"),
+        ]
     for prefix, field, lo, hi, doc in fields:
         for i, r in enumerate(RATES):
             params.append(_params_field(loop, field, i, f"{prefix}_{r}", lo, hi, doc))
@@ -58,9 +71,18 @@ def controller_params(fc) -> list[Param]:
 
 
 def vehicle_params(autopilot, gcs_streams, stream_ids: dict[str, int]) -> list[Param]:
-    params = [Param("COM_OF_LOSS_T", lambda: autopilot.offboard_loss_timeout_s,
-                    lambda v: setattr(autopilot, "offboard_loss_timeout_s", v), 0.1, 60.0, "offboard loss timeout (s)")]  # fmt: skip
+    params = [
+        Param(
+            "COM_OF_LOSS_T",
+            lambda: autopilot.offboard_loss_timeout_s,
+            lambda v: setattr(autopilot, "offboard_loss_timeout_s", v),
+            0.1,
+            60.0,
+            "offboard loss timeout (s)",
+        )
+    ]
     for name, msg_id in stream_ids.items():
+
         def get(msg_id=msg_id) -> float:
             iv = gcs_streams.interval_us[msg_id]
             return 0.0 if iv < 0 else round(1e6 / iv, 2)

@@ -1,6 +1,19 @@
+from pathlib import Path
+
 import pytest
 
 from sitl_iasmc.params import load_params
+
+TESTS = Path(__file__).resolve().parent
+# A test's marker is its folder's: integration (real processes on loopback), interop (third-party peers),
+# docker (the image and compose files); everything else is a unit test (`make test-fast`).
+FOLDER_MARKERS = {"integration": "integration", "interop": "interop", "docker": "docker"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        folder = Path(item.fspath).resolve().relative_to(TESTS).parts[0]
+        item.add_marker(getattr(pytest.mark, FOLDER_MARKERS.get(folder, "unit")))
 
 
 @pytest.fixture(scope="session")

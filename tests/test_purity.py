@@ -17,7 +17,18 @@ PURE = [
     ROOT / "sitl_iasmc" / "link" / "wire.py",
     *[ROOT / "vehicle" / f for f in ("plant.py", "rotors.py", "sensors.py", "disturbance.py", "noise.py", "model.py")],
 ]
-FORBIDDEN = {"socket", "pymavlink", "matplotlib", "time", "datetime", "asyncio", "select", "selectors", "threading", "subprocess"}
+FORBIDDEN = {
+    "socket",
+    "pymavlink",
+    "matplotlib",
+    "time",
+    "datetime",
+    "asyncio",
+    "select",
+    "selectors",
+    "threading",
+    "subprocess",
+}
 
 
 def imported_modules(path: Path) -> set[str]:

@@ -21,15 +21,22 @@ from dataclasses import dataclass, field
 from sitl_iasmc.link.codec import ATTITUDE_IGNORE, msg_to_command, msg_to_rate_target
 from sitl_iasmc.link.endpoint import statustext
 from sitl_iasmc.link.mavlink import (
-    MAV, PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_MANUAL, PX4_MAIN_MODE_OFFBOARD, VEHICLE_COMPID, VEHICLE_SYSID,
-    px4_custom_mode, px4_main_mode,
-)  # fmt: skip
+    MAV,
+    PX4_MAIN_MODE_AUTO,
+    PX4_MAIN_MODE_MANUAL,
+    PX4_MAIN_MODE_OFFBOARD,
+    VEHICLE_COMPID,
+    VEHICLE_SYSID,
+    px4_custom_mode,
+)
 from sitl_iasmc.samples import GYRO_RANGE_RAD_S, ActuatorCommand, RateTarget, controls_valid, within
 from vehicle.streams import StreamRates
 
 PX4_AUTO_SUB_MODE_LAND = 6
 STREAM_MIN_HZ = 2.0
 STREAM_MIN_S = 1.0
+
+
 @dataclass
 class Counters:
     rejected_setpoints: int = 0  # NaN / inf / out of range
@@ -98,8 +105,12 @@ class Autopilot:
             return None
         if msg.get_type() == "SET_ATTITUDE_TARGET":
             cmd = msg_to_rate_target(msg)
-            ok = (bool(msg.type_mask & ATTITUDE_IGNORE) and within(cmd.rates_rad_s, GYRO_RANGE_RAD_S)
-                  and within((cmd.thrust,), 1.0) and cmd.thrust >= 0.0)  # fmt: skip
+            ok = (
+                bool(msg.type_mask & ATTITUDE_IGNORE)
+                and within(cmd.rates_rad_s, GYRO_RANGE_RAD_S)
+                and within((cmd.thrust,), 1.0)
+                and cmd.thrust >= 0.0
+            )
         else:
             cmd = msg_to_command(msg, self.output)
             ok = controls_valid(cmd)
@@ -182,7 +193,7 @@ class Autopilot:
         return MAV.MAV_RESULT_ACCEPTED
 
     def _set_interval(self, link: str, msg_id: int, interval_us: float) -> int:
-        if not (interval_us == interval_us) or interval_us < -1:
+        if interval_us != interval_us or interval_us < -1:
             return MAV.MAV_RESULT_DENIED
         rates = self.links.get(link)
         if msg_id == MAV.MAVLINK_MSG_ID_HIGHRES_IMU and link == "offboard":
@@ -204,5 +215,16 @@ def autopilot_version():
     # RESERVED2 is the bit the SET_ACTUATOR_TARGET capability had before MAVLink retired it.
     caps = MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | MAV.MAV_PROTOCOL_CAPABILITY_RESERVED2
     return MAV.MAVLink_autopilot_version_message(
-        caps, 0x01000000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5349544C, [0] * 18,
+        caps,
+        0x01000000,
+        0,
+        0,
+        0,
+        [0] * 8,
+        [0] * 8,
+        [0] * 8,
+        0,
+        0,
+        0x5349544C,
+        [0] * 18,
     )

@@ -61,8 +61,12 @@ class VehicleModel:
         truth = self.truth()
         rot = quat_to_matrix(truth.quaternion)
         af = self.params.airframe
-        force = specific_force_body(rot, self.applied_wrench[0], af.mass_kg, af.linear_drag_n_s_m, truth.velocity_ned_m_s)
-        imu = ImuSample(self.time_usec, self.gyro.sample(truth.rates_rad_s), self.accel.sample(force), self.mag.sample(rot))
+        force = specific_force_body(
+            rot, self.applied_wrench[0], af.mass_kg, af.linear_drag_n_s_m, truth.velocity_ned_m_s
+        )
+        imu = ImuSample(
+            self.time_usec, self.gyro.sample(truth.rates_rad_s), self.accel.sample(force), self.mag.sample(rot)
+        )
         attitude = None
         if self.attitude_sensor.due(self.time_usec):
             attitude = AttitudeSample(self.time_usec, self.attitude_sensor.sample(self.time_usec, truth.euler_rad))

@@ -33,12 +33,12 @@ from sitl_iasmc.link.endpoint import Budget, Endpoint, Every, heartbeat, statust
 from sitl_iasmc.link.health import HealthPort
 from sitl_iasmc.link.mavlink import MAV, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl_iasmc.link.params_server import ParamServer
-from sitl_iasmc.tuning import vehicle_params
 from sitl_iasmc.params import Params
 from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import VEHICLE_COLUMNS, RowStore, columns, vehicle_row
-from sitl_iasmc.samples import ActuatorCommand, RateTarget
 from sitl_iasmc.reference import HarmonicReference
+from sitl_iasmc.samples import ActuatorCommand, RateTarget
+from sitl_iasmc.tuning import vehicle_params
 from vehicle.autopilot import Autopilot
 from vehicle.model import VehicleModel
 from vehicle.streams import OFF, StreamRates
@@ -74,26 +74,40 @@ class VehicleProcess:
         dt_us = int(round(params.scenario.control_dt_s * 1e6))
         att_us = int(round(1e6 / params.sensors.attitude_rate_hz))
         self.offboard_streams = StreamRates({MAV.MAVLINK_MSG_ID_ATTITUDE: att_us})
-        self.gcs_streams = StreamRates({
-            # ground truth at every control step in lockstep (a tlog then holds the whole flight), else 50 Hz
-            MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: dt_us if opts.lockstep else max(dt_us, 20_000),
-            MAV.MAVLINK_MSG_ID_ATTITUDE: max(dt_us, 20_000),
-            MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: max(dt_us, 20_000),
-            MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: max(dt_us, 33_333),
-            MAV.MAVLINK_MSG_ID_HIGHRES_IMU: OFF,
-            MAV.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: dt_us,  # the record's vehicle side, for `report`
-        })  # fmt: skip
-        self.autopilot = Autopilot(output=opts.output, offboard_loss_timeout_s=opts.offboard_loss_timeout_s,
-                                   links={"offboard": self.offboard_streams, "gcs": self.gcs_streams})  # fmt: skip
+        self.gcs_streams = StreamRates(
+            {
+                # ground truth at every control step in lockstep (a tlog then holds the whole flight), else 50 Hz
+                MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: dt_us if opts.lockstep else max(dt_us, 20_000),
+                MAV.MAVLINK_MSG_ID_ATTITUDE: max(dt_us, 20_000),
+                MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: max(dt_us, 20_000),
+                MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: max(dt_us, 33_333),
+                MAV.MAVLINK_MSG_ID_HIGHRES_IMU: OFF,
+                MAV.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: dt_us,  # the record's vehicle side, for `report`
+            }
+        )
+        self.autopilot = Autopilot(
+            output=opts.output,
+            offboard_loss_timeout_s=opts.offboard_loss_timeout_s,
+            links={"offboard": self.offboard_streams, "gcs": self.gcs_streams},
+        )
         key = opts.signing_key
         self.offboard = Endpoint(opts.offboard_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=1)
         self.gcs = Endpoint(opts.gcs_url, VEHICLE_SYSID, VEHICLE_COMPID, key, link_id=2) if opts.gcs_url else None
         self.health = HealthPort(opts.health_url, VEHICLE_SYSID, VEHICLE_COMPID) if opts.health_url else None
         self.reference = HarmonicReference(params.reference)
-        self.param_server = ParamServer(vehicle_params(self.autopilot, self.gcs_streams, {
-            "SR_HIL_HZ": MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, "SR_ATT_HZ": MAV.MAVLINK_MSG_ID_ATTITUDE,
-            "SR_POS_HZ": MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-        }), VEHICLE_SYSID, VEHICLE_COMPID)  # fmt: skip
+        self.param_server = ParamServer(
+            vehicle_params(
+                self.autopilot,
+                self.gcs_streams,
+                {
+                    "SR_HIL_HZ": MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
+                    "SR_ATT_HZ": MAV.MAVLINK_MSG_ID_ATTITUDE,
+                    "SR_POS_HZ": MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                },
+            ),
+            VEHICLE_SYSID,
+            VEHICLE_COMPID,
+        )
         self.failsafe_fc = _failsafe_controller(params)
         sc = params.scenario
         self.duration_s = sc.duration_s if opts.duration_s is None else opts.duration_s
@@ -142,21 +156,35 @@ class VehicleProcess:
 
     def _heartbeat(self):
         ap = self.autopilot
-        return heartbeat(MAV.MAV_TYPE_QUADROTOR, MAV.MAV_AUTOPILOT_PX4, ap.base_mode(), ap.custom_mode(), ap.system_status())
+        return heartbeat(
+            MAV.MAV_TYPE_QUADROTOR, MAV.MAV_AUTOPILOT_PX4, ap.base_mode(), ap.custom_mode(), ap.system_status()
+        )
 
     def _sys_status(self):
         """Link health: errors_comm = undecodable, unsigned or foreign datagrams (from an address other
         than the peer's) and frames of unknown message ids; errors_count1..4 = rejected setpoints, rejected commands, lockstep retransmits,
         ignored setpoints (valid, but not armed in OFFBOARD, or older than one already applied)."""
         c = self.autopilot.counters
-        sensors = MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL | MAV.MAV_SYS_STATUS_SENSOR_3D_MAG
+        sensors = (
+            MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL | MAV.MAV_SYS_STATUS_SENSOR_3D_MAG
+        )
         k = self.counters()
         drops = k["bad_datagrams"] + k["unknown_messages"] + k["foreign_datagrams"]
         return MAV.MAVLink_sys_status_message(
-            sensors, sensors, sensors, 0, 12600, -1, -1, 0, min(drops, 65535),
-            min(c.rejected_setpoints, 65535), min(c.rejected_commands, 65535), min(c.retransmits, 65535),
+            sensors,
+            sensors,
+            sensors,
+            0,
+            12600,
+            -1,
+            -1,
+            0,
+            min(drops, 65535),
+            min(c.rejected_setpoints, 65535),
+            min(c.rejected_commands, 65535),
+            min(c.retransmits, 65535),
             min(c.ignored_setpoints, 65535),
-        )  # fmt: skip
+        )
 
     def counters(self) -> dict[str, int]:
         c, eps = self.autopilot.counters, [ep for ep in (self.offboard, self.gcs) if ep]
@@ -165,10 +193,14 @@ class VehicleProcess:
             "foreign_datagrams": sum(ep.foreign_datagrams for ep in eps),
             "unknown_messages": sum(ep.parser.stats.unknown_messages for ep in eps),
             "signing_rejected": sum(ep.parser.stats.signing_rejected for ep in eps),
-            "rejected_setpoints": c.rejected_setpoints, "rejected_commands": c.rejected_commands,
-            "ignored_setpoints": c.ignored_setpoints, "retransmits": c.retransmits, "handler_errors": self.handler_errors,
-            "not_for_us": c.not_for_us + self.param_server.not_for_us, "rejected_params": self.param_server.rejected_sets,
-        }  # fmt: skip
+            "rejected_setpoints": c.rejected_setpoints,
+            "rejected_commands": c.rejected_commands,
+            "ignored_setpoints": c.ignored_setpoints,
+            "retransmits": c.retransmits,
+            "handler_errors": self.handler_errors,
+            "not_for_us": c.not_for_us + self.param_server.not_for_us,
+            "rejected_params": self.param_server.rejected_sets,
+        }
 
     def broadcast(self, *msgs) -> None:
         self.offboard.send(*msgs)
@@ -329,10 +361,15 @@ class VehicleProcess:
         signal.signal(signal.SIGTERM, self._on_signal)
         mode = "lockstep" if self.opts.lockstep else "realtime"
         self.broadcast(self._heartbeat())  # (binds the udpout sockets: their local ports are known from here)
-        log.info("vehicle up (%s): offboard %s (from %s), gcs %s, %s%s", mode, self.opts.offboard_url,
-                 self.offboard.local_address, self.opts.gcs_url or "none",
-                 f"{self.duration_s:g} s" if self.steps_total else "until stopped",
-                 ", signing on" if self.opts.signing_key else "")
+        log.info(
+            "vehicle up (%s): offboard %s (from %s), gcs %s, %s%s",
+            mode,
+            self.opts.offboard_url,
+            self.offboard.local_address,
+            self.opts.gcs_url or "none",
+            f"{self.duration_s:g} s" if self.steps_total else "until stopped",
+            ", signing on" if self.opts.signing_key else "",
+        )
         # No collector pauses in flight: start-up objects frozen, automatic collection off, the young
         # generations collected once a minute (_service). Passes over the growing flight record stalled
         # the 1 kHz loop by about a millisecond each time.
@@ -354,8 +391,13 @@ class VehicleProcess:
             done = self._completed()
             end = SIM_COMPLETE if done else f"{SIM_STOPPED} at {self.steps * self.dt_s:.2f}s"
             fs = f", {self.failsafe_steps * self.dt_s:.2f} s of it in failsafe" if self.failsafe_steps else ""
-            log.info("%s: %d steps (%.2f s simulated)%s", "flight complete" if done else "flight stopped", self.steps,
-                     self.steps * self.dt_s, fs)  # fmt: skip
+            log.info(
+                "%s: %d steps (%.2f s simulated)%s",
+                "flight complete" if done else "flight stopped",
+                self.steps,
+                self.steps * self.dt_s,
+                fs,
+            )
             self.broadcast(self._heartbeat(), statustext(end))
             log.info("link counters: %s", ", ".join(f"{k} {v}" for k, v in self.counters().items()))
             for ep in (self.offboard, self.gcs):
@@ -382,7 +424,9 @@ class VehicleProcess:
             return
         log.info("armed in OFFBOARD: flight starts")
         sc = self.params.scenario
-        self.broadcast(statustext(telemetry.scenario_text(scenario=sc.name, seed=sc.seed, dt=sc.control_dt_s, T=self.duration_s)))
+        self.broadcast(
+            statustext(telemetry.scenario_text(scenario=sc.name, seed=sc.seed, dt=sc.control_dt_s, T=self.duration_s))
+        )
 
     def _lockstep(self) -> None:
         """Sample t out; its answer in; then sample t + dt out. A sample with no answer is resent.

@@ -19,7 +19,9 @@ class StreamRates:
         """False if this link has no such stream."""
         if msg_id not in self.defaults_us:
             return False
-        self.interval_us[msg_id] = self.defaults_us[msg_id] if interval_us == 0 else (OFF if interval_us < 0 else interval_us)
+        self.interval_us[msg_id] = (
+            self.defaults_us[msg_id] if interval_us == 0 else (OFF if interval_us < 0 else interval_us)
+        )
         self._next_us.pop(msg_id, None)
         return True
 

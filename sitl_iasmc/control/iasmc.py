@@ -33,7 +33,7 @@ class IASMC:
         self.params = params
         self.inertia = inertia_kg_m2
         self.limit = torque_limit_nm
-        self.integral = not params.surface == "proportional"
+        self.integral = params.surface != "proportional"
         # The switching torque per unit of k: J for k in rad/s^2, 1 for k in N m.
         self.k_scale = inertia_kg_m2 if params.k_unit == "rad_s2" else (1.0, 1.0, 1.0)
         self.reset()

@@ -89,9 +89,12 @@ class FlightController:
         self.last_status: ControlStatus | None = None
 
     def step(
-        self, imu: ImuSample, attitude: AttitudeSample | None = None, truth_euler: Vec3 | None = None,
+        self,
+        imu: ImuSample,
+        attitude: AttitudeSample | None = None,
+        truth_euler: Vec3 | None = None,
         thrust_n: float | None = None,
-    ) -> ActuatorCommand:  # fmt: skip
+    ) -> ActuatorCommand:
         """One control step on an IMU sample (and the attitude measurement, if one came with it).
 
         `thrust_n` replaces the hover feed-forward (the vehicle's failsafe descends with it)."""
@@ -121,9 +124,19 @@ class FlightController:
         thrust = hover / max(tilt, 0.5)
         controls = self._output(thrust, torque)
         self.last_status = ControlStatus(
-            imu.time_usec, sp, euler, self.ekf.euler, self.gyro_only.euler, bias, rate_meas, gyro,
-            rate_sp, rate_sp_dot, thrust, self.rate_loop.status(),
-        )  # fmt: skip
+            imu.time_usec,
+            sp,
+            euler,
+            self.ekf.euler,
+            self.gyro_only.euler,
+            bias,
+            rate_meas,
+            gyro,
+            rate_sp,
+            rate_sp_dot,
+            thrust,
+            self.rate_loop.status(),
+        )
         return ActuatorCommand(imu.time_usec, controls, self.output)
 
     def _output(self, thrust: float, torque: Vec3) -> tuple[float, float, float, float]:

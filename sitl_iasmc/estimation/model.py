@@ -39,15 +39,20 @@ def residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
     return y
 
 
-def process_noise(x: np.ndarray, gyro_sigma: tuple[float, float, float], bias_walk: tuple[float, float, float], dt: float) -> np.ndarray:
+def process_noise(
+    x: np.ndarray, gyro_sigma: tuple[float, float, float], bias_walk: tuple[float, float, float], dt: float
+) -> np.ndarray:
     """Q: the gyro's white noise mapped through W over one step, dt^2 W diag(sigma^2) W^T, and the
     bias random walk, diag(walk^2 dt)."""
     return predict_terms(x, (0.0, 0.0, 0.0), dt, gyro_sigma, bias_walk)[2]
 
 
 def predict_terms(
-    x: np.ndarray, gyro: tuple[float, float, float], dt: float,
-    gyro_sigma: tuple[float, float, float], bias_walk: tuple[float, float, float],
+    x: np.ndarray,
+    gyro: tuple[float, float, float],
+    dt: float,
+    gyro_sigma: tuple[float, float, float],
+    bias_walk: tuple[float, float, float],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """f(x), its Jacobian F and the process noise Q in one pass, sharing the trigonometry: the EKF's
     prediction runs at the IMU rate. `f`, `F_jacobian` and `process_noise` above are views of it."""
@@ -59,25 +64,29 @@ def predict_terms(
     a = sf * q + cf * r
     b = cf * q - sf * r
     x_new = np.array([[phi + dt * (p + a * tt)], [theta + dt * b], [wrap_pi(psi + dt * a * sec)], [bx], [by], [bz]])
-    F = np.array([
-        [1.0 + dt * b * tt, dt * a * sec * sec, 0.0, -dt, -dt * sf * tt, -dt * cf * tt],
-        [-dt * a, 1.0, 0.0, 0.0, -dt * cf, dt * sf],
-        [dt * b * sec, dt * a * tt * sec, 1.0, 0.0, -dt * sf * sec, -dt * cf * sec],
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-    ])  # fmt: skip
+    F = np.array(
+        [
+            [1.0 + dt * b * tt, dt * a * sec * sec, 0.0, -dt, -dt * sf * tt, -dt * cf * tt],
+            [-dt * a, 1.0, 0.0, 0.0, -dt * cf, dt * sf],
+            [dt * b * sec, dt * a * tt * sec, 1.0, 0.0, -dt * sf * sec, -dt * cf * sec],
+            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        ]
+    )
     v1, v2, v3 = (dt * gyro_sigma[0]) ** 2, (dt * gyro_sigma[1]) ** 2, (dt * gyro_sigma[2]) ** 2
     w01, w02, w11, w12, w21, w22 = sf * tt, cf * tt, cf, -sf, sf * sec, cf * sec
     q01 = v2 * w01 * w11 + v3 * w02 * w12
     q02 = v2 * w01 * w21 + v3 * w02 * w22
     q12 = v2 * w11 * w21 + v3 * w12 * w22
-    Q = np.array([
-        [v1 + v2 * w01 * w01 + v3 * w02 * w02, q01, q02, 0.0, 0.0, 0.0],
-        [q01, v2 * w11 * w11 + v3 * w12 * w12, q12, 0.0, 0.0, 0.0],
-        [q02, q12, v2 * w21 * w21 + v3 * w22 * w22, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, bias_walk[0] ** 2 * dt, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, bias_walk[1] ** 2 * dt, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, bias_walk[2] ** 2 * dt],
-    ])  # fmt: skip
+    Q = np.array(
+        [
+            [v1 + v2 * w01 * w01 + v3 * w02 * w02, q01, q02, 0.0, 0.0, 0.0],
+            [q01, v2 * w11 * w11 + v3 * w12 * w12, q12, 0.0, 0.0, 0.0],
+            [q02, q12, v2 * w21 * w21 + v3 * w22 * w22, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, bias_walk[0] ** 2 * dt, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, bias_walk[1] ** 2 * dt, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, bias_walk[2] ** 2 * dt],
+        ]
+    )
     return x_new, F, Q

@@ -43,19 +43,35 @@ def msg_to_attitude(msg) -> AttitudeSample:
     return AttitudeSample(int(msg.time_boot_ms) * 1000, (msg.roll, msg.pitch, msg.yaw))
 
 
-def truth_to_msg(s: TruthState, accel=(0.0, 0.0, 0.0)):
+def truth_to_msg(s: TruthState):
     """HIL_STATE_QUATERNION, as simulators send ground truth (position in 1e-7 deg / mm unused: 0)."""
     v = s.velocity_ned_m_s
     w = s.rates_rad_s
     return MAV.MAVLink_hil_state_quaternion_message(
-        s.time_usec, list(s.quaternion), w[0], w[1], w[2], 0, 0, int(round(-s.position_ned_m[2] * 1000)),
-        _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), 0, 0, 0, 0, 0,
-    )  # fmt: skip
+        s.time_usec,
+        list(s.quaternion),
+        w[0],
+        w[1],
+        w[2],
+        0,
+        0,
+        int(round(-s.position_ned_m[2] * 1000)),
+        _i16(v[0] * 100),
+        _i16(v[1] * 100),
+        _i16(v[2] * 100),
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 def attitude_quaternion_to_msg(s: TruthState):
     q, w = s.quaternion, s.rates_rad_s
-    return MAV.MAVLink_attitude_quaternion_message(s.time_usec // 1000, q[0], q[1], q[2], q[3], w[0], w[1], w[2], [0.0] * 4)
+    return MAV.MAVLink_attitude_quaternion_message(
+        s.time_usec // 1000, q[0], q[1], q[2], q[3], w[0], w[1], w[2], [0.0] * 4
+    )
 
 
 def local_position_to_msg(s: TruthState):
@@ -69,7 +85,9 @@ def msg_to_truth_euler(msg) -> tuple[float, float, float]:
 
 def command_to_msg(cmd: ActuatorCommand, target_system: int, target_component: int):
     controls = list(cmd.controls) + [0.0] * (8 - len(cmd.controls))
-    return MAV.MAVLink_set_actuator_control_target_message(cmd.time_usec, OUTPUT_GROUP[cmd.output], target_system, target_component, controls)
+    return MAV.MAVLink_set_actuator_control_target_message(
+        cmd.time_usec, OUTPUT_GROUP[cmd.output], target_system, target_component, controls
+    )
 
 
 def msg_to_command(msg, output: str = "motors") -> ActuatorCommand:
@@ -82,12 +100,22 @@ ATTITUDE_IGNORE = 128  # ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE: body rates + 
 def rate_target_to_msg(rt: RateTarget, target_system: int, target_component: int):
     r = rt.rates_rad_s
     return MAV.MAVLink_set_attitude_target_message(
-        rt.time_usec // 1000, target_system, target_component, ATTITUDE_IGNORE, [1.0, 0.0, 0.0, 0.0], r[0], r[1], r[2], rt.thrust
+        rt.time_usec // 1000,
+        target_system,
+        target_component,
+        ATTITUDE_IGNORE,
+        [1.0, 0.0, 0.0, 0.0],
+        r[0],
+        r[1],
+        r[2],
+        rt.thrust,
     )
 
 
 def msg_to_rate_target(msg) -> RateTarget:
-    return RateTarget(int(msg.time_boot_ms) * 1000, (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), msg.thrust)
+    return RateTarget(
+        int(msg.time_boot_ms) * 1000, (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), msg.thrust
+    )
 
 
 def _i16(v: float) -> int:
@@ -132,7 +160,9 @@ class ParseStats:
 
     def signing_summary(self) -> str:
         """'1:191 unsigned 3, replayed 2; 7:7 wrong-key 1' (for the log at exit)."""
-        return "; ".join(f"{a}:{b} " + ", ".join(f"{r} {n}" for r, n in per.items()) for (a, b), per in self.signing_rejects.items())
+        return "; ".join(
+            f"{a}:{b} " + ", ".join(f"{r} {n}" for r, n in per.items()) for (a, b), per in self.signing_rejects.items()
+        )
 
     @property
     def signing_rejected(self) -> int:
@@ -165,7 +195,7 @@ class DatagramParser:
         self.stats.datagrams += 1
         try:
             msgs = mav.parse_buffer(data) or []
-        except Exception as exc:  # pymavlink raises several types on malformed input
+        except Exception as exc:  # noqa: BLE001 - pymavlink raises several types on malformed input
             self.stats.note(f"{type(exc).__name__}: {exc}")
             return []
         good, reasons = [], []

@@ -51,16 +51,25 @@ def check_url(url: str) -> None:
     scheme = next((s for s in NETWORK_SCHEMES if url.startswith(s)), None)
     if scheme is None:
         if ":" not in url and not url.startswith("/dev/"):
-            raise EndpointError(f"{url!r} is not a MAVLink URL (e.g. udpin:0.0.0.0:14540, udpout:127.0.0.1:14550, tcp:host:5760)")
+            raise EndpointError(
+                f"{url!r} is not a MAVLink URL (e.g. udpin:0.0.0.0:14540, udpout:127.0.0.1:14550, tcp:host:5760)"
+            )
         return  # serial devices and the rest: pymavlink decides
-    host, _, port = url[len(scheme):].rpartition(":")
+    host, _, port = url[len(scheme) :].rpartition(":")
     if not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise EndpointError(f"{url!r}: expected {scheme}HOST:PORT with a port from 1 to 65535")
 
 
 class Endpoint:
-    def __init__(self, url: str, sysid: int, compid: int, signing_key: bytes | None = None, link_id: int = 0,
-                 single_peer: bool = False):
+    def __init__(
+        self,
+        url: str,
+        sysid: int,
+        compid: int,
+        signing_key: bytes | None = None,
+        link_id: int = 0,
+        single_peer: bool = False,
+    ):
         self.url = url
         self.stream = url.startswith("tcp")  # a byte stream: keep the parser's state across reads
         check_url(url)
@@ -228,7 +237,7 @@ class Endpoint:
 def _refuse_if_bound(url: str) -> None:
     """pymavlink binds udpin: with SO_REUSEADDR, so a second process on the same port would bind too and
     the two would silently split the traffic: try the port without it first."""
-    host, _, port = url[len("udpin:"):].rpartition(":")
+    host, _, port = url[len("udpin:") :].rpartition(":")
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         try:
             s.bind((host, int(port)))
@@ -260,7 +269,9 @@ def _resolve(addr: tuple) -> tuple | None:
         return None  # not resolvable yet (a container still starting): try on the next datagram
 
 
-def heartbeat(mav_type: int, autopilot: int, base_mode: int = 0, custom_mode: int = 0, status: int = MAV.MAV_STATE_ACTIVE):
+def heartbeat(
+    mav_type: int, autopilot: int, base_mode: int = 0, custom_mode: int = 0, status: int = MAV.MAV_STATE_ACTIVE
+):
     return MAV.MAVLink_heartbeat_message(mav_type, autopilot, base_mode, custom_mode, status, 3)
 
 

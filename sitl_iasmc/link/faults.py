@@ -87,7 +87,9 @@ def parse_plan(text: str, base: FaultPlan | None = None) -> FaultPlan:
         direction, _, name = key.rpartition(".")
         if direction not in ("", *DIRECTIONS) or name not in PROBABILITIES + DURATIONS:
             known = ", ".join(PROBABILITIES + DURATIONS + ("seed",))
-            raise FaultSpecError(f"fault spec key {key!r} is unknown (known: {known}; prefix fwd. or back. for one direction)")
+            raise FaultSpecError(
+                f"fault spec key {key!r} is unknown (known: {known}; prefix fwd. or back. for one direction)"
+            )
         try:
             v = float(value)
         except ValueError:
@@ -96,7 +98,7 @@ def parse_plan(text: str, base: FaultPlan | None = None) -> FaultPlan:
             raise FaultSpecError(f"fault spec {key}={v:g}: a probability must be within 0..1")
         if name in DURATIONS and not 0.0 <= v <= 10_000.0:
             raise FaultSpecError(f"fault spec {key}={v:g}: milliseconds must be within 0..10000")
-        for side in ((fwd, back) if not direction else ((fwd,) if direction == "fwd" else (back,))):
+        for side in (fwd, back) if not direction else ((fwd,) if direction == "fwd" else (back,)):
             side[name] = v
     return FaultPlan(FaultSpec(**fwd), FaultSpec(**back), seed)
 

@@ -34,15 +34,17 @@ def probe_default() -> str:
     url = default_url()
     if not url or not url.startswith("udpin:"):
         return DEFAULT_PROBE_URL
-    host, _, port = url[len("udpin:"):].rpartition(":")
+    host, _, port = url[len("udpin:") :].rpartition(":")
     return f"udpout:{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
 
 
 class HealthPort:
     def __init__(self, url: str, sysid: int, compid: int):
         if not url.startswith("udpin:"):
-            raise EndpointError(f"--health {url!r}: the health port listens: udpin:HOST:PORT (e.g. udpin:127.0.0.1:14600)"
-                                + (f" (from ${HEALTH_ENV})" if url == default_url() else ""))
+            raise EndpointError(
+                f"--health {url!r}: the health port listens: udpin:HOST:PORT (e.g. udpin:127.0.0.1:14600)"
+                + (f" (from ${HEALTH_ENV})" if url == default_url() else "")
+            )
         self.ep = Endpoint(url, sysid, compid)
         self._every = Every(POLL_S)
         self.answered = 0
@@ -60,8 +62,16 @@ class HealthPort:
         self.ep.close()
 
 
-STATE_NAMES = {getattr(MAV, n): n[len("MAV_STATE_"):] for n in dir(MAV) if n.startswith("MAV_STATE_") and n != "MAV_STATE_ENUM_END"}
-TYPE_NAMES = {MAV.MAV_TYPE_QUADROTOR: "vehicle", MAV.MAV_TYPE_ONBOARD_CONTROLLER: "controller", MAV.MAV_TYPE_GCS: "ground station"}
+STATE_NAMES = {
+    getattr(MAV, n): n[len("MAV_STATE_") :]
+    for n in dir(MAV)
+    if n.startswith("MAV_STATE_") and n != "MAV_STATE_ENUM_END"
+}
+TYPE_NAMES = {
+    MAV.MAV_TYPE_QUADROTOR: "vehicle",
+    MAV.MAV_TYPE_ONBOARD_CONTROLLER: "controller",
+    MAV.MAV_TYPE_GCS: "ground station",
+}
 
 
 def probe(url: str = DEFAULT_PROBE_URL, timeout_s: float = 3.0) -> tuple[bool, str]:

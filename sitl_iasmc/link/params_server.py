@@ -10,8 +10,8 @@ Names have at most 16 characters (the protocol's limit). All values are REAL32.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from sitl_iasmc.link.endpoint import Budget, statustext
 from sitl_iasmc.link.mavlink import MAV
@@ -33,7 +33,9 @@ class Param:
             raise ValueError(f"parameter name {self.name!r} is longer than 16 characters")
 
 
-def tuple_param(name: str, obj, attr: str, index: int, lo: float, hi: float, doc: str = "", scale: float = 1.0) -> Param:
+def tuple_param(
+    name: str, obj, attr: str, index: int, lo: float, hi: float, doc: str = "", scale: float = 1.0
+) -> Param:
     """A parameter that is one element of a 3-tuple attribute (shown as value * scale)."""
 
     def get() -> float:
@@ -65,7 +67,9 @@ class ParamServer:
         self._told = Budget(5, 1.0)
 
     def _value(self, p: Param):
-        return MAV.MAVLink_param_value_message(p.name.encode(), float(p.get()), REAL32, len(self.params), self.params.index(p))
+        return MAV.MAVLink_param_value_message(
+            p.name.encode(), float(p.get()), REAL32, len(self.params), self.params.index(p)
+        )
 
     def _for_us(self, msg) -> bool:
         return msg.target_system in (self.sysid, 0) and msg.target_component in (self.compid, 0)

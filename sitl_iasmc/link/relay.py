@@ -39,7 +39,7 @@ def _address(url: str, scheme: str, flag: str) -> tuple[str, int]:
         check_url(url)
     except EndpointError as exc:
         raise RelayError(f"{flag} {exc}") from None
-    host, _, port = url[len(scheme):].rpartition(":")
+    host, _, port = url[len(scheme) :].rpartition(":")
     try:
         return socket.gethostbyname(host), int(port)
     except OSError as exc:
@@ -124,11 +124,16 @@ class Relay:
         parts = []
         for d in DIRECTIONS:
             c = self.models[d].counts
-            parts.append(f"{d}: {c.received} in, {c.sent} out, {c.dropped} lost, {c.duplicated} dup, {c.reordered} reordered, "
-                         f"{c.corrupted} corrupted, {c.delayed} delayed")  # fmt: skip
+            parts.append(
+                f"{d}: {c.received} in, {c.sent} out, {c.dropped} lost, {c.duplicated} dup, {c.reordered} reordered, "
+                f"{c.corrupted} corrupted, {c.delayed} delayed"
+            )
         pending = len(self._queue) + sum(m.holding for m in self.models.values())
-        return ("; ".join(parts) + (f"; {self.foreign} foreign" if self.foreign else "")
-                + (f"; {pending} still delayed (not sent)" if pending else ""))  # fmt: skip
+        return (
+            "; ".join(parts)
+            + (f"; {self.foreign} foreign" if self.foreign else "")
+            + (f"; {pending} still delayed (not sent)" if pending else "")
+        )
 
     def _on_sigterm(self, *_) -> None:
         log.info("SIGTERM: stopping")

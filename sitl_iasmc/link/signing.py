@@ -31,7 +31,9 @@ def load_key(path: str | Path) -> bytes:
     if len(data) != KEY_BYTES:
         raise SigningKeyError(f"--signing-key {p}: must hold exactly {KEY_BYTES} bytes (it holds {len(data)})")
     if st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise SigningKeyError(f"--signing-key {p}: readable by others (mode {stat.S_IMODE(st.st_mode):o}); chmod 600 it")
+        raise SigningKeyError(
+            f"--signing-key {p}: readable by others (mode {stat.S_IMODE(st.st_mode):o}); chmod 600 it"
+        )
     return data
 
 

@@ -30,8 +30,20 @@ def _pad(values: list[float]) -> list[float]:
 
 def controller_msg(st, turnaround_us: float):
     r = st.rate
-    data = [*r.sliding, *r.gain, *r.torque_cmd_nm, *st.rate_sp, *st.euler_ekf, *st.bias_ekf, turnaround_us,
-            *st.setpoint.eta, *st.euler_est, *st.euler_gyro_only, *st.gyro_raw, *(float(x) for x in r.saturated)]  # fmt: skip
+    data = [
+        *r.sliding,
+        *r.gain,
+        *r.torque_cmd_nm,
+        *st.rate_sp,
+        *st.euler_ekf,
+        *st.bias_ekf,
+        turnaround_us,
+        *st.setpoint.eta,
+        *st.euler_est,
+        *st.euler_gyro_only,
+        *st.gyro_raw,
+        *(float(x) for x in r.saturated),
+    ]
     return MAV.MAVLink_debug_float_array_message(st.time_usec, CONTROLLER_NAME.encode(), CONTROLLER_ID, _pad(data))
 
 
@@ -44,8 +56,20 @@ def vehicle_msg(truth, bias_true, applied_wrench):
 def controller_row(msg) -> tuple[float, ...]:
     """The record.CONTROLLER_COLUMNS row a controller message carries."""
     d = msg.data
-    return (msg.time_usec * 1e-6, *d[19:22], *d[22:25], *d[12:15], *d[25:28], *d[15:18], *d[9:12], *d[28:31],
-            *d[6:9], *d[0:3], *d[3:6], *d[31:34])  # fmt: skip
+    return (
+        msg.time_usec * 1e-6,
+        *d[19:22],
+        *d[22:25],
+        *d[12:15],
+        *d[25:28],
+        *d[15:18],
+        *d[9:12],
+        *d[28:31],
+        *d[6:9],
+        *d[0:3],
+        *d[3:6],
+        *d[31:34],
+    )
 
 
 def vehicle_row(msg) -> tuple[float, ...]:

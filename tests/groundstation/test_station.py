@@ -57,7 +57,11 @@ def test_report_from_the_tlog_alone_equals_the_live_metrics(flight, tmp_path):
     log = mavutil.mavlink_connection(str(tlog), dialect="common")
     offboard = False
     while (m := log.recv_match(type="HEARTBEAT")) is not None:
-        if m.get_srcComponent() == 1 and (m.custom_mode >> 16) & 0xFF == 6 and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED:
+        if (
+            m.get_srcComponent() == 1
+            and (m.custom_mode >> 16) & 0xFF == 6
+            and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        ):
             offboard = True
     assert offboard
 
@@ -68,9 +72,13 @@ def test_our_tlog_is_the_standard_format_and_pymavlink_reads_it(flight):
     (first_usec,) = struct.unpack(">Q", raw[:8])
     assert abs(first_usec / 1e6 - time.time()) < 3600  # unix microseconds
     assert raw[8] == 0xFD  # a MAVLink 2 frame follows
-    dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", str(tlog)], capture_output=True, text=True, timeout=120)
+    dump = subprocess.run(
+        [sys.executable, "-m", "pymavlink.tools.mavlogdump", str(tlog)], capture_output=True, text=True, timeout=120
+    )
     if dump.returncode != 0:  # older layouts ship it only as a script
-        dump = subprocess.run([sys.executable.replace("python", "mavlogdump.py"), str(tlog)], capture_output=True, text=True, timeout=120)
+        dump = subprocess.run(
+            [sys.executable.replace("python", "mavlogdump.py"), str(tlog)], capture_output=True, text=True, timeout=120
+        )
     assert dump.returncode == 0, dump.stderr
     lines = dump.stdout.splitlines()
     kinds = {line.split()[2] for line in lines if len(line.split()) > 2}
@@ -83,7 +91,15 @@ def test_a_sigkilled_ground_station_leaves_a_tlog_readable_to_its_last_record(tm
     tlog = tmp_path / "cut.tlog"
     with processes() as spawn:
         gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{port}", "--headless", "--tlog", str(tlog))
-        veh = spawn("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{free_udp_port()}", "--gcs", f"udpout:127.0.0.1:{port}")
+        veh = spawn(
+            "vehicle",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{free_udp_port()}",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+        )
         deadline = time.time() + 30
         while time.time() < deadline and (not tlog.exists() or tlog.stat().st_size < 2000):
             time.sleep(0.1)
@@ -106,7 +122,15 @@ def test_headless_gcs_tracks_sources_heartbeats_and_stops_after_its_duration(tmp
         peer_port = free_udp_port()
         log = open(tmp_path / "gcs.log", "w")
         gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{port}", "--headless", "--duration", "4", log=log)
-        spawn("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{peer_port}", "--gcs", f"udpout:127.0.0.1:{port}")
+        spawn(
+            "vehicle",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{peer_port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+        )
         assert gcs.wait(30) == 0
     text = (tmp_path / "gcs.log").read_text()
     assert "new source: system 1 component 1" in text

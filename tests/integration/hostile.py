@@ -35,7 +35,9 @@ def unknown_frame(rng: random.Random, sysid: int, compid: int) -> bytes:
     """A well-formed MAVLink 2 frame whose message id the common dialect does not define."""
     payload = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 40)))
     msgid = rng.choice((60000, 65000, 0xFFFFF0, 42001))
-    header = bytes([0xFD, len(payload), 0, 0, rng.randrange(256), sysid, compid, msgid & 0xFF, (msgid >> 8) & 0xFF, msgid >> 16])
+    header = bytes(
+        [0xFD, len(payload), 0, 0, rng.randrange(256), sysid, compid, msgid & 0xFF, (msgid >> 8) & 0xFF, msgid >> 16]
+    )
     return header + payload + bytes([rng.randrange(256), rng.randrange(256)])
 
 
@@ -66,9 +68,11 @@ def vehicle_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
     """What a compromised or broken peer might send a vehicle, and how many of each the vehicle must count."""
     rng = random.Random(seed)
     f = Forge(1, 191)
-    valid = [f.frame(MAV.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3)),
-             f.frame(MAV.MAVLink_set_actuator_control_target_message(1000, 0, 1, 1, [0.5] * 8)),
-             f.frame(MAV.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))]  # fmt: skip
+    valid = [
+        f.frame(MAV.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3)),
+        f.frame(MAV.MAVLink_set_actuator_control_target_message(1000, 0, 1, 1, [0.5] * 8)),
+        f.frame(MAV.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)),
+    ]
     out, kinds = [], []
     add = _adder(out, kinds)
 
@@ -77,16 +81,34 @@ def vehicle_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
             add("bad_datagrams", junk(rng, valid, kind))
         bad = [rng.choice(BAD_FLOATS)] + [rng.random() for _ in range(3)]
         rng.shuffle(bad)
-        add("rejected_setpoints", f.frame(MAV.MAVLink_set_actuator_control_target_message(rng.randrange(1 << 40), 0, 1, 1, bad + [0.0] * 4)),
-            f.frame(MAV.MAVLink_set_attitude_target_message(rng.randrange(1 << 31), 1, 1, 128, [1, 0, 0, 0],
-                                                            rng.choice(BAD_FLOATS), 0.0, 0.0, 0.5)))  # fmt: skip
+        add(
+            "rejected_setpoints",
+            f.frame(MAV.MAVLink_set_actuator_control_target_message(rng.randrange(1 << 40), 0, 1, 1, bad + [0.0] * 4)),
+            f.frame(
+                MAV.MAVLink_set_attitude_target_message(
+                    rng.randrange(1 << 31), 1, 1, 128, [1, 0, 0, 0], rng.choice(BAD_FLOATS), 0.0, 0.0, 0.5
+                )
+            ),
+        )
         cmd = rng.choice((MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAV_CMD_REQUEST_MESSAGE))
-        add("rejected_commands", f.frame(MAV.MAVLink_command_long_message(1, 1, cmd, 0, rng.choice(BAD_FLOATS), rng.choice(BAD_FLOATS), 0, 0, 0, 0, 0)))
-        add("rejected_params", f.frame(MAV.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", rng.choice(BAD_FLOATS), 9)))
+        add(
+            "rejected_commands",
+            f.frame(
+                MAV.MAVLink_command_long_message(
+                    1, 1, cmd, 0, rng.choice(BAD_FLOATS), rng.choice(BAD_FLOATS), 0, 0, 0, 0, 0
+                )
+            ),
+        )
+        add(
+            "rejected_params", f.frame(MAV.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", rng.choice(BAD_FLOATS), 9))
+        )
         add("unknown_messages", unknown_frame(rng, 1, 191))
         # well-formed and in range, but for somebody else: never answered, never applied
-        add("not_for_us", f.frame(MAV.MAVLink_command_long_message(9, 9, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)),
-            f.frame(MAV.MAVLink_param_set_message(9, 1, b"COM_OF_LOSS_T", 5.0, 9)))
+        add(
+            "not_for_us",
+            f.frame(MAV.MAVLink_command_long_message(9, 9, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)),
+            f.frame(MAV.MAVLink_param_set_message(9, 1, b"COM_OF_LOSS_T", 5.0, 9)),
+        )
         add("ignored_setpoints", f.frame(MAV.MAVLink_set_actuator_control_target_message(0, 0, 9, 9, [0.9] * 8)))
     return out, kinds
 
@@ -95,8 +117,10 @@ def controller_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
     """What a broken or hostile autopilot-side peer might send a controller."""
     rng = random.Random(seed)
     f = Forge(1, 1)
-    valid = [f.frame(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)),
-             f.frame(MAV.MAVLink_highres_imu_message(5000, 0, 0, -9.8, 0, 0, 0, 0.2, 0, 0.4, 0, 0, 0, 0, 0x1FF, 0))]  # fmt: skip
+    valid = [
+        f.frame(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)),
+        f.frame(MAV.MAVLink_highres_imu_message(5000, 0, 0, -9.8, 0, 0, 0, 0.2, 0, 0.4, 0, 0, 0, 0, 0x1FF, 0)),
+    ]
     out, kinds = [], []
     add = _adder(out, kinds)
 
@@ -105,12 +129,18 @@ def controller_flood(seed: int, per_kind: int) -> tuple[list[bytes], list[str]]:
             add("bad_datagrams", junk(rng, valid, kind))
         g = [rng.uniform(-1, 1) for _ in range(9)]
         g[rng.randrange(9)] = rng.choice(BAD_FLOATS)
-        add("rejected_samples", f.frame(MAV.MAVLink_highres_imu_message(rng.randrange(1 << 40), *g, 0, 0, 0, 0, 0x1FF, 0)),
-            f.frame(MAV.MAVLink_attitude_message(rng.randrange(1 << 31), rng.choice(BAD_FLOATS), 0.0, 0.0, 0, 0, 0)))
+        add(
+            "rejected_samples",
+            f.frame(MAV.MAVLink_highres_imu_message(rng.randrange(1 << 40), *g, 0, 0, 0, 0, 0x1FF, 0)),
+            f.frame(MAV.MAVLink_attitude_message(rng.randrange(1 << 31), rng.choice(BAD_FLOATS), 0.0, 0.0, 0, 0, 0)),
+        )
         add("rejected_params", f.frame(MAV.MAVLink_param_set_message(1, 191, b"SM_GAM_P", rng.choice(BAD_FLOATS), 9)))
         add("unknown_messages", unknown_frame(rng, 1, 1))
-        add("not_for_us", f.frame(MAV.MAVLink_param_set_message(1, 77, b"SM_GAM_P", 3.0, 9)),
-            f.frame(MAV.MAVLink_param_request_list_message(4, 191)))
+        add(
+            "not_for_us",
+            f.frame(MAV.MAVLink_param_set_message(1, 77, b"SM_GAM_P", 3.0, 9)),
+            f.frame(MAV.MAVLink_param_request_list_message(4, 191)),
+        )
     return out, kinds
 
 

@@ -19,9 +19,14 @@ def processes():
     started: list[subprocess.Popen] = []
 
     def spawn(*args: str, log=None) -> subprocess.Popen:
-        p = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", *args], stdout=log or subprocess.DEVNULL,
-                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
-                             preexec_fn=die_with_parent)  # fmt: skip
+        p = subprocess.Popen(
+            [sys.executable, "-m", "sitl_iasmc", *args],
+            stdout=log or subprocess.DEVNULL,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=die_with_parent,
+        )
         started.append(p)
         return p
 

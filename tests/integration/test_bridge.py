@@ -1,8 +1,8 @@
 """The MAVLink bridge with real processes over UDP loopback (DESIGN.md sections 7 and 7a)."""
 
 import json
-import os
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -29,7 +29,19 @@ def test_lockstep_two_processes_equal_the_in_process_sim_bit_for_bit(tmp_path):
     net = json.loads((tmp_path / "run" / "metrics.json").read_text())["runs"][0]
     ref = json.loads((tmp_path / "sim" / "metrics.json").read_text())["runs"][0]
     assert net["mode"] == "lockstep" and ref["mode"] == "inprocess"
-    for key in ("scenario", "controller", "seed", "duration_s", "angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only"):
+    for key in (
+        "scenario",
+        "controller",
+        "seed",
+        "duration_s",
+        "angles",
+        "rates",
+        "torque",
+        "sliding",
+        "gains",
+        "ekf",
+        "gyro_only",
+    ):
         assert net[key] == ref[key], key
     assert net["timing"]["steps"] == 2400
     link = net["link"]
@@ -72,7 +84,9 @@ def test_offboard_is_refused_without_a_setpoint_stream_and_granted_with_one():
         _command(peer, MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD)
         _, ack = peer.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.command == MAV.MAV_CMD_DO_SET_MODE, 5)
         assert ack.result == MAV.MAV_RESULT_ACCEPTED
-        _, hb = peer.wait_for(lambda m: m.get_type() == "HEARTBEAT" and px4_main_mode(m.custom_mode) == PX4_MAIN_MODE_OFFBOARD, 5)
+        _, hb = peer.wait_for(
+            lambda m: m.get_type() == "HEARTBEAT" and px4_main_mode(m.custom_mode) == PX4_MAIN_MODE_OFFBOARD, 5
+        )
         assert hb.type == MAV.MAV_TYPE_QUADROTOR and hb.get_srcComponent() == 1
 
 
@@ -101,8 +115,16 @@ def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tm
     port = free_udp_port()
     with processes() as spawn:
         ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
-        spawn("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}",
-              "--gcs", f"udpout:127.0.0.1:{gcs.port}")  # fmt: skip
+        spawn(
+            "vehicle",
+            "--realtime",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs.port}",
+        )
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 30)
         gcs.pump(2.0)  # fly a little
         # the controller's telemetry reaches the ground station: setpoints and IASMC internals
@@ -122,7 +144,7 @@ def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tm
         assert len(states) > 100
         from sitl_iasmc.frames import quat_to_euler
 
-        late = states[3 * len(states) // 4:]  # the last second
+        late = states[3 * len(states) // 4 :]  # the last second
         euler = [quat_to_euler(tuple(s.attitude_quaternion)) for s in late]
         assert max(abs(math.degrees(a)) for e in euler for a in e[:2]) < 2.0  # level
         vz = [s.vz / 100.0 for s in late]
@@ -148,7 +170,15 @@ def test_the_controller_notices_a_vehicle_restart_and_flies_the_new_one(tmp_path
     armed = lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # noqa: E731
     with processes() as spawn:
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", log=ctl_log)
-        vehicle_args = ("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+        vehicle_args = (
+            "vehicle",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs.port}",
+        )
         first = spawn(*vehicle_args)
         gcs.wait_for(armed, 30)
         gcs.pump(1.0)
@@ -174,13 +204,26 @@ def test_ground_station_streams_follow_set_message_interval():
     rate = lambda kind, seconds: (gcs.log.clear(), gcs.pump(seconds), len(gcs.of(kind)) / seconds)[2]  # noqa: E731
 
     def interval(msg_id, us):
-        gcs.ep.send(MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, us, 0, 0, 0, 0, 0))
-        _, ack = gcs.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL, 5)
+        gcs.ep.send(
+            MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, us, 0, 0, 0, 0, 0)
+        )
+        _, ack = gcs.wait_for(
+            lambda m: m.get_type() == "COMMAND_ACK" and m.command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL, 5
+        )
         return ack.result
 
     with processes() as spawn:
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none")
-        spawn("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+        spawn(
+            "vehicle",
+            "--realtime",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs.port}",
+        )
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 30)
         assert 40 <= rate("HIL_STATE_QUATERNION", 2.0) <= 55  # 50 Hz by default
         assert 25 <= rate("LOCAL_POSITION_NED", 2.0) <= 35
@@ -202,11 +245,29 @@ def test_tcp_urls_carry_a_lockstep_flight_identical_to_the_sim(tmp_path):
 
     port = free_udp_port()  # also free for TCP on loopback in practice; the test fails loudly if not
     with processes() as spawn:
-        ctl = spawn("controller", "--connect", f"tcpin:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2",
-                    "--out", str(tmp_path))  # fmt: skip
+        ctl = spawn(
+            "controller",
+            "--connect",
+            f"tcpin:127.0.0.1:{port}",
+            "--gcs",
+            "none",
+            "--set",
+            "scenario.duration_s=2",
+            "--out",
+            str(tmp_path),
+        )
         time.sleep(1.5)  # the server must listen before the client connects
-        veh = spawn("vehicle", "--offboard", f"tcp:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2",
-                    "--out", str(tmp_path))  # fmt: skip
+        veh = spawn(
+            "vehicle",
+            "--offboard",
+            f"tcp:127.0.0.1:{port}",
+            "--gcs",
+            "none",
+            "--set",
+            "scenario.duration_s=2",
+            "--out",
+            str(tmp_path),
+        )
         assert veh.wait(120) == 0
         ctl.wait(20)
     assert cli("sim", "--set", "scenario.duration_s=2", "--out", str(tmp_path / "sim"), "--no-figures").returncode == 0
@@ -216,8 +277,13 @@ def test_tcp_urls_carry_a_lockstep_flight_identical_to_the_sim(tmp_path):
 
 
 def test_ctrl_c_stops_run_and_all_its_children(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", "run", "--out", str(tmp_path), "--set", "scenario.duration_s=60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl_iasmc", "run", "--out", str(tmp_path), "--set", "scenario.duration_s=60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         deadline = time.time() + 60
         while time.time() < deadline and not list(tmp_path.glob("flights/*/vehicle.log")):
@@ -235,14 +301,21 @@ def test_ctrl_c_stops_run_and_all_its_children(tmp_path):
 
 
 def test_a_crashed_child_stops_run_with_a_clear_message(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "sitl_iasmc", "run", "--out", str(tmp_path), "--set", "scenario.duration_s=60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl_iasmc", "run", "--out", str(tmp_path), "--set", "scenario.duration_s=60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         deadline = time.time() + 60
         log = tmp_path / "flights" / "iasmc_seed1" / "vehicle.log"
         while time.time() < deadline and not (log.exists() and "flight starts" in log.read_text()):
             time.sleep(0.2)
-        pids = subprocess.run(["pgrep", "-f", f"controller.*--out {tmp_path}"], capture_output=True, text=True).stdout.split()
+        pids = subprocess.run(
+            ["pgrep", "-f", f"controller.*--out {tmp_path}"], capture_output=True, text=True
+        ).stdout.split()
         assert pids
         for pid in pids:
             os.kill(int(pid), signal.SIGKILL)
@@ -252,4 +325,6 @@ def test_a_crashed_child_stops_run_with_a_clear_message(tmp_path):
             proc.kill()
     assert proc.returncode == 1
     assert "the controller exited early (status -9)" in err
-    assert not subprocess.run(["pgrep", "-f", f"vehicle.*--out {tmp_path}"], capture_output=True, text=True).stdout.split()
+    assert not subprocess.run(
+        ["pgrep", "-f", f"vehicle.*--out {tmp_path}"], capture_output=True, text=True
+    ).stdout.split()

@@ -43,8 +43,21 @@ def test_the_relay_damages_each_direction_as_told_and_counts_what_it_did(tmp_pat
     side_a, side_b, stranger = _udp(), _udp(forward), _udp()
     stats = tmp_path / "faults.json"
     with processes() as spawn:
-        relay = spawn("faults", "--listen", f"udpin:127.0.0.1:{listen}", "--forward", f"udpout:127.0.0.1:{forward}",
-                      "--loss", "0.3", "--seed", "2", "--spec", "back.loss=0,back.dup=0.5", "--stats", str(stats))  # fmt: skip
+        relay = spawn(
+            "faults",
+            "--listen",
+            f"udpin:127.0.0.1:{listen}",
+            "--forward",
+            f"udpout:127.0.0.1:{forward}",
+            "--loss",
+            "0.3",
+            "--seed",
+            "2",
+            "--spec",
+            "back.loss=0,back.dup=0.5",
+            "--stats",
+            str(stats),
+        )
         time.sleep(1.5)
         at_b, at_a = [], []
         for i in range(1000):  # in bursts of 50, read as they come (a socket buffer holds ~300 of them)
@@ -72,11 +85,23 @@ def test_the_relay_damages_each_direction_as_told_and_counts_what_it_did(tmp_pat
     assert s["foreign_datagrams"] == 7
 
 
-@pytest.mark.parametrize("args, words", [
-    (["--listen", "udpout:127.0.0.1:5000", "--forward", "udpout:127.0.0.1:5001"], "the relay takes udpin:HOST:PORT here"),
-    (["--listen", "udpin:127.0.0.1:5000", "--forward", "udpout:127.0.0.1:5001", "--loss", "2"], "a probability must be within 0..1"),
-    (["--listen", "udpin:127.0.0.1:5000", "--forward", "udpout:127.0.0.1:5001", "--spec", "drop=0.1"], "key 'drop' is unknown"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (
+            ["--listen", "udpout:127.0.0.1:5000", "--forward", "udpout:127.0.0.1:5001"],
+            "the relay takes udpin:HOST:PORT here",
+        ),
+        (
+            ["--listen", "udpin:127.0.0.1:5000", "--forward", "udpout:127.0.0.1:5001", "--loss", "2"],
+            "a probability must be within 0..1",
+        ),
+        (
+            ["--listen", "udpin:127.0.0.1:5000", "--forward", "udpout:127.0.0.1:5001", "--spec", "drop=0.1"],
+            "key 'drop' is unknown",
+        ),
+    ],
+)
 def test_bad_relay_arguments_are_refused_in_one_line(args, words):
     r = cli("faults", *args, timeout=30)
     assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr
@@ -120,8 +145,12 @@ def test_real_time_stays_stable_under_loss_and_delay(tmp_path):
     clean run's at 5 %. RELIABILITY.md quotes the full-length numbers."""
     common = ["run", "--realtime", "--set", "scenario.duration_s=8", "--no-figures"]
     runs = {}
-    for name, spec in (("clean", None), ("loss5", "loss=0.05,seed=1"), ("loss20", "loss=0.2,seed=1"),
-                       ("delay", "delay_ms=10,jitter_ms=5,seed=1")):  # fmt: skip
+    for name, spec in (
+        ("clean", None),
+        ("loss5", "loss=0.05,seed=1"),
+        ("loss20", "loss=0.2,seed=1"),
+        ("delay", "delay_ms=10,jitter_ms=5,seed=1"),
+    ):
         r = cli(*common, *(["--faults", spec] if spec else []), "--out", str(tmp_path / name))
         assert r.returncode == 0, (name, r.stderr + r.stdout)
         runs[name] = _metrics(tmp_path / name)

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from groundstation.station import GroundStation, StationOptions
 from sitl_iasmc.controller import ControllerOptions, ControllerProcess
 from sitl_iasmc.link import ftp
 from sitl_iasmc.link.codec import DatagramParser
@@ -19,18 +20,41 @@ from sitl_iasmc.link.mavlink import MAV, mavutil
 from sitl_iasmc.orchestra import free_udp_port
 from sitl_iasmc.params import load_params
 from sitl_iasmc.samples import ActuatorCommand, RateTarget, controls_valid
-from groundstation.station import GroundStation, StationOptions
 from vehicle.autopilot import Autopilot
 from vehicle.runner import VehicleOptions, VehicleProcess
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-INT_BITS = {"uint8_t": 8, "uint16_t": 16, "uint32_t": 32, "uint64_t": 64, "int8_t": -8, "int16_t": -16, "int32_t": -32,
-            "int64_t": -64}  # fmt: skip
+INT_BITS = {
+    "uint8_t": 8,
+    "uint16_t": 16,
+    "uint32_t": 32,
+    "uint64_t": 64,
+    "int8_t": -8,
+    "int16_t": -16,
+    "int32_t": -32,
+    "int64_t": -64,
+}
 NAMES = ["COM_OF_LOSS_T", "SR_HIL_HZ", "SM_GAM_P", "OL_KP_R", "CTL_TAU_Y", "PID_P_R", "", "X" * 16, "SM_KMAX_R"]
-TYPES = ["SET_ACTUATOR_CONTROL_TARGET", "SET_ATTITUDE_TARGET", "COMMAND_LONG", "COMMAND_ACK", "PARAM_SET",
-         "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST", "HEARTBEAT", "TIMESYNC", "HIGHRES_IMU", "ATTITUDE",
-         "HIL_STATE_QUATERNION", "STATUSTEXT", "FILE_TRANSFER_PROTOCOL", "DEBUG_FLOAT_ARRAY"]  # fmt: skip
-wire_floats = st.one_of(st.floats(width=32), st.sampled_from([0.0, 0.5, 1.0, -1.0, 1e30, -1e30, float("nan"), float("inf")]))
+TYPES = [
+    "SET_ACTUATOR_CONTROL_TARGET",
+    "SET_ATTITUDE_TARGET",
+    "COMMAND_LONG",
+    "COMMAND_ACK",
+    "PARAM_SET",
+    "PARAM_REQUEST_READ",
+    "PARAM_REQUEST_LIST",
+    "HEARTBEAT",
+    "TIMESYNC",
+    "HIGHRES_IMU",
+    "ATTITUDE",
+    "HIL_STATE_QUATERNION",
+    "STATUSTEXT",
+    "FILE_TRANSFER_PROTOCOL",
+    "DEBUG_FLOAT_ARRAY",
+]
+wire_floats = st.one_of(
+    st.floats(width=32), st.sampled_from([0.0, 0.5, 1.0, -1.0, 1e30, -1e30, float("nan"), float("inf")])
+)
 _packer = mavutil.mavlink_connection("udpout:127.0.0.1:9", source_system=1, source_component=191, dialect="common")
 _reader = mavutil.mavlink_connection("udpout:127.0.0.1:9", source_system=1, source_component=1, dialect="common")
 
@@ -45,7 +69,10 @@ def _field(kind: str, length: int, name: str):
     else:
         bits = INT_BITS[kind]
         small = {"target_system": [0, 1, 2, 255], "target_component": [0, 1, 191, 9]}.get(name, [0, 1])
-        base = st.one_of(st.sampled_from(small), st.integers(0, 2**bits - 1) if bits > 0 else st.integers(-(2 ** (-bits - 1)), 2 ** (-bits - 1) - 1))
+        base = st.one_of(
+            st.sampled_from(small),
+            st.integers(0, 2**bits - 1) if bits > 0 else st.integers(-(2 ** (-bits - 1)), 2 ** (-bits - 1) - 1),
+        )
         if name == "command":
             base = st.one_of(st.sampled_from([400, 176, 511, 512, 12345]), base)
     return st.lists(base, min_size=length, max_size=length) if length else base
@@ -94,7 +121,9 @@ def test_the_autopilot_applies_only_valid_setpoints_and_never_raises(msgs):
 @pytest.fixture(scope="module")
 def controller():
     params = load_params("paper-attitude")
-    proc = ControllerProcess(params, ControllerOptions(f"udpin:127.0.0.1:{free_udp_port()}", f"udpout:127.0.0.1:{free_udp_port()}"))
+    proc = ControllerProcess(
+        params, ControllerOptions(f"udpin:127.0.0.1:{free_udp_port()}", f"udpout:127.0.0.1:{free_udp_port()}")
+    )
     yield proc
     proc.ep.close()
     proc.gcs.close()
@@ -120,7 +149,9 @@ def test_the_controller_handles_anything_and_its_state_stays_finite(controller, 
 @pytest.fixture(scope="module")
 def vehicle():
     params = load_params("paper-attitude")
-    proc = VehicleProcess(params, VehicleOptions(f"udpout:127.0.0.1:{free_udp_port()}", f"udpout:127.0.0.1:{free_udp_port()}"))
+    proc = VehicleProcess(
+        params, VehicleOptions(f"udpout:127.0.0.1:{free_udp_port()}", f"udpout:127.0.0.1:{free_udp_port()}")
+    )
     yield proc
     proc.offboard.close()
     proc.gcs.close()
@@ -176,8 +207,16 @@ def test_the_datagram_parser_never_raises_and_counts_what_it_cannot_decode(data)
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.binary(min_size=1, max_size=64), max_size=50), st.integers(0, 2**32 - 1),
-       st.floats(0, 1), st.floats(0, 1), st.floats(0, 1), st.floats(0, 1), st.floats(0, 50), st.floats(0, 50))
+@given(
+    st.lists(st.binary(min_size=1, max_size=64), max_size=50),
+    st.integers(0, 2**32 - 1),
+    st.floats(0, 1),
+    st.floats(0, 1),
+    st.floats(0, 1),
+    st.floats(0, 1),
+    st.floats(0, 50),
+    st.floats(0, 50),
+)
 def test_the_fault_model_loses_nothing_it_does_not_count(datagrams, seed, loss, dup, reorder, corrupt, delay, jitter):
     m = models(FaultPlan(FaultSpec(loss, dup, reorder, corrupt, delay, jitter), FaultSpec(), seed))["fwd"]
     out = []

@@ -10,13 +10,11 @@ import math
 import re
 import signal
 import socket
-import subprocess
-import sys
 import time
 
 import pytest
 
-from sitl_iasmc.link.mavlink import MAV, PX4_MAIN_MODE_OFFBOARD, px4_main_mode
+from sitl_iasmc.link.mavlink import MAV, PX4_MAIN_MODE_OFFBOARD
 from sitl_iasmc.orchestra import free_udp_port
 from tests.integration.hostile import controller_flood, expected, link_counters, udp_drops, vehicle_flood
 from tests.integration.peers import Peer, processes
@@ -56,8 +54,16 @@ def test_a_flood_from_the_peers_address_is_counted_and_nothing_in_it_is_applied(
     peer, gcs = Peer(sysid=1, compid=191), Peer()  # the peer: where the vehicle sends offboard traffic
     log_path = tmp_path / "vehicle.log"
     with open(log_path, "w") as log, processes() as spawn:
-        veh = spawn("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{peer.port}",
-                    "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=log)  # fmt: skip
+        veh = spawn(
+            "vehicle",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{peer.port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs.port}",
+            log=log,
+        )
         peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
         _, sample = peer.wait_for(lambda m: m.get_type() == "HIGHRES_IMU", 5)
         vehicle_addr = peer.ep.peer  # the vehicle's udpout socket, which the peer answers
@@ -75,8 +81,10 @@ def test_a_flood_from_the_peers_address_is_counted_and_nothing_in_it_is_applied(
         while time.monotonic() < end:
             peer.ep.send(MAV.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.3] * 4 + [0.0] * 4))
             peer.pump(0.02)
-        for cmd, p1, p2 in ((MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD),
-                            (MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0)):  # fmt: skip
+        for cmd, p1, p2 in (
+            (MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD),
+            (MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0),
+        ):
             peer.ep.send(MAV.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.3] * 4 + [0.0] * 4))
             peer.ep.send(MAV.MAVLink_command_long_message(1, 1, cmd, 0, p1, p2, 0, 0, 0, 0, 0))
             _, ack = peer.wait_for(lambda m, c=cmd: m.get_type() == "COMMAND_ACK" and m.command == c, 5)
@@ -100,7 +108,10 @@ def test_a_flood_from_the_peers_address_is_counted_and_nothing_in_it_is_applied(
     assert got["ignored_setpoints"] >= expect["ignored_setpoints"]  # (+ the hold's own, before OFFBOARD)
     # a damaged frame can turn into a well-formed frame of an unknown id (MAVLink checks no CRC there)
     junk = expect["bad_datagrams"] + expect["unknown_messages"]
-    assert got["bad_datagrams"] + got["unknown_messages"] >= junk - drops and got["bad_datagrams"] >= 0.9 * expect["bad_datagrams"]
+    assert (
+        got["bad_datagrams"] + got["unknown_messages"] >= junk - drops
+        and got["bad_datagrams"] >= 0.9 * expect["bad_datagrams"]
+    )
     assert got["handler_errors"] == 0
     text = log_path.read_text()
     assert "Traceback" not in text
@@ -113,7 +124,9 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
     gcs = Peer()
     log_path = tmp_path / "controller.log"
     with open(log_path, "w") as log, processes() as spawn:
-        ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=log)
+        ctl = spawn(
+            "controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=log
+        )
         vehicle = Peer(sysid=1, compid=1)  # the test plays the vehicle: it is the controller's peer
         target = ("127.0.0.1", port)
         beat = vehicle.ep.pack(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)).data
@@ -124,7 +137,9 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
 
         def sample():
             step["t"] += 5000
-            msg = MAV.MAVLink_highres_imu_message(step["t"], 0, 0, -9.81, 0.01, -0.01, 0.0, 0.2, 0, 0.4, 0, 0, 0, 0, 0x1FF, 0)
+            msg = MAV.MAVLink_highres_imu_message(
+                step["t"], 0, 0, -9.81, 0.01, -0.01, 0.0, 0.2, 0, 0.4, 0, 0, 0, 0, 0x1FF, 0
+            )
             vehicle.ep.conn.port.sendto(vehicle.ep.pack(msg).data, target)
             step["sent"] += 1
             vehicle.pump(0)
@@ -138,8 +153,10 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
         drops, answer_drops = udp_drops(port), udp_drops(vehicle.port)
         gcs.pump(1.5)
         _stop(ctl)
-    print(f"measured: {FLOOD} datagrams, {step['sent']} samples, {len(answers)} answers, kernel drops {drops} (controller) "
-          f"{answer_drops} (answers)")
+    print(
+        f"measured: {FLOOD} datagrams, {step['sent']} samples, {len(answers)} answers, kernel drops {drops} (controller) "
+        f"{answer_drops} (answers)"
+    )
     # every valid sample answered (but those the kernel dropped on the way), with finite, in-range commands
     assert len({m.time_usec for m in answers}) >= step["sent"] - drops - answer_drops
     assert step["sent"] > 800 and drops + answer_drops < 0.02 * step["sent"]
@@ -164,11 +181,22 @@ def test_a_third_party_flood_during_a_flight_changes_nothing_but_the_counters(tm
     pool_c, _ = controller_flood(seed=4, per_kind=500)
     out = tmp_path / "flight"
     out.mkdir()
-    port, gcs_port = free_udp_port(), free_udp_port()
+    port = free_udp_port()
     with open(out / "vehicle.log", "w") as vlog, open(out / "controller.log", "w") as clog, processes() as spawn:
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", "--out", str(out), log=clog)
-        veh = spawn("vehicle", "--realtime", "--set", "scenario.duration_s=16", "--offboard", f"udpout:127.0.0.1:{port}",
-                    "--gcs", "none", "--out", str(out), log=vlog)  # fmt: skip
+        veh = spawn(
+            "vehicle",
+            "--realtime",
+            "--set",
+            "scenario.duration_s=16",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            "none",
+            "--out",
+            str(out),
+            log=vlog,
+        )
         deadline = time.monotonic() + 30
         while "flight starts" not in (text := (out / "vehicle.log").read_text()) and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -189,9 +217,15 @@ def test_a_third_party_flood_during_a_flight_changes_nothing_but_the_counters(tm
     run = json.loads((out / "metrics.json").read_text())["runs"][0]
     assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
     veh_c, ctl_c = link_counters((out / "vehicle.log").read_text()), link_counters((out / "controller.log").read_text())
-    print(f"measured: RMSE after 2 s {run['angles']['rmse_after_2s_deg']}, deadline misses {run['link']['deadline_misses']}, "
-          f"kernel drops {drops}, vehicle {veh_c}, controller {ctl_c}")
-    assert veh_c["foreign_datagrams"] == FLOOD - drops[0] and veh_c["bad_datagrams"] == 0 and veh_c["rejected_setpoints"] == 0
+    print(
+        f"measured: RMSE after 2 s {run['angles']['rmse_after_2s_deg']}, deadline misses {run['link']['deadline_misses']}, "
+        f"kernel drops {drops}, vehicle {veh_c}, controller {ctl_c}"
+    )
+    assert (
+        veh_c["foreign_datagrams"] == FLOOD - drops[0]
+        and veh_c["bad_datagrams"] == 0
+        and veh_c["rejected_setpoints"] == 0
+    )
     assert ctl_c["foreign_datagrams"] + ctl_c["bad_datagrams"] + ctl_c["unknown_messages"] >= FLOOD - drops[1]
     assert ctl_c["rejected_samples"] == 0 and ctl_c["resets"] == 0  # nothing of it reached the handlers
     assert "Failsafe" not in (out / "vehicle.log").read_text()

@@ -15,15 +15,21 @@ pytestmark = pytest.mark.timeout(240)
 
 
 def param(port, *args):
-    return subprocess.run([sys.executable, "-m", "sitl_iasmc", "param", "--connect", f"udpin:127.0.0.1:{port}", *args],
-                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "sitl_iasmc", "param", "--connect", f"udpin:127.0.0.1:{port}", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def test_list_get_set_and_refuse_across_both_components():
     port, gcs = free_udp_port(), free_udp_port()
     with processes() as spawn:
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs}")
-        spawn("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs}")
+        spawn(
+            "vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs}"
+        )
         time.sleep(1.0)
         listed = param(gcs, "list")
         assert listed.returncode == 0, listed.stderr
@@ -53,7 +59,16 @@ def test_a_parameter_set_applies_live():
     port, gcs = free_udp_port(), Peer()
     with processes() as spawn:
         ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none")
-        spawn("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+        spawn(
+            "vehicle",
+            "--realtime",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs.port}",
+        )
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 30)
         gcs.ep.send(MAV.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 0.3, MAV.MAV_PARAM_TYPE_REAL32))
         _, value = gcs.wait_for(lambda m: m.get_type() == "PARAM_VALUE", 5)

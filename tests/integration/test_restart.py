@@ -19,8 +19,13 @@ K_INIT = (0.2, 0.2, 0.3)  # iasmc.k_init of paper-attitude
 
 
 def _offboard_active(m) -> bool:
-    return (m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
-            and px4_main_mode(m.custom_mode) == PX4_MAIN_MODE_OFFBOARD and m.system_status == MAV.MAV_STATE_ACTIVE)  # fmt: skip
+    return (
+        m.get_type() == "HEARTBEAT"
+        and m.get_srcComponent() == 1
+        and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        and px4_main_mode(m.custom_mode) == PX4_MAIN_MODE_OFFBOARD
+        and m.system_status == MAV.MAV_STATE_ACTIVE
+    )
 
 
 def _iasmc_rows(gcs: Peer) -> list:
@@ -34,7 +39,16 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
     ctl_args = ("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
     with processes() as spawn:
         first = spawn(*ctl_args)
-        spawn("vehicle", mode, "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+        spawn(
+            "vehicle",
+            mode,
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs.port}",
+        )
         gcs.wait_for(_offboard_active, 30)
         gcs.pump(1.5)
         k_before = _iasmc_rows(gcs)[-1].data[3:6]
@@ -82,10 +96,12 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
         assert len(common) == 100
         err = max(abs(math.degrees(d - a)) for t in common for d, a in zip(desired[t], true[t]))
         assert err < 3.0, err
-        print(f"measured ({mode}): failsafe {failsafe_after:.3f} s after SIGKILL; in failsafe max tilt {tilt:.2f} deg, "
-              f"descent {vz:.2f} m/s; OFFBOARD again {back_after:.2f} s after the restart (process start included); "
-              f"first k {[round(v, 3) for v in k_first]} (killed controller's {[round(v, 3) for v in k_before]}); "
-              f"tracking error after {err:.2f} deg")
+        print(
+            f"measured ({mode}): failsafe {failsafe_after:.3f} s after SIGKILL; in failsafe max tilt {tilt:.2f} deg, "
+            f"descent {vz:.2f} m/s; OFFBOARD again {back_after:.2f} s after the restart (process start included); "
+            f"first k {[round(v, 3) for v in k_first]} (killed controller's {[round(v, 3) for v in k_before]}); "
+            f"tracking error after {err:.2f} deg"
+        )
         text = log_path.read_text()
         assert "requesting streams" in text and "asking for OFFBOARD" in text and "OFFBOARD accepted" in text
         assert not any("Failsafe" in m.text for m in gcs.of("STATUSTEXT"))
@@ -96,12 +112,37 @@ def test_a_vehicle_restarted_behind_the_same_address_is_noticed_and_flown_afresh
     only the vehicle's clock going back to t = 0, and staying there (its pre-flight hold), tells it."""
     gcs = Peer()
     ctl_port, relay_port = free_udp_port(), free_udp_port()
-    armed = lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # noqa: E731
-    vehicle = ("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{relay_port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
+
+    def armed(m):
+        return (
+            m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        )
+
+    vehicle = (
+        "vehicle",
+        "--realtime",
+        "--duration",
+        "0",
+        "--offboard",
+        f"udpout:127.0.0.1:{relay_port}",
+        "--gcs",
+        f"udpout:127.0.0.1:{gcs.port}",
+    )
     with open(tmp_path / "controller.log", "w") as ctl_log, processes() as spawn:
         spawn("controller", "--connect", f"udpin:127.0.0.1:{ctl_port}", "--gcs", "none", log=ctl_log)
-        spawn("faults", "--listen", f"udpin:127.0.0.1:{relay_port}", "--forward", f"udpout:127.0.0.1:{ctl_port}",
-              "--dup", "0.05", "--reorder", "0.05", "--seed", "3")  # fmt: skip
+        spawn(
+            "faults",
+            "--listen",
+            f"udpin:127.0.0.1:{relay_port}",
+            "--forward",
+            f"udpout:127.0.0.1:{ctl_port}",
+            "--dup",
+            "0.05",
+            "--reorder",
+            "0.05",
+            "--seed",
+            "3",
+        )
         first = spawn(*vehicle)
         gcs.wait_for(armed, 30)
         gcs.pump(1.0)
@@ -115,7 +156,9 @@ def test_a_vehicle_restarted_behind_the_same_address_is_noticed_and_flown_afresh
         gcs.pump(1.0)
         assert all(math.isfinite(s.rollspeed) for s in gcs.of("HIL_STATE_QUATERNION"))
     log = (tmp_path / "controller.log").read_text()
-    assert log.count("vehicle restarted, resetting EKF and gains") == 1  # and duplicates/reordering never looked like one
+    assert (
+        log.count("vehicle restarted, resetting EKF and gains") == 1
+    )  # and duplicates/reordering never looked like one
     assert "no samples from the autopilot for 2 s" in log and "samples again after" in log
     assert log.count("arm accepted") >= 2
 
@@ -141,8 +184,15 @@ def test_a_ground_station_killed_mid_flight_leaves_a_tlog_readable_to_its_last_w
         gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(tlog))
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}")
         # lockstep: about 10,000 messages a second to the ground station
-        veh = spawn("vehicle", "--set", "scenario.duration_s=20", "--offboard", f"udpout:127.0.0.1:{port}",
-                    "--gcs", f"udpout:127.0.0.1:{gcs_port}")  # fmt: skip
+        veh = spawn(
+            "vehicle",
+            "--set",
+            "scenario.duration_s=20",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs_port}",
+        )
         deadline = time.monotonic() + 30
         while (not tlog.exists() or tlog.stat().st_size < 500_000) and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -155,5 +205,7 @@ def test_a_ground_station_killed_mid_flight_leaves_a_tlog_readable_to_its_last_w
     parsed = 0
     while log.recv_match() is not None:
         parsed += 1
-    print(f"measured: killed at {len(data)} bytes: {whole} whole records, {cut} bytes of a cut one; pymavlink read {parsed}")
+    print(
+        f"measured: killed at {len(data)} bytes: {whole} whole records, {cut} bytes of a cut one; pymavlink read {parsed}"
+    )
     assert whole > 5000 and parsed == whole  # every whole record, nothing invented from the cut tail

@@ -25,7 +25,16 @@ def cli(*args, timeout=240):
 def test_a_signed_lockstep_flight_equals_the_unsigned_sim(tmp_path):
     key = tmp_path / "key.bin"
     write_key(key)
-    proc = cli("run", "--signing-key", str(key), "--set", "scenario.duration_s=3", "--out", str(tmp_path / "run"), "--no-figures")
+    proc = cli(
+        "run",
+        "--signing-key",
+        str(key),
+        "--set",
+        "scenario.duration_s=3",
+        "--out",
+        str(tmp_path / "run"),
+        "--no-figures",
+    )
     assert proc.returncode == 0, proc.stderr + proc.stdout
     assert cli("sim", "--set", "scenario.duration_s=3", "--out", str(tmp_path / "sim"), "--no-figures").returncode == 0
     net = json.loads((tmp_path / "run" / "metrics.json").read_text())["runs"][0]
@@ -43,7 +52,17 @@ def test_unsigned_and_wrong_key_commands_are_refused(tmp_path):
     peer = Peer(sysid=1, compid=191)  # unsigned: it still reads the vehicle's signed messages
     other = tmp_path / "other.bin"
     with processes() as spawn:
-        spawn("vehicle", "--duration", "0", "--signing-key", str(key), "--offboard", f"udpout:127.0.0.1:{peer.port}", "--gcs", "none")
+        spawn(
+            "vehicle",
+            "--duration",
+            "0",
+            "--signing-key",
+            str(key),
+            "--offboard",
+            f"udpout:127.0.0.1:{peer.port}",
+            "--gcs",
+            "none",
+        )
         _, hb = peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
         arm = MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         peer.ep.send(arm)  # unsigned
@@ -55,10 +74,13 @@ def test_unsigned_and_wrong_key_commands_are_refused(tmp_path):
         assert not any(m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED for m in peer.of("HEARTBEAT"))
 
 
-@pytest.mark.parametrize("content, mode, words", [
-    (os.urandom(16), 0o600, "exactly 32 bytes (it holds 16)"),
-    (os.urandom(32), 0o644, "readable by others"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "content, mode, words",
+    [
+        (os.urandom(16), 0o600, "exactly 32 bytes (it holds 16)"),
+        (os.urandom(32), 0o644, "readable by others"),
+    ],
+)
 def test_a_bad_key_file_is_refused_with_a_clear_error(tmp_path, content, mode, words):
     key = tmp_path / "key.bin"
     key.write_bytes(content)
@@ -112,21 +134,44 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
 
     tlog = tmp_path / "gcs.tlog"
     with open(tmp_path / "vehicle.log", "w") as vlog, open(tmp_path / "gcs.log", "w") as glog, processes() as spawn:
-        gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(tlog), "--signing-key", str(key), log=glog)
-        veh = spawn("vehicle", "--duration", "0", "--signing-key", str(key), "--offboard", f"udpout:127.0.0.1:{peer.port}",
-                    "--gcs", f"udpout:127.0.0.1:{gcs_port}", log=vlog)  # fmt: skip
+        gcs = spawn(
+            "gcs",
+            "--listen",
+            f"udpin:127.0.0.1:{gcs_port}",
+            "--headless",
+            "--tlog",
+            str(tlog),
+            "--signing-key",
+            str(key),
+            log=glog,
+        )
+        veh = spawn(
+            "vehicle",
+            "--duration",
+            "0",
+            "--signing-key",
+            str(key),
+            "--offboard",
+            f"udpout:127.0.0.1:{peer.port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs_port}",
+            log=vlog,
+        )
         peer.wait_for(lambda m: m.get_type() == "HEARTBEAT", 20)
         # 1. the handshake, signed: setpoints for 1.3 s, OFFBOARD, arm
         end = time.monotonic() + 1.3
         while time.monotonic() < end:
             peer.ep.send(_setpoint(0, 0.3))
             peer.pump(0.02)
-        for cmd, p1, p2 in ((MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6), (MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0)):
+        for cmd, p1, p2 in (
+            (MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6),
+            (MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0),
+        ):
             peer.ep.send(_setpoint(0, 0.3), MAV.MAVLink_command_long_message(1, 1, cmd, 0, p1, p2, 0, 0, 0, 0, 0))
             _, ack = peer.wait_for(lambda m, c=cmd: m.get_type() == "COMMAND_ACK" and m.command == c, 5)
             assert ack.result == MAV.MAV_RESULT_ACCEPTED
         # 2. lockstep: a forged answer to the current sample must not advance the vehicle; the real one does
-        last = -1
+        last, previous = -1, b""
         for step in range(30):
             _, imu = peer.wait_for(lambda m, t=last: m.get_type() == "HIGHRES_IMU" and m.time_usec > t, 5)
             t = imu.time_usec
@@ -151,8 +196,11 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
         # 4. commands: forged DISARMs; a signed request answered once, its replay not at all
         disarm = MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
         inject(unsigned.frame(disarm), wrong.frame(disarm))
-        request = replayer.frame(MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_REQUEST_MESSAGE, 0,
-                                                                  MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))  # fmt: skip
+        request = replayer.frame(
+            MAV.MAVLink_command_long_message(
+                1, 1, MAV.MAV_CMD_REQUEST_MESSAGE, 0, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+            )
+        )
         peer.ep.write(request)
         peer.wait_for(lambda m: m.get_type() == "AUTOPILOT_VERSION", 5)
         peer.log.clear()
@@ -173,7 +221,9 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
     counters = link_counters(vehicle_log)
     assert int(counters["signing_rejected"]) == injected
     line = next(ln for ln in vehicle_log.splitlines() if "signing rejects on udpout" in ln)
-    print(f"measured: {injected} forged or replayed frames, {counters['signing_rejected']} rejected; {line.split(': ', 1)[1]}")
+    print(
+        f"measured: {injected} forged or replayed frames, {counters['signing_rejected']} rejected; {line.split(': ', 1)[1]}"
+    )
     assert "1:191 unsigned 32, replayed 31" in line and "7:7 wrong-key 32" in line  # 30 + 1 + 1; 29 + 1 + 1, line
     # one STATUSTEXT per offending source, as the ground station recorded them
     from sitl_iasmc.link.mavlink import mavutil
@@ -183,7 +233,9 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
     while (m := log.recv_match(type="STATUSTEXT")) is not None:
         if m.get_srcComponent() == 1 and m.text.startswith("Signing:"):
             texts.append(m.text)
-    assert sorted(texts) == ["Signing: rejected unsigned msg from 1:191", "Signing: rejected wrong-key msg from 7:7"], texts
+    assert sorted(texts) == ["Signing: rejected unsigned msg from 1:191", "Signing: rejected wrong-key msg from 7:7"], (
+        texts
+    )
     # the key is nowhere it should not be
     for path in (tlog, tmp_path / "vehicle.log", tmp_path / "gcs.log"):
         data = path.read_bytes()
@@ -195,8 +247,16 @@ def test_the_controller_refuses_forged_and_replayed_parameter_sets(tmp_path):
     k = write_key(key)
     gcs = Peer(sysid=255, compid=190, signing_key=k)  # the controller's ground station, signed
     with open(tmp_path / "controller.log", "w") as clog, processes() as spawn:
-        ctl = spawn("controller", "--signing-key", str(key), "--connect", f"udpin:127.0.0.1:{free_udp_port()}",
-                    "--gcs", f"udpout:127.0.0.1:{gcs.port}", log=clog)  # fmt: skip
+        ctl = spawn(
+            "controller",
+            "--signing-key",
+            str(key),
+            "--connect",
+            f"udpin:127.0.0.1:{free_udp_port()}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs.port}",
+            log=clog,
+        )
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191, 20)
         target = (1, 191)
         signed = Forge(255, 190, k, link_id=8)
@@ -211,7 +271,9 @@ def test_the_controller_refuses_forged_and_replayed_parameter_sets(tmp_path):
         gcs.pump(1.5)
         assert _read_param(gcs, "SM_GAM_P", target) == 5.5
         texts = sorted(m.text for m in gcs.of("STATUSTEXT") if m.text.startswith("Signing:"))
-        assert texts == ["Signing: rejected replayed msg from 255:190", "Signing: rejected wrong-key msg from 9:9"], texts
+        assert texts == ["Signing: rejected replayed msg from 255:190", "Signing: rejected wrong-key msg from 9:9"], (
+            texts
+        )
         ctl.terminate()
         ctl.wait(15)
     text = (tmp_path / "controller.log").read_text()
@@ -227,11 +289,32 @@ def test_a_peer_started_a_minute_after_the_vehicle_still_flies_signed(tmp_path):
     port = free_udp_port()
     out = tmp_path / "flight"
     with processes() as spawn:
-        veh = spawn("vehicle", "--signing-key", str(key), "--set", "scenario.duration_s=2", "--offboard", f"udpout:127.0.0.1:{port}",
-                    "--gcs", "none", "--out", str(out))  # fmt: skip
+        veh = spawn(
+            "vehicle",
+            "--signing-key",
+            str(key),
+            "--set",
+            "scenario.duration_s=2",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            "none",
+            "--out",
+            str(out),
+        )
         time.sleep(61.0)
         assert veh.poll() is None
-        spawn("controller", "--signing-key", str(key), "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", "--out", str(out))
+        spawn(
+            "controller",
+            "--signing-key",
+            str(key),
+            "--connect",
+            f"udpin:127.0.0.1:{port}",
+            "--gcs",
+            "none",
+            "--out",
+            str(out),
+        )
         assert veh.wait(60) == 0
     run = json.loads((out / "metrics.json").read_text())["runs"][0]
     assert run["timing"]["steps"] == 400 and run["link"]["vehicle"]["signing_rejected"] == 0

@@ -26,9 +26,14 @@ def cli(*args, timeout=240):
 
 def mavproxy(master: str, *args: str, log=None, stdin=None) -> subprocess.Popen:
     assert MAVPROXY, "mavproxy.py is not installed in this environment (make venv installs it)"
-    return subprocess.Popen([sys.executable, MAVPROXY, f"--master={master}", *args], stdout=log or subprocess.DEVNULL,
-                            stderr=subprocess.STDOUT, stdin=stdin or subprocess.DEVNULL, start_new_session=True,
-                            preexec_fn=die_with_parent)  # fmt: skip
+    return subprocess.Popen(
+        [sys.executable, MAVPROXY, f"--master={master}", *args],
+        stdout=log or subprocess.DEVNULL,
+        stderr=subprocess.STDOUT,
+        stdin=stdin or subprocess.DEVNULL,
+        start_new_session=True,
+        preexec_fn=die_with_parent,
+    )
 
 
 def stop(p: subprocess.Popen) -> None:
@@ -43,8 +48,14 @@ def stop(p: subprocess.Popen) -> None:
 
 def test_mavproxy_routes_a_full_lockstep_flight_identical_to_the_sim(tmp_path):
     a, b = free_udp_port(), free_udp_port()
-    router = mavproxy(f"udpin:127.0.0.1:{a}", f"--out=udpout:127.0.0.1:{b}", "--daemon", "--non-interactive",
-                      f"--state-basedir={tmp_path}", log=open(tmp_path / "mavproxy.log", "w"))  # fmt: skip
+    router = mavproxy(
+        f"udpin:127.0.0.1:{a}",
+        f"--out=udpout:127.0.0.1:{b}",
+        "--daemon",
+        "--non-interactive",
+        f"--state-basedir={tmp_path}",
+        log=open(tmp_path / "mavproxy.log", "w"),
+    )
     try:
         with processes() as spawn:
             ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{b}", "--gcs", "none", "--out", str(tmp_path))
@@ -70,15 +81,40 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
     """In real time (MAVProxy, a Python GCS, drops messages at lockstep's ~10,000 messages/s)."""
     gcs_port, port = free_udp_port(), free_udp_port()
     tlog = tmp_path / "mavproxy.tlog"
-    gcs = mavproxy(f"udpin:127.0.0.1:{gcs_port}", "--daemon", "--non-interactive", f"--logfile={tlog}",
-                   f"--state-basedir={tmp_path}", log=open(tmp_path / "mavproxy.log", "w"))  # fmt: skip
+    gcs = mavproxy(
+        f"udpin:127.0.0.1:{gcs_port}",
+        "--daemon",
+        "--non-interactive",
+        f"--logfile={tlog}",
+        f"--state-basedir={tmp_path}",
+        log=open(tmp_path / "mavproxy.log", "w"),
+    )
     try:
         time.sleep(2.0)
         with processes() as spawn:
-            ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                        "--set", "scenario.duration_s=4", "--out", str(tmp_path))  # fmt: skip
-            veh = spawn("vehicle", "--realtime", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                        "--set", "scenario.duration_s=4", "--out", str(tmp_path))  # fmt: skip
+            ctl = spawn(
+                "controller",
+                "--connect",
+                f"udpin:127.0.0.1:{port}",
+                "--gcs",
+                f"udpout:127.0.0.1:{gcs_port}",
+                "--set",
+                "scenario.duration_s=4",
+                "--out",
+                str(tmp_path),
+            )
+            veh = spawn(
+                "vehicle",
+                "--realtime",
+                "--offboard",
+                f"udpout:127.0.0.1:{port}",
+                "--gcs",
+                f"udpout:127.0.0.1:{gcs_port}",
+                "--set",
+                "scenario.duration_s=4",
+                "--out",
+                str(tmp_path),
+            )
             assert veh.wait(120) == 0
             ctl.wait(20)
         time.sleep(1.0)
@@ -93,7 +129,9 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
     live, _ = merged_metrics(tmp_path, load_params(overrides=["scenario.duration_s=4"]), "iasmc", 1, "realtime")
     rebuilt = json.loads((tmp_path / "rep" / "metrics.json").read_text())["runs"][0]
     assert rebuilt["duration_s"] == live["duration_s"]  # every step made it into MAVProxy's tlog
-    for a, b in zip(live["angles"]["rmse_deg"] + live["ekf"]["rmse_deg"], rebuilt["angles"]["rmse_deg"] + rebuilt["ekf"]["rmse_deg"]):
+    for a, b in zip(
+        live["angles"]["rmse_deg"] + live["ekf"]["rmse_deg"], rebuilt["angles"]["rmse_deg"] + rebuilt["ekf"]["rmse_deg"]
+    ):
         assert math.isclose(a, b, rel_tol=1e-4)
 
 
@@ -102,10 +140,24 @@ def test_mavproxy_lists_and_sets_the_controllers_parameters(tmp_path):
     with processes() as spawn:
         log = open(tmp_path / "controller.log", "w")
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}", log=log)
-        spawn("vehicle", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}")
+        spawn(
+            "vehicle",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs_port}",
+        )
         out = open(tmp_path / "mavproxy.log", "w")
-        mp = mavproxy(f"udpin:127.0.0.1:{gcs_port}", "--target-system=1", "--target-component=191", f"--state-basedir={tmp_path}",
-                      log=out, stdin=subprocess.PIPE)  # fmt: skip
+        mp = mavproxy(
+            f"udpin:127.0.0.1:{gcs_port}",
+            "--target-system=1",
+            "--target-component=191",
+            f"--state-basedir={tmp_path}",
+            log=out,
+            stdin=subprocess.PIPE,
+        )
         try:
             time.sleep(4.0)
             # MAVProxy tries MAVFTP first; our NAK (link/ftp.py) makes it fall back to the parameter protocol

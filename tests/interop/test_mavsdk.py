@@ -11,7 +11,6 @@ from tests.integration.peers import processes
 pytestmark = pytest.mark.timeout(120)
 
 
-
 def test_mavsdk_finds_the_autopilot_and_reads_attitude_and_flight_mode():
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.telemetry import FlightMode, Telemetry
@@ -20,7 +19,16 @@ def test_mavsdk_finds_the_autopilot_and_reads_attitude_and_flight_mode():
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     sdk.add_any_connection(f"udpin://127.0.0.1:{gcs}")
     with processes() as spawn:
-        spawn("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs}")
+        spawn(
+            "vehicle",
+            "--realtime",
+            "--duration",
+            "0",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs}",
+        )
         system = sdk.first_autopilot(20.0)
         assert system is not None and system.get_system_id() == 1 and 1 in system.component_ids()
         telemetry = Telemetry(system)
@@ -36,5 +44,7 @@ def test_mavsdk_finds_the_autopilot_and_reads_attitude_and_flight_mode():
         time.sleep(2.0)
         e = telemetry.attitude_euler()
         assert all(math.isfinite(v) for v in (e.roll_deg, e.pitch_deg, e.yaw_deg))
-        assert abs(e.roll_deg) < 20 and abs(e.pitch_deg) < 20 and abs(e.yaw_deg) > 0.5  # it flies the paper's trajectory
+        assert (
+            abs(e.roll_deg) < 20 and abs(e.pitch_deg) < 20 and abs(e.yaw_deg) > 0.5
+        )  # it flies the paper's trajectory
     sdk.destroy()

@@ -25,22 +25,50 @@ def test_tshark_decodes_the_bridge_traffic():
         subprocess.run(["make", "dissector"], cwd=ROOT, check=True, capture_output=True, timeout=120)
     port = free_udp_port()
     cap = subprocess.Popen(
-        ["tshark", "-i", "lo", "-f", f"udp port {port}", "-a", "duration:12", "-X", f"lua_script:{DISSECTOR}",
-         "-d", f"udp.port=={port},mavlink_proto", "-T", "fields", "-e", "mavlink_proto.msgid", "-e", "mavlink_proto.sysid",
-         "-e", "mavlink_proto.compid"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            "tshark",
+            "-i",
+            "lo",
+            "-f",
+            f"udp port {port}",
+            "-a",
+            "duration:12",
+            "-X",
+            f"lua_script:{DISSECTOR}",
+            "-d",
+            f"udp.port=={port},mavlink_proto",
+            "-T",
+            "fields",
+            "-e",
+            "mavlink_proto.msgid",
+            "-e",
+            "mavlink_proto.sysid",
+            "-e",
+            "mavlink_proto.compid",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(3.0)  # tshark must be capturing before the flight starts
     with processes() as spawn:
-        ctl = spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2")
-        veh = spawn("vehicle", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2")
+        ctl = spawn(
+            "controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2"
+        )
+        veh = spawn(
+            "vehicle", "--offboard", f"udpout:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2"
+        )
         assert veh.wait(60) == 0
         ctl.wait(20)
     out, err = cap.communicate(timeout=60)
     # one row per datagram; a datagram with several frames lists their fields comma-separated
     rows = [line.split("\t") for line in out.splitlines() if line.strip()]
-    frames = [(int(m), int(s), int(c)) for r in rows if len(r) >= 3 and r[0]
-              for m, s, c in zip(r[0].split(","), r[1].split(","), r[2].split(","))]  # fmt: skip
+    frames = [
+        (int(m), int(s), int(c))
+        for r in rows
+        if len(r) >= 3 and r[0]
+        for m, s, c in zip(r[0].split(","), r[1].split(","), r[2].split(","))
+    ]
     msgids = [m for m, _, _ in frames]
     assert msgids.count(105) >= 400, err[-500:]  # HIGHRES_IMU from the vehicle, every step
     assert msgids.count(139) >= 400  # SET_ACTUATOR_CONTROL_TARGET from the controller

@@ -13,17 +13,21 @@ def test_plus_frame_follows_the_papers_equations():
     b, d, l = AF.thrust_coeff_n_s2, AF.drag_coeff_nm_s2, AF.arm_length_m
     w = np.array([1.0e5, 2.0e5, 3.0e5, 4.0e5])
     u = allocation_matrix("plus", b, d, l) @ w
-    np.testing.assert_allclose(u, [b * w.sum(), b * l * (w[3] - w[1]), b * l * (w[2] - w[0]), d * (w[0] - w[1] + w[2] - w[3])])
+    np.testing.assert_allclose(
+        u, [b * w.sum(), b * l * (w[3] - w[1]), b * l * (w[2] - w[0]), d * (w[0] - w[1] + w[2] - w[3])]
+    )
 
 
 def test_x_frame_torque_signs():
     mixer = Mixer.from_params(AirframeParams(frame="x"), RP)
     hover = np.array([2.5e5] * 4)
+
     # PX4 quad-x: 1 front-right, 2 back-left, 3 front-left, 4 back-right; 1 and 2 spin CCW.
     def dwrench(i):
         w = hover.copy()
         w[i] += 1e4
         return np.array(mixer.wrench(tuple(w))) - np.array(mixer.wrench(tuple(hover)))
+
     assert dwrench(0)[1] < 0 and dwrench(0)[2] > 0 and dwrench(0)[3] > 0  # front-right: roll left, pitch up
     assert dwrench(2)[1] > 0 and dwrench(2)[2] > 0 and dwrench(2)[3] < 0  # front-left
     assert dwrench(1)[1] > 0 and dwrench(1)[2] < 0 and dwrench(1)[3] > 0  # back-left

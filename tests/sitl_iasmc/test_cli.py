@@ -42,13 +42,27 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
     assert run0["mode"] == "inprocess" and run0["duration_s"] == 12.0 and run0["control_dt_s"] == 0.005
     assert set(run0["timing"]) >= {"wall_s", "steps", "steps_per_s", "realtime_factor"}
     names = {p.name for p in out.glob("*.png")}
-    for n in ("fig2_angles", "fig3_angle_errors", "fig4_rates", "fig5_rate_errors", "fig6_rms",
-              "fig7_torques", "fig8_effort", "fig9_sliding"):
+    for n in (
+        "fig2_angles",
+        "fig3_angle_errors",
+        "fig4_rates",
+        "fig5_rate_errors",
+        "fig6_rms",
+        "fig7_torques",
+        "fig8_effort",
+        "fig9_sliding",
+    ):
         assert all(f"{n}_{c}.png" in names for c in ("iasmc", "smc", "pid")), n
     assert "fig10_gains_iasmc.png" in names and "fig10_gains_smc.png" in names
     assert "fig10_gains_pid.png" not in names  # a PID has no adaptive gain
-    assert {"ekf_estimates.png", "ekf_errors.png", "ekf_bias.png", "compare_angle_errors.png",
-            "compare_torques.png", "compare_sliding.png"} <= names
+    assert {
+        "ekf_estimates.png",
+        "ekf_errors.png",
+        "ekf_bias.png",
+        "compare_angle_errors.png",
+        "compare_torques.png",
+        "compare_sliding.png",
+    } <= names
     assert all((out / n).stat().st_size > 10_000 for n in names)
     assert len(list((out / "records").glob("*.npz"))) == 3
     assert "claims" in proc.stdout and "reproduced" in proc.stdout and "IASMC" in proc.stdout
@@ -57,7 +71,9 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
 
 
 def test_multi_seed_runs_one_record_per_controller_and_seed(tmp_path):
-    proc = run("sim", "--seeds", "3", "--seed", "5", "--set", "scenario.duration_s=1", "--no-figures", "--out", str(tmp_path))
+    proc = run(
+        "sim", "--seeds", "3", "--seed", "5", "--set", "scenario.duration_s=1", "--no-figures", "--out", str(tmp_path)
+    )
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert [r["seed"] for r in doc["runs"]] == [5, 6, 7]
@@ -80,13 +96,24 @@ def test_output_paths_and_urls_are_checked_before_any_work_with_one_line(tmp_pat
     cases = [
         (("gcs", "--headless", "--tlog", str(tmp_path), "--duration", "1"), "--tlog", "is a folder"),
         (("gcs", "--headless", "--report", str(a_file), "--duration", "1"), "--report", "cannot write there"),
-        (("faults", "--listen", "udpin:127.0.0.1:1", "--forward", "udpout:127.0.0.1:2", "--stats", str(a_file / "x.json")),
-         "--stats", "cannot write there"),
+        (
+            (
+                "faults",
+                "--listen",
+                "udpin:127.0.0.1:1",
+                "--forward",
+                "udpout:127.0.0.1:2",
+                "--stats",
+                str(a_file / "x.json"),
+            ),
+            "--stats",
+            "cannot write there",
+        ),
         (("probe", "--connect", "udpin:127.0.0.1:14600"), "--connect", "takes udpout:HOST:PORT"),
         (("probe", "--timeout", "-1"), "--timeout", "must be > 0"),
         (("run", "--faults", ""), "--faults", "an empty spec"),
         (("vehicle", "--health", "udpout:127.0.0.1:5"), "--health", "udpin:HOST:PORT"),
-    ]  # fmt: skip
+    ]
     for args, flag, words in cases:
         proc = run(*args, timeout=60)
         assert proc.returncode == 2 and flag in proc.stderr and words in proc.stderr, (args, proc.stderr)

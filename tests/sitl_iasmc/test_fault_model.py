@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sitl_iasmc.link.faults import FaultPlan, FaultSpec, FaultSpecError, models, parse_plan, REORDER_MAX_S
+from sitl_iasmc.link.faults import REORDER_MAX_S, FaultPlan, FaultSpec, FaultSpecError, models, parse_plan
 
 
 def test_a_spec_sets_both_directions_and_a_prefix_one():
@@ -14,14 +14,17 @@ def test_a_spec_sets_both_directions_and_a_prefix_one():
     assert parse_plan("") == FaultPlan()
 
 
-@pytest.mark.parametrize("spec, words", [
-    ("los=0.2", "key 'los' is unknown"),
-    ("loss=1.5", "loss=1.5: a probability must be within 0..1"),
-    ("loss", "expected KEY=VALUE"),
-    ("delay_ms=abc", "delay_ms='abc': expected a number"),
-    ("side.loss=0.1", "key 'side.loss' is unknown"),
-    ("seed=x", "seed='x': expected an integer"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ("los=0.2", "key 'los' is unknown"),
+        ("loss=1.5", "loss=1.5: a probability must be within 0..1"),
+        ("loss", "expected KEY=VALUE"),
+        ("delay_ms=abc", "delay_ms='abc': expected a number"),
+        ("side.loss=0.1", "key 'side.loss' is unknown"),
+        ("seed=x", "seed='x': expected an integer"),
+    ],
+)
 def test_a_bad_spec_names_what_is_wrong(spec, words):
     with pytest.raises(FaultSpecError) as exc:
         parse_plan(spec)

@@ -40,9 +40,11 @@ def test_matrix_is_body_to_ned():
 def test_body_rates_dot_matches_finite_difference(phi, theta, psi, d1, d2, d3, a1, a2, a3):
     eta, eta_dot, eta_ddot = np.array([phi, theta, psi]), np.array([d1, d2, d3]), np.array([a1, a2, a3])
     h = 1e-6
+
     def w(t):
         e = eta + eta_dot * t + 0.5 * eta_ddot * t * t
         return np.array(frames.body_rates(e[0], e[1], *(eta_dot + eta_ddot * t)))
+
     fd = (w(h) - w(-h)) / (2 * h)
     np.testing.assert_allclose(frames.body_rates_dot(tuple(eta), tuple(eta_dot), tuple(eta_ddot)), fd, atol=1e-5)
 

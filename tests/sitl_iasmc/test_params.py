@@ -32,12 +32,22 @@ def test_shipped_scenarios_carry_the_papers_values():
 
 
 def test_set_overrides_the_documented_keys():
-    p = load_params("paper-attitude", overrides=[
-        "scenario.duration_s=3", "scenario.attitude_feedback=truth", "disturbance.model=none",
-        "disturbance.sigma_nm=[0.1, 0.2, 0.3]", "actuator.delay_s=0.01", "airframe.mass_kg=1.5",
-        "airframe.inertia_kg_m2=[0.01,0.01,0.02]", "iasmc.gamma=5", "iasmc.rho=[2,2,2]",
-        "iasmc.k_max=[3,3,4]", "outer_loop.kp=[1,2,3]",
-    ])  # fmt: skip
+    p = load_params(
+        "paper-attitude",
+        overrides=[
+            "scenario.duration_s=3",
+            "scenario.attitude_feedback=truth",
+            "disturbance.model=none",
+            "disturbance.sigma_nm=[0.1, 0.2, 0.3]",
+            "actuator.delay_s=0.01",
+            "airframe.mass_kg=1.5",
+            "airframe.inertia_kg_m2=[0.01,0.01,0.02]",
+            "iasmc.gamma=5",
+            "iasmc.rho=[2,2,2]",
+            "iasmc.k_max=[3,3,4]",
+            "outer_loop.kp=[1,2,3]",
+        ],
+    )
     assert p.scenario.duration_s == 3.0 and p.scenario.attitude_feedback == "truth"
     assert p.disturbance.model == "none" and p.disturbance.sigma_nm == (0.1, 0.2, 0.3)
     assert p.actuator.delay_s == 0.01 and p.airframe.mass_kg == 1.5
@@ -106,7 +116,9 @@ def test_unknown_scenario():
 def test_cli_exits_2_with_a_one_line_error():
     proc = subprocess.run(
         [sys.executable, "-m", "sitl_iasmc", "sim", "--set", "airframe.mass_kg=-1", "--no-figures"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

@@ -7,7 +7,9 @@ from sitl_iasmc.reference import HarmonicReference
 def test_paper_reference_and_derivatives():
     ref = HarmonicReference(load_params("paper-attitude").reference)
     sp = ref.at(1.0)
-    np.testing.assert_allclose(np.degrees(sp.eta), [12 * np.sin(0.6), 10 * np.sin(1.05), 30 * np.sin(-0.05)], rtol=1e-12)
+    np.testing.assert_allclose(
+        np.degrees(sp.eta), [12 * np.sin(0.6), 10 * np.sin(1.05), 30 * np.sin(-0.05)], rtol=1e-12
+    )
     for name in ("paper-attitude", "paper-ekf"):
         ref = HarmonicReference(load_params(name).reference)
         for t in (0.0, 0.7, 5.3):

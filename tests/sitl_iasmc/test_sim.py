@@ -36,7 +36,10 @@ def test_sign_smc_chatters_at_least_three_times_more(paper_runs):
     smc = np.array(paper_runs["smc"][1]["torque"]["tv_nm_s"])
     assert np.all(smc >= 3 * ias), (smc, ias)
     # and the chattering is high-frequency
-    assert np.all(np.array(paper_runs["smc"][1]["torque"]["hf_share_20hz"]) > np.array(paper_runs["iasmc"][1]["torque"]["hf_share_20hz"]))
+    assert np.all(
+        np.array(paper_runs["smc"][1]["torque"]["hf_share_20hz"])
+        > np.array(paper_runs["iasmc"][1]["torque"]["hf_share_20hz"])
+    )
 
 
 def test_pid_baseline_flies(paper_runs):

@@ -39,7 +39,12 @@ def test_speeds_are_clipped():
 def test_bad_commands_are_counted_and_never_applied():
     v = VehicleModel(load_params("paper-attitude"))
     before = v.rotors._target_sq
-    for controls in [(float("nan"), 0.3, 0.3, 0.3), (float("inf"), 0.3, 0.3, 0.3), (1.5, 0.3, 0.3, 0.3), (-0.1, 0.3, 0.3, 0.3)]:
+    for controls in [
+        (float("nan"), 0.3, 0.3, 0.3),
+        (float("inf"), 0.3, 0.3, 0.3),
+        (1.5, 0.3, 0.3, 0.3),
+        (-0.1, 0.3, 0.3, 0.3),
+    ]:
         assert not v.actuate(ActuatorCommand(0, controls))
     assert not v.actuate(ActuatorCommand(0, (0.3,) * 4, output="bogus"))
     assert v.rejected_commands == 5

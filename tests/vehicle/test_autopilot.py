@@ -85,9 +85,17 @@ def test_commands_get_the_right_ack_and_others_are_ignored():
     acks = ap.on_command_long(command(MAV.MAV_CMD_REQUEST_MESSAGE, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION), 0.0)
     assert acks[0].result == MAV.MAV_RESULT_ACCEPTED and acks[1].get_type() == "AUTOPILOT_VERSION"
     assert ap.on_command_long(command(31337), 0.0)[0].result == MAV.MAV_RESULT_UNSUPPORTED
-    assert ap.on_command_long(command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, 40_000), 0.0)[0].result == MAV.MAV_RESULT_ACCEPTED
+    assert (
+        ap.on_command_long(command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, 40_000), 0.0)[
+            0
+        ].result
+        == MAV.MAV_RESULT_ACCEPTED
+    )
     assert ap.links["offboard"].interval_us[MAV.MAVLINK_MSG_ID_ATTITUDE] == 40_000
-    assert ap.on_command_long(command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, NAN), 0.0)[0].result == MAV.MAV_RESULT_DENIED
+    assert (
+        ap.on_command_long(command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, NAN), 0.0)[0].result
+        == MAV.MAV_RESULT_DENIED
+    )
     assert ap.on_command_long(command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(7, 1)), 0.0) == []  # not for us
     assert ap.counters.rejected_commands == 2
 

@@ -34,7 +34,11 @@ def test_iasmc_law_by_hand():
     for i in range(3):
         e = sp[i] - rate[i]
         s = e + p.lambda_per_s[i] * e * dt
-        expected = J[i] * (sp_dot[i] + p.lambda_per_s[i] * e) - gyro[i] + J[i] * p.k_init[i] * max(-1, min(1, s / p.boundary_rad_s[i]))
+        expected = (
+            J[i] * (sp_dot[i] + p.lambda_per_s[i] * e)
+            - gyro[i]
+            + J[i] * p.k_init[i] * max(-1, min(1, s / p.boundary_rad_s[i]))
+        )
         assert math.isclose(tau[i], expected, rel_tol=1e-12)
         k = p.k_init[i] + dt * (p.gamma[i] * abs(s) - p.rho[i] * p.k_init[i])
         assert math.isclose(c.k[i], k, rel_tol=1e-12)
@@ -78,7 +82,9 @@ def test_pid_integrates_clamps_and_damps():
     for _ in range(2000):
         tau = c.update((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
     assert tau[0] == LIM[0] and c.integral[0] < P.pid.integrator_limit_rad_s2[0]
-    assert abs(J[0] * (P.pid.kp_per_s[0] * 0.5 + c.integral[0]) - LIM[0]) < J[0] * P.pid.ki_per_s2[0] * 0.5 * 0.005 + 1e-12
+    assert (
+        abs(J[0] * (P.pid.kp_per_s[0] * 0.5 + c.integral[0]) - LIM[0]) < J[0] * P.pid.ki_per_s2[0] * 0.5 * 0.005 + 1e-12
+    )
     c.reset()
     c.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
     tau = c.update((1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
