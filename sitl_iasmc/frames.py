@@ -1,12 +1,15 @@
 """Attitude conventions: world NED, body FRD, Euler ZYX (yaw, pitch, roll) as in MAVLink's ATTITUDE.
 
 Everything here works on plain float tuples: these run in the inner loop hundreds of thousands of times,
-where a 3-element numpy call costs more than the arithmetic. R maps body to world: v_ned = R v_frd.
+where a 3-element numpy call costs more than the arithmetic. Each is a law (sitl_iasmc/laws.py), compiled
+for the fleet engine too. R maps body to world: v_ned = R v_frd.
 """
 
 from __future__ import annotations
 
 import math
+
+from sitl_iasmc.laws import law
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]  # (w, x, y, z), body -> NED
@@ -15,11 +18,13 @@ Mat3 = tuple[float, float, float, float, float, float, float, float, float]  # r
 _TWO_PI = 2.0 * math.pi
 
 
+@law
 def wrap_pi(angle: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (angle + math.pi) % _TWO_PI - math.pi
 
 
+@law
 def euler_to_matrix(phi: float, theta: float, psi: float) -> Mat3:
     """R = Rz(psi) Ry(theta) Rx(phi), row-major."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -38,6 +43,7 @@ def euler_to_matrix(phi: float, theta: float, psi: float) -> Mat3:
     )
 
 
+@law
 def euler_to_quat(phi: float, theta: float, psi: float) -> Quat:
     cf, sf = math.cos(phi / 2), math.sin(phi / 2)
     ct, st = math.cos(theta / 2), math.sin(theta / 2)
@@ -50,6 +56,7 @@ def euler_to_quat(phi: float, theta: float, psi: float) -> Quat:
     )
 
 
+@law
 def quat_to_euler(q: Quat) -> Vec3:
     w, x, y, z = q
     phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
@@ -59,6 +66,7 @@ def quat_to_euler(q: Quat) -> Vec3:
     return (phi, theta, psi)
 
 
+@law
 def quat_to_matrix(q: Quat) -> Mat3:
     w, x, y, z = q
     return (
@@ -74,6 +82,7 @@ def quat_to_matrix(q: Quat) -> Mat3:
     )
 
 
+@law
 def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> Vec3:
     """eta_dot = W(phi, theta) omega: body rates to Euler-angle rates (singular at theta = +-90 deg)."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -82,6 +91,7 @@ def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> Vec3:
     return (p + (sf * q + cf * r) * tt, cf * q - sf * r, (sf * q + cf * r) / ct)
 
 
+@law
 def body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float) -> Vec3:
     """omega = W^-1(phi, theta) eta_dot (the paper's T, eq. 16)."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -89,6 +99,7 @@ def body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float
     return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)
 
 
+@law
 def body_rates_dot(eta: Vec3, eta_dot: Vec3, eta_ddot: Vec3) -> Vec3:
     """d/dt [W^-1(eta) eta_dot]: the body angular acceleration of a given Euler-angle motion."""
     phi, theta, _ = eta

@@ -9,6 +9,7 @@ a wrong type, NaN/inf, or a value out of its range stops with a `ParamError` nam
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -120,6 +121,9 @@ class OuterLoopParams:
     kd: Vec3 = _spec((2.0, 2.0, 2.5), check="nonneg")
     rate_limit_deg_s: float = _spec(200.0, check="positive")
     feedforward: bool = _spec(True)
+    # How the inner loop gets w_dot_d (an open choice of the paper): `analytic` from the reference's
+    # derivatives, or `numeric` differencing of w_d. It feeds every rate loop, so it lives here.
+    rate_sp_dot: str = _spec("analytic", choices=("analytic", "numeric"))
 
 
 @dataclass(frozen=True)
@@ -130,10 +134,21 @@ class IasmcParams:
     rho: Vec3 = _spec((1.0, 1.0, 1.0), check="nonneg")
     k_max: Vec3 = _spec((2.0, 2.0, 3.0), check="nonneg")
     k_init: Vec3 = _spec((0.2, 0.2, 0.3), check="nonneg")
-    # Open choices of the paper (DESIGN.md section 5); the defaults are the resolved ones.
+    # Open choices of the paper (docs/architecture.md); the defaults are the resolved ones.
     surface: str = _spec("integral", choices=("integral", "proportional"))
     k_unit: str = _spec("rad_s2", choices=("rad_s2", "nm"))
-    rate_sp_dot: str = _spec("analytic", choices=("analytic", "numeric"))
+
+
+@dataclass(frozen=True)
+class SmcParams:
+    """Classical sliding mode, the paper's baseline: the IASMC's surface and equivalent control with a
+    fixed switching gain k and the sign function (a boundary layer phi > 0 replaces it by sat(s/phi))."""
+
+    lambda_per_s: Vec3 = _spec((8.0, 8.0, 10.0), check="positive")
+    k: Vec3 = _spec((2.0, 2.0, 3.0), check="nonneg")  # the paper's k_max, applied all the time
+    boundary_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")  # 0: sign(s), as the paper
+    surface: str = _spec("integral", choices=("integral", "proportional"))
+    k_unit: str = _spec("rad_s2", choices=("rad_s2", "nm"))
 
 
 @dataclass(frozen=True)
@@ -159,6 +174,7 @@ SECTIONS: dict[str, type] = {
     "ekf": EkfParams,
     "outer_loop": OuterLoopParams,
     "iasmc": IasmcParams,
+    "smc": SmcParams,
     "pid": PidParams,
 }
 
@@ -176,7 +192,11 @@ class Params:
     ekf: EkfParams = EkfParams()
     outer_loop: OuterLoopParams = OuterLoopParams()
     iasmc: IasmcParams = IasmcParams()
+    smc: SmcParams = SmcParams()
     pid: PidParams = PidParams()
+    # What loading had to say (deprecated keys, torque limits beyond the rotors' authority): printed
+    # once by the command line, one line each. Not a parameter: never compared, never saved.
+    notes: tuple[str, ...] = field(default=(), compare=False)
 
     def replace(self, **sections: Any) -> Params:
         return dataclasses.replace(self, **sections)
@@ -195,6 +215,8 @@ def _coerce(value: Any, tp: Any, key: str, source: str) -> Any:
     if _is_vec3(tp):
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = [value] * 3  # a scalar sets all three axes
+        if isinstance(value, tuple):
+            value = list(value)
         if not isinstance(value, list) or len(value) != 3:
             raise ParamError(f"{where}: expected a number or a list of 3 numbers (got {value!r})")
         return tuple(_coerce(v, float, key, source) for v in value)
@@ -242,19 +264,73 @@ def _apply_section(base: Any, section: str, values: dict[str, Any], source: str)
         full = f"{section}.{key}"
         if key not in fields:
             known = ", ".join(sorted(fields))
-            raise ParamError(f"unknown key {full} in {source} (known keys of [{section}]: {known})")
+            close = difflib.get_close_matches(key, list(fields), n=1)
+            hint = f"did you mean {section}.{close[0]}? " if close else ""
+            raise ParamError(f"unknown key {full} in {source} ({hint}known keys of [{section}]: {known})")
         value = _coerce(raw, hints[key], full, source)
         _check(value, fields[key], full, source)
         changes[key] = value
     return dataclasses.replace(base, **changes)
 
 
-def apply_layer(params: Params, layer: dict[str, Any], source: str) -> Params:
+def _check_section(section: str, obj: Any, source: str) -> None:
+    """Rules between the keys of one section."""
+    if section == "iasmc":
+        for i, (k0, kmax) in enumerate(zip(obj.k_init, obj.k_max)):
+            if k0 > kmax:
+                raise ParamError(f"iasmc.k_init[{i}] ({k0}) must not exceed iasmc.k_max[{i}] ({kmax}) in {source}")
+
+
+def update_section(obj: Any, section: str, changes: dict[str, Any], source: str) -> Any:
+    """A section with some keys changed, checked like a loaded one (a ParamError names the key): how the
+    controllers' gain methods validate what the parameter protocol, sweeps and tuners give them."""
+    new = _apply_section(obj, section, changes, source) if changes else obj
+    _check_section(section, new, source)
+    return new
+
+
+# Keys that moved: old section.key -> new one; the old keeps working for one release, with a note.
+MOVED_KEYS = {("iasmc", "rate_sp_dot"): ("outer_loop", "rate_sp_dot")}
+# The classical SMC read [iasmc] before it had [smc]: these [iasmc] keys still set the SMC's, for one
+# release, unless the same layer sets the [smc] key itself.
+SMC_FROM_IASMC = {"lambda_per_s": "lambda_per_s", "k_max": "k", "surface": "surface", "k_unit": "k_unit"}
+
+
+def _migrate(layer: dict[str, Any], source: str, notes: list[str]) -> dict[str, Any]:
+    """The layer with deprecated keys mapped to their new homes, and a note for each."""
+    layer = {sec: dict(v) if isinstance(v, dict) else v for sec, v in layer.items()}
+    for (old_sec, old_key), (new_sec, new_key) in MOVED_KEYS.items():
+        values = layer.get(old_sec)
+        if isinstance(values, dict) and old_key in values:
+            layer.setdefault(new_sec, {})
+            if isinstance(layer[new_sec], dict):
+                layer[new_sec].setdefault(new_key, values[old_key])
+            del values[old_key]
+            notes.append(f"{old_sec}.{old_key} (in {source}) is deprecated: use {new_sec}.{new_key}, which it set")
+    ias, smc = layer.get("iasmc"), layer.get("smc")
+    if isinstance(ias, dict) and (smc is None or isinstance(smc, dict)):
+        moved = {
+            SMC_FROM_IASMC[k]: v for k, v in ias.items() if k in SMC_FROM_IASMC and SMC_FROM_IASMC[k] not in (smc or {})
+        }
+        if moved:
+            layer["smc"] = {**(smc or {}), **moved}
+            keys = ", ".join(f"iasmc.{k}" for k in ias if k in SMC_FROM_IASMC and SMC_FROM_IASMC[k] in moved)
+            notes.append(
+                f"{keys} (in {source}) also set the classical SMC's smc.{', smc.'.join(moved)}, as before [smc] existed; "
+                "deprecated: set [smc] keys for the SMC (next release, [iasmc] sets the IASMC only)"
+            )
+    return layer
+
+
+def apply_layer(params: Params, layer: dict[str, Any], source: str, notes: list[str] | None = None) -> Params:
     """Overlay one parsed TOML document (sections of keys) onto params."""
+    layer = _migrate(layer, source, notes if notes is not None else [])
     updates = {}
     for section, values in layer.items():
         if section not in SECTIONS:
-            raise ParamError(f"unknown section [{section}] in {source} (known: {', '.join(SECTIONS)})")
+            close = difflib.get_close_matches(section, list(SECTIONS), n=1)
+            hint = f"did you mean [{close[0]}]? " if close else ""
+            raise ParamError(f"unknown section [{section}] in {source} ({hint}known: {', '.join(SECTIONS)})")
         if not isinstance(values, dict):
             raise ParamError(f"{section} in {source}: expected a [{section}] table of keys")
         updates[section] = _apply_section(getattr(params, section), section, values, source)
@@ -282,7 +358,8 @@ def scenario_source(name: str) -> tuple[str, str]:
 
 
 def parse_set(item: str) -> tuple[str, str, Any]:
-    """`section.key=value` -> (section, key, value); value parsed as TOML, else taken as a string."""
+    """`section.key=value` -> (section, key, value); value parsed as TOML (a 3-vector as `[a,b,c]` or
+    `a,b,c`; a scalar sets all three axes), else taken as a string (bare words such as `none`)."""
     if "=" not in item or "." not in item.split("=", 1)[0]:
         raise ParamError(f"--set {item!r}: expected section.key=value (e.g. actuator.delay_s=0.01)")
     path, text = item.split("=", 1)
@@ -292,6 +369,11 @@ def parse_set(item: str) -> tuple[str, str, Any]:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text  # bare words such as `none` or `gauss-markov`
+        if "," in text and not text.startswith("["):  # `1,2,3` for `[1,2,3]`
+            try:
+                value = tomllib.loads(f"v = [{text}]")["v"]
+            except tomllib.TOMLDecodeError:
+                pass
     return section, key, value
 
 
@@ -309,9 +391,8 @@ def _check_consistency(p: Params, source: str) -> None:
             f"rotor.speed_min_rad_s ({p.rotor.speed_min_rad_s}) must be below "
             f"rotor.speed_max_rad_s ({p.rotor.speed_max_rad_s}) in {source}"
         )
-    for i, (k0, kmax) in enumerate(zip(p.iasmc.k_init, p.iasmc.k_max)):
-        if k0 > kmax:
-            raise ParamError(f"iasmc.k_init[{i}] ({k0}) must not exceed iasmc.k_max[{i}] ({kmax}) in {source}")
+    for section in SECTIONS:
+        _check_section(section, getattr(p, section), source)
 
 
 def load_params(
@@ -322,10 +403,11 @@ def load_params(
 ) -> Params:
     """Build the Params of a run from a scenario name, an optional config file and --set overrides."""
     params = Params()
-    sources = []
+    sources: list[str] = []
+    notes: list[str] = []
     if scenario:
         text, src = scenario_source(scenario)
-        params = apply_layer(params, _read_toml(text, src), src)
+        params = apply_layer(params, _read_toml(text, src), src, notes)
         sources.append(src)
     if config is not None:
         path = Path(config)
@@ -333,15 +415,18 @@ def load_params(
             text = path.read_text()
         except OSError as exc:
             raise ParamError(f"--config {path}: cannot read ({exc.strerror})") from None
-        params = apply_layer(params, _read_toml(text, str(path)), str(path))
+        params = apply_layer(params, _read_toml(text, str(path)), str(path), notes)
         sources.append(str(path))
     for item in overrides:
         section, key, value = parse_set(item)
-        params = apply_layer(params, {section: {key: value}}, f"--set {item}")
+        params = apply_layer(params, {section: {key: value}}, f"--set {item}", notes)
         sources.append("--set")
     if seed is not None:
         if seed < 0:
             raise ParamError(f"--seed must be >= 0 (got {seed})")
         params = params.replace(scenario=dataclasses.replace(params.scenario, seed=seed))
     _check_consistency(params, " + ".join(sources) or "defaults")
-    return params
+    from sitl_iasmc.allocation import authority_warnings  # (allocation reads these dataclasses)
+
+    notes += authority_warnings(params.airframe, params.rotor, params.actuator.torque_limit_nm)
+    return dataclasses.replace(params, notes=tuple(notes))

@@ -11,7 +11,11 @@ import math
 from dataclasses import dataclass
 
 from sitl_iasmc.frames import Vec3, body_rates, body_rates_dot
+from sitl_iasmc.laws import law
 from sitl_iasmc.params import ReferenceParams
+
+Harmonic = tuple[float, float, float]  # amplitude (rad), frequency (rad/s), phase (rad)
+AxisHarmonics = tuple[Harmonic, Harmonic, Harmonic]
 
 
 @dataclass(frozen=True)
@@ -31,23 +35,36 @@ class AttitudeSetpoint:
         return body_rates_dot(self.eta, self.eta_dot, self.eta_ddot)
 
 
+def harmonics(params: ReferenceParams) -> tuple[AxisHarmonics, AxisHarmonics, AxisHarmonics]:
+    """Per axis, three (amplitude rad, frequency, phase); a `sinusoid` has zero amplitude in the last two."""
+    rows = [(params.amplitude_deg, params.freq_rad_s, params.phase_rad)]
+    if params.kind == "multi-harmonic":
+        rows += [
+            (params.amplitude2_deg, params.freq2_rad_s, params.phase2_rad),
+            (params.amplitude3_deg, params.freq3_rad_s, params.phase3_rad),
+        ]
+    rows += [((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))] * (3 - len(rows))
+    return tuple(tuple((math.radians(a[i]), w[i], p[i]) for a, w, p in rows) for i in range(3))  # type: ignore[return-value]
+
+
+@law
+def harmonic_axis(t: float, axis: AxisHarmonics) -> Vec3:
+    """(eta, eta_dot, eta_ddot) of one axis at t; zero amplitudes are skipped."""
+    eta, eta_dot, eta_ddot = 0.0, 0.0, 0.0
+    for j in range(3):
+        amp, w, p = axis[j]
+        if amp != 0.0:
+            s, c = math.sin(w * t + p), math.cos(w * t + p)
+            eta += amp * s
+            eta_dot += amp * w * c
+            eta_ddot -= amp * w * w * s
+    return eta, eta_dot, eta_ddot
+
+
 class HarmonicReference:
     def __init__(self, params: ReferenceParams):
-        rows = [(params.amplitude_deg, params.freq_rad_s, params.phase_rad)]
-        if params.kind == "multi-harmonic":
-            rows += [
-                (params.amplitude2_deg, params.freq2_rad_s, params.phase2_rad),
-                (params.amplitude3_deg, params.freq3_rad_s, params.phase3_rad),
-            ]
-        # Per axis: a list of (amplitude rad, frequency rad/s, phase rad), zero amplitudes dropped.
-        self._axes = [[(math.radians(a[i]), w[i], p[i]) for a, w, p in rows if a[i] != 0.0] for i in range(3)]
+        self.axes = harmonics(params)
 
     def at(self, t: float) -> AttitudeSetpoint:
-        eta, eta_dot, eta_ddot = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-        for i, harmonics in enumerate(self._axes):
-            for amp, w, p in harmonics:
-                s, c = math.sin(w * t + p), math.cos(w * t + p)
-                eta[i] += amp * s
-                eta_dot[i] += amp * w * c
-                eta_ddot[i] -= amp * w * w * s
-        return AttitudeSetpoint(tuple(eta), tuple(eta_dot), tuple(eta_ddot))  # type: ignore[arg-type]
+        r, p, y = (harmonic_axis(t, axis) for axis in self.axes)
+        return AttitudeSetpoint((r[0], p[0], y[0]), (r[1], p[1], y[1]), (r[2], p[2], y[2]))

@@ -11,10 +11,31 @@ from __future__ import annotations
 
 import math
 
+from sitl_iasmc.laws import law
 from sitl_iasmc.params import DisturbanceParams
 from vehicle.noise import GaussianStream
 
 Vec3 = tuple[float, float, float]
+
+
+def gauss_markov_coefficients(physics_dt_s: float, correlation_time_s: float) -> tuple[float, float]:
+    """(a, b): x <- a x + b sigma n is the exact discretisation over one physics step."""
+    a = math.exp(-physics_dt_s / correlation_time_s)
+    return a, math.sqrt(1.0 - a * a)
+
+
+@law
+def scaled3(sigma: Vec3, n: Vec3) -> Vec3:
+    return (sigma[0] * n[0], sigma[1] * n[1], sigma[2] * n[2])
+
+
+@law
+def gauss_markov_step(value: Vec3, a: float, b: float, sigma: Vec3, n: Vec3) -> Vec3:
+    return (
+        a * value[0] + b * sigma[0] * n[0],
+        a * value[1] + b * sigma[1] * n[1],
+        a * value[2] + b * sigma[2] * n[2],
+    )
 
 
 class DisturbanceTorque:
@@ -22,27 +43,18 @@ class DisturbanceTorque:
         self.model = params.model
         self.sigma = params.sigma_nm
         self._stream = stream
-        self._a = math.exp(-physics_dt_s / params.correlation_time_s)
-        self._b = math.sqrt(1.0 - self._a * self._a)
+        self._a, self._b = gauss_markov_coefficients(physics_dt_s, params.correlation_time_s)
         self.value: Vec3 = (0.0, 0.0, 0.0)
         if self.model == "gauss-markov":
-            self.value = self._draw()
-
-    def _draw(self) -> Vec3:
-        n = self._stream.next3()
-        return (self.sigma[0] * n[0], self.sigma[1] * n[1], self.sigma[2] * n[2])
+            self.value = scaled3(self.sigma, self._stream.next3())
 
     def on_control_step(self) -> None:
         if self.model == "white":
-            self.value = self._draw()
+            self.value = scaled3(self.sigma, self._stream.next3())
 
     def on_physics_step(self) -> Vec3:
         """The torque acting over the coming physics step."""
+        current = self.value
         if self.model == "gauss-markov":
-            n = self._stream.next3()
-            a, b = self._a, self._b
-            sx, sy, sz = self.sigma
-            current = v = self.value
-            self.value = (a * v[0] + b * sx * n[0], a * v[1] + b * sy * n[1], a * v[2] + b * sz * n[2])
-            return current
-        return self.value
+            self.value = gauss_markov_step(current, self._a, self._b, self.sigma, self._stream.next3())
+        return current

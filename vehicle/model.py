@@ -15,7 +15,7 @@ from sitl_iasmc.params import Params
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState, controls_valid
 from vehicle.disturbance import DisturbanceTorque
 from vehicle.noise import streams
-from vehicle.plant import RigidBodyPlant, State
+from vehicle.plant import RigidBodyPlant, State, rk4_step
 from vehicle.rotors import Rotors
 from vehicle.sensors import Accelerometer, AttitudeSensor, Gyro, Magnetometer, specific_force_body
 
@@ -42,10 +42,7 @@ class VehicleModel:
         self.mag = Magnetometer(params.sensors, rng["mag_noise"])
         self.attitude_sensor = AttitudeSensor(params.sensors, rng["attitude_noise"])
 
-        ini = params.initial
-        quat = euler_to_quat(*(math.radians(a) for a in ini.attitude_deg))
-        rates = tuple(math.radians(r) for r in ini.rates_deg_s)
-        self.state: State = (*ini.position_ned_m, 0.0, 0.0, 0.0, *quat, *rates)
+        self.state: State = initial_state(params)
         self.applied_wrench: Vec4 = self.mixer.wrench(self.mixer.clip(hover))  # mean over last period
         self.rejected_commands = 0
 
@@ -81,9 +78,8 @@ class VehicleModel:
         c = cmd.controls
         if cmd.output == "motors":
             return self.mixer.from_fractions(c)
-        lim = self.torque_limit_nm
-        thrust = c[3] * 4.0 * self.params.airframe.thrust_coeff_n_s2 * self.mixer.speed_sq_max
-        return self.mixer.speeds_sq((thrust, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
+        lim = self.torque_limit_nm  # `torques`: normalised by the configured limits; the vehicle mixes
+        return self.mixer.allocate((c[3] * self.mixer.full_thrust_n, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
 
     def actuate(self, cmd: ActuatorCommand, time_usec: int | None = None) -> bool:
         """Queue a command given at time_usec (default: now) behind the actuator delay; a rejected
@@ -100,7 +96,8 @@ class VehicleModel:
     def advance(self) -> None:
         """Integrate one control period: `substeps` RK4 steps with rotor speeds and disturbance held."""
         dt, dt_us = self.physics_dt_s, self.physics_dt_us
-        plant, rotors, mixer, dist = self.plant, self.rotors, self.mixer, self.disturbance
+        rotors, mixer, dist = self.rotors, self.mixer, self.disturbance
+        (jx, jy, jz), m, c, g = self.plant.inertia, self.plant.mass_kg, self.plant.drag, self.plant.gravity
         dist.on_control_step()
         x = self.state
         t = self.time_usec
@@ -112,7 +109,7 @@ class VehicleModel:
                 u1, u2, u3, u4 = mixer.wrench(sq)
                 last_sq = sq
             d = dist.on_physics_step()
-            x = plant.step(x, dt, u1, u2 + d[0], u3 + d[1], u4 + d[2])
+            x = rk4_step(x, dt, u1, u2 + d[0], u3 + d[1], u4 + d[2], jx, jy, jz, m, c, g)
             s1 += u1
             s2 += u2
             s3 += u3
@@ -122,3 +119,11 @@ class VehicleModel:
         self.applied_wrench = (s1 / n, s2 / n, s3 / n, s4 / n)
         self.state = x
         self.time_usec = t
+
+
+def initial_state(params: Params) -> State:
+    """The plant's state at t = 0: [initial] position, at rest, the initial attitude and body rates."""
+    ini = params.initial
+    quat = euler_to_quat(*(math.radians(a) for a in ini.attitude_deg))
+    rates = tuple(math.radians(r) for r in ini.rates_deg_s)
+    return (*ini.position_ned_m, 0.0, 0.0, 0.0, *quat, *rates)

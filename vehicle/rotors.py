@@ -9,7 +9,30 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from sitl_iasmc.allocation import Mixer, Vec4
+from sitl_iasmc.allocation import Mixer, Vec4, clip4
+from sitl_iasmc.laws import law
+
+
+@law
+def motor_lag(speeds: Vec4, target_sq: Vec4, dt: float, time_constant_s: float) -> Vec4:
+    """Exact first-order step on speed (not speed squared): w += (1 - e^(-dt/T)) (w_cmd - w)."""
+    a = 1.0 - math.exp(-dt / time_constant_s)
+    return (
+        speeds[0] + a * (math.sqrt(target_sq[0]) - speeds[0]),
+        speeds[1] + a * (math.sqrt(target_sq[1]) - speeds[1]),
+        speeds[2] + a * (math.sqrt(target_sq[2]) - speeds[2]),
+        speeds[3] + a * (math.sqrt(target_sq[3]) - speeds[3]),
+    )
+
+
+@law
+def squares4(w: Vec4) -> Vec4:
+    return (w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3])
+
+
+@law
+def roots4(sq: Vec4) -> Vec4:
+    return (math.sqrt(sq[0]), math.sqrt(sq[1]), math.sqrt(sq[2]), math.sqrt(sq[3]))
 
 
 class Rotors:
@@ -19,7 +42,7 @@ class Rotors:
         self.time_constant_s = motor_time_constant_s
         self._pending: deque[tuple[int, Vec4]] = deque()
         self._target_sq = mixer.clip(initial_speeds_sq)
-        self._speeds = tuple(math.sqrt(w) for w in self._target_sq)
+        self._speeds = roots4(self._target_sq)
 
     def command(self, time_usec: int, speeds_sq: Vec4) -> None:
         """Queue rotor speeds squared commanded at time_usec; they act after the transport delay."""
@@ -32,7 +55,6 @@ class Rotors:
             self._target_sq = pending.popleft()[1]
         if self.time_constant_s <= 0.0:
             return self._target_sq
-        # Exact first-order step on speed (not speed squared): w += (1 - e^(-dt/T)) (w_cmd - w).
-        a = 1.0 - math.exp(-dt / self.time_constant_s)
-        self._speeds = tuple(w + a * (math.sqrt(c) - w) for w, c in zip(self._speeds, self._target_sq))
-        return self.mixer.clip(tuple(w * w for w in self._speeds))  # type: ignore[arg-type]
+        self._speeds = motor_lag(self._speeds, self._target_sq, dt, self.time_constant_s)
+        m = self.mixer
+        return clip4(squares4(self._speeds), m.speed_sq_min, m.speed_sq_max)

@@ -2,7 +2,8 @@
 magnetometer (body-frame field), and the accel/mag Euler-angle attitude measurement of the paper.
 
 Each draws from its own seeded stream, and each draws the same number of samples whatever the
-controller does, so every controller sees the same realisation.
+controller does, so every controller sees the same realisation. The arithmetic is in laws
+(sitl_iasmc/laws.py), shared with the fleet engine.
 """
 
 from __future__ import annotations
@@ -10,31 +11,34 @@ from __future__ import annotations
 import math
 
 from sitl_iasmc.frames import Mat3, Vec3, wrap_pi
+from sitl_iasmc.laws import law
 from sitl_iasmc.params import SensorParams
 from vehicle.noise import GaussianStream
 
 
-class Gyro:
-    def __init__(self, params: SensorParams, sample_dt_s: float, noise: GaussianStream, walk: GaussianStream):
-        self.sigma = params.gyro_noise_rad_s
-        self.bias = params.gyro_bias_rad_s
-        self._walk_step = tuple(s * math.sqrt(sample_dt_s) for s in params.gyro_bias_walk_rad_s_sqrt_s)
-        self.drift: Vec3 = (0.0, 0.0, 0.0)
-        self._noise, self._walk = noise, walk
-
-    @property
-    def total_bias(self) -> Vec3:
-        return tuple(b + d for b, d in zip(self.bias, self.drift))  # type: ignore[return-value]
-
-    def sample(self, rates: Vec3) -> Vec3:
-        n = self._noise.next3()
-        w = self._walk.next3()
-        out = tuple(r + b + d + s * e for r, b, d, s, e in zip(rates, self.bias, self.drift, self.sigma, n))
-        self.drift = tuple(d + k * e for d, k, e in zip(self.drift, self._walk_step, w))  # type: ignore[assignment]
-        return out  # type: ignore[return-value]
+@law
+def gyro_reading(rates: Vec3, bias: Vec3, drift: Vec3, sigma: Vec3, n: Vec3) -> Vec3:
+    """True rates + constant bias + drift + white noise."""
+    return (
+        rates[0] + bias[0] + drift[0] + sigma[0] * n[0],
+        rates[1] + bias[1] + drift[1] + sigma[1] * n[1],
+        rates[2] + bias[2] + drift[2] + sigma[2] * n[2],
+    )
 
 
-def _body_from_world(rot: Mat3, v: Vec3) -> Vec3:
+@law
+def add3(a: Vec3, b: Vec3) -> Vec3:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@law
+def noisy3(value: Vec3, sigma: Vec3, n: Vec3) -> Vec3:
+    """value + sigma * n per axis (also the bias random walk: drift + step * n)."""
+    return (value[0] + sigma[0] * n[0], value[1] + sigma[1] * n[1], value[2] + sigma[2] * n[2])
+
+
+@law
+def body_from_world(rot: Mat3, v: Vec3) -> Vec3:
     """R^T v."""
     return (
         rot[0] * v[0] + rot[3] * v[1] + rot[6] * v[2],
@@ -43,14 +47,53 @@ def _body_from_world(rot: Mat3, v: Vec3) -> Vec3:
     )
 
 
+@law
+def specific_force_body(rot: Mat3, thrust_n: float, mass_kg: float, drag: float, velocity: Vec3) -> Vec3:
+    """What an ideal accelerometer reads (FRD): thrust and drag per unit mass; gravity does not show."""
+    drag_body = body_from_world(rot, velocity)
+    k = drag / mass_kg
+    return (-k * drag_body[0], -k * drag_body[1], -thrust_n / mass_kg - k * drag_body[2])
+
+
+@law
+def attitude_reading(euler: Vec3, sigma: Vec3, n: Vec3) -> Vec3:
+    """Truth Euler angles plus noise, yaw wrapped to [-pi, pi)."""
+    phi, theta, psi = noisy3(euler, sigma, n)
+    return (phi, theta, wrap_pi(psi))
+
+
+class Gyro:
+    def __init__(self, params: SensorParams, sample_dt_s: float, noise: GaussianStream, walk: GaussianStream):
+        self.sigma = params.gyro_noise_rad_s
+        self.bias = params.gyro_bias_rad_s
+        self.walk_step = walk_steps(params, sample_dt_s)
+        self.drift: Vec3 = (0.0, 0.0, 0.0)
+        self._noise, self._walk = noise, walk
+
+    @property
+    def total_bias(self) -> Vec3:
+        return add3(self.bias, self.drift)
+
+    def sample(self, rates: Vec3) -> Vec3:
+        n = self._noise.next3()
+        w = self._walk.next3()
+        out = gyro_reading(rates, self.bias, self.drift, self.sigma, n)
+        self.drift = noisy3(self.drift, self.walk_step, w)
+        return out
+
+
+def walk_steps(params: SensorParams, sample_dt_s: float) -> Vec3:
+    """The bias random walk's standard deviation per sample."""
+    return tuple(s * math.sqrt(sample_dt_s) for s in params.gyro_bias_walk_rad_s_sqrt_s)  # type: ignore[return-value]
+
+
 class Accelerometer:
     def __init__(self, params: SensorParams, noise: GaussianStream):
         self.sigma = params.accel_noise_m_s2
         self._noise = noise
 
     def sample(self, specific_force_body: Vec3) -> Vec3:
-        n = self._noise.next3()
-        return tuple(f + s * e for f, s, e in zip(specific_force_body, self.sigma, n))  # type: ignore[return-value]
+        return noisy3(specific_force_body, self.sigma, self._noise.next3())
 
 
 class Magnetometer:
@@ -61,16 +104,23 @@ class Magnetometer:
 
     def sample(self, rot: Mat3) -> Vec3:
         n = self._noise.next3()
-        body = _body_from_world(rot, self.field_ned)
-        return tuple(f + s * e for f, s, e in zip(body, self.sigma, n))  # type: ignore[return-value]
+        return noisy3(body_from_world(rot, self.field_ned), self.sigma, n)
+
+
+def attitude_sigma_rad(params: SensorParams) -> Vec3:
+    return tuple(math.radians(s) for s in params.attitude_noise_deg)  # type: ignore[return-value]
+
+
+def attitude_period_us(params: SensorParams) -> int:
+    return int(round(1e6 / params.attitude_rate_hz))
 
 
 class AttitudeSensor:
     """Truth Euler angles plus Gaussian noise, at its own rate (whole microseconds)."""
 
     def __init__(self, params: SensorParams, noise: GaussianStream):
-        self.sigma = tuple(math.radians(s) for s in params.attitude_noise_deg)
-        self.period_us = int(round(1e6 / params.attitude_rate_hz))
+        self.sigma = attitude_sigma_rad(params)
+        self.period_us = attitude_period_us(params)
         self._next_us = 0
         self._noise = noise
 
@@ -80,13 +130,4 @@ class AttitudeSensor:
     def sample(self, time_usec: int, euler: Vec3) -> Vec3:
         while self._next_us <= time_usec:
             self._next_us += self.period_us
-        n = self._noise.next3()
-        phi, theta, psi = (a + s * e for a, s, e in zip(euler, self.sigma, n))
-        return (phi, theta, wrap_pi(psi))
-
-
-def specific_force_body(rot: Mat3, thrust_n: float, mass_kg: float, drag: float, velocity: Vec3) -> Vec3:
-    """What an ideal accelerometer reads (FRD): thrust and drag per unit mass; gravity does not show."""
-    drag_body = _body_from_world(rot, velocity)
-    k = drag / mass_kg
-    return (-k * drag_body[0], -k * drag_body[1], -thrust_n / mass_kg - k * drag_body[2])
+        return attitude_reading(euler, self.sigma, self._noise.next3())

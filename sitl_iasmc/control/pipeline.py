@@ -23,22 +23,21 @@ from sitl_iasmc.control.smc import ClassicalSMC
 from sitl_iasmc.estimation.ekf import AttitudeEKF
 from sitl_iasmc.estimation.gyro_only import GyroIntegrator
 from sitl_iasmc.frames import Vec3
-from sitl_iasmc.params import Params
+from sitl_iasmc.laws import law
+from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.reference import AttitudeSetpoint, HarmonicReference
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample
 
 CONTROLLERS = ("iasmc", "smc", "pid")
+RATE_LOOPS = {"iasmc": IASMC, "smc": ClassicalSMC, "pid": RatePID}
 
 
 def make_rate_loop(name: str, params: Params):
-    inertia, limit = params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm
-    if name == "iasmc":
-        return IASMC(params.iasmc, inertia, limit)
-    if name == "smc":
-        return ClassicalSMC(params.iasmc, inertia, limit)
-    if name == "pid":
-        return RatePID(params.pid, inertia, limit)
-    raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
+    """The inner loop `name` with its own section's gains ([iasmc], [smc], [pid])."""
+    cls = RATE_LOOPS.get(name)
+    if cls is None:
+        raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
+    return cls(getattr(params, cls.section), params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +56,14 @@ class ControlStatus:
     rate_sp_dot: Vec3
     thrust_n: float
     rate: RateStatus
+    allocation_saturation: Vec3 = (0.0, 0.0, 0.0)  # which torque axes the mixer had to cut (+1 / -1)
+
+
+@law
+def tilt_compensated_thrust(hover_n: float, phi: float, theta: float) -> float:
+    """U1 = m g / (cos phi cos theta), the tilt factor kept above 0.5."""
+    tilt = math.cos(phi) * math.cos(theta)
+    return hover_n / max(tilt, 0.5)
 
 
 MAX_GAP_S = 0.1
@@ -72,12 +79,55 @@ class FlightController:
         self.reference = HarmonicReference(params.reference)
         self.ekf = AttitudeEKF(params.ekf, params.sensors)
         self.gyro_only = GyroIntegrator()
-        self.outer = AttitudePD(params.outer_loop, params.iasmc.rate_sp_dot)
+        self.outer = AttitudePD(params.outer_loop)
         self.rate_loop = make_rate_loop(controller, params)
         self.mixer = Mixer.from_params(params.airframe, params.rotor)
         self.use_truth = params.scenario.attitude_feedback == "truth"
         self.nominal_dt = params.scenario.control_dt_s
+        # `torques` controls are normalised by the configured limits, the autopilot's scale: the loop's
+        # limit may be lowered below it, never raised above it (the controls would leave -1..1).
+        self.output_torque_scale_nm = params.actuator.torque_limit_nm
         self.reset()
+
+    # --- gains: the one way to change them (parameter protocol, --set, sweeps, tuners) ---------------
+
+    @property
+    def gain_sections(self) -> tuple[str, str]:
+        return (self.outer.section, self.rate_loop.section)
+
+    def gains(self, section: str):
+        """The gains in effect for `outer_loop` or this controller's section."""
+        return self._gain_owner(section).gains
+
+    def set_gains(self, section: str, **changes):
+        """Change some gains of `outer_loop` or of this controller's section; validated (ParamError)."""
+        return self._gain_owner(section).set_gains(**changes)
+
+    def _gain_owner(self, section: str):
+        if section == self.outer.section:
+            return self.outer
+        if section == self.rate_loop.section:
+            return self.rate_loop
+        raise ParamError(
+            f"[{section}] holds no gains of the {self.name} controller (its sections: {', '.join(self.gain_sections)})"
+        )
+
+    @property
+    def torque_limit_nm(self) -> Vec3:
+        return self.rate_loop.limit
+
+    def set_torque_limit(self, limit_nm: Vec3) -> None:
+        """The rate loop's torque limits; with `torques` output at most the configured output scale."""
+        if self.output == "torques":
+            for axis, v, top in zip(("roll", "pitch", "yaw"), limit_nm, self.output_torque_scale_nm):
+                if v > top:
+                    raise ParamError(
+                        f"{axis} torque limit {v:g} N m is above actuator.torque_limit_nm ({top:g}), the scale of "
+                        "the `torques` output: raise actuator.torque_limit_nm at start instead"
+                    )
+        self.rate_loop.set_torque_limit(limit_nm)
+
+    # --- one step ----------------------------------------------------------------------------------
 
     def reset(self) -> None:
         """Fresh estimator and controller state (a new flight, or a vehicle that rebooted)."""
@@ -119,10 +169,13 @@ class FlightController:
         torque = self.rate_loop.update(rate_meas, rate_sp, rate_sp_dot, dt)
 
         af = self.params.airframe
-        tilt = math.cos(euler[0]) * math.cos(euler[1])
         hover = af.mass_kg * af.gravity_m_s2 if thrust_n is None else thrust_n
-        thrust = hover / max(tilt, 0.5)
-        controls = self._output(thrust, torque)
+        thrust = tilt_compensated_thrust(hover, euler[0], euler[1])
+        # The allocator serves this command and says which axes it had to cut: the rate loop hears it
+        # at its next update, as PX4's rate controller hears its allocator.
+        alloc = self.mixer.allocation((thrust, *torque))
+        self.rate_loop.set_saturation(alloc.saturation)
+        controls = self._output(thrust, torque, alloc.speeds_sq)
         self.last_status = ControlStatus(
             imu.time_usec,
             sp,
@@ -136,12 +189,24 @@ class FlightController:
             rate_sp_dot,
             thrust,
             self.rate_loop.status(),
+            alloc.saturation,
         )
         return ActuatorCommand(imu.time_usec, controls, self.output)
 
-    def _output(self, thrust: float, torque: Vec3) -> tuple[float, float, float, float]:
+    def _output(self, thrust: float, torque: Vec3, speeds_sq) -> tuple[float, float, float, float]:
         if self.output == "motors":
-            return self.mixer.to_fractions(self.mixer.allocate((thrust, *torque)))
-        lim = self.params.actuator.torque_limit_nm
-        full = 4.0 * self.params.airframe.thrust_coeff_n_s2 * self.mixer.speed_sq_max
-        return (torque[0] / lim[0], torque[1] / lim[1], torque[2] / lim[2], min(1.0, thrust / full))
+            return self.mixer.to_fractions(speeds_sq)
+        return torque_controls(torque, thrust, self.output_torque_scale_nm, self.mixer.full_thrust_n)
+
+
+@law
+def torque_controls(
+    torque: Vec3, thrust_n: float, scale_nm: Vec3, full_thrust_n: float
+) -> tuple[float, float, float, float]:
+    """The `torques` output: roll, pitch, yaw normalised by the configured limits, collective 0..1."""
+    return (
+        torque[0] / scale_nm[0],
+        torque[1] / scale_nm[1],
+        torque[2] / scale_nm[2],
+        min(1.0, thrust_n / full_thrust_n),
+    )

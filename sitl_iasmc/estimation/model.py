@@ -11,7 +11,11 @@ import math
 
 import numpy as np
 
-from sitl_iasmc.frames import wrap_pi
+from sitl_iasmc.frames import Vec3, wrap_pi
+from sitl_iasmc.laws import law
+
+State = tuple[float, float, float, float, float, float]
+Matrix6 = tuple[State, State, State, State, State, State]
 
 H = np.hstack([np.eye(3), np.zeros((3, 3))])
 
@@ -55,38 +59,43 @@ def predict_terms(
     bias_walk: tuple[float, float, float],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """f(x), its Jacobian F and the process noise Q in one pass, sharing the trigonometry: the EKF's
-    prediction runs at the IMU rate. `f`, `F_jacobian` and `process_noise` above are views of it."""
-    phi, theta, psi, bx, by, bz = x[:, 0].tolist()
+    prediction runs at the IMU rate. `f`, `F_jacobian` and `process_noise` above are views of it, and
+    the law `prediction` is its arithmetic (the fleet engine's EKF calls that one directly)."""
+    x_new, F, Q = prediction(tuple(x[:, 0].tolist()), gyro, dt, gyro_sigma, bias_walk)
+    return np.array(x_new).reshape(6, 1), np.array(F), np.array(Q)
+
+
+@law
+def prediction(x: State, gyro: Vec3, dt: float, gyro_sigma: Vec3, bias_walk: Vec3) -> tuple[State, Matrix6, Matrix6]:
+    """(f(x), F, Q) as tuples: x_new = [eta + dt W(phi, theta)(u - b), b]; F = df/dx; Q = the gyro's white
+    noise mapped through W over one step, dt^2 W diag(sigma^2) W^T, and the bias walk, diag(walk^2 dt)."""
+    phi, theta, psi, bx, by, bz = x
     p, q, r = gyro[0] - bx, gyro[1] - by, gyro[2] - bz
     sf, cf = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
     tt, sec = st / ct, 1.0 / ct
     a = sf * q + cf * r
     b = cf * q - sf * r
-    x_new = np.array([[phi + dt * (p + a * tt)], [theta + dt * b], [wrap_pi(psi + dt * a * sec)], [bx], [by], [bz]])
-    F = np.array(
-        [
-            [1.0 + dt * b * tt, dt * a * sec * sec, 0.0, -dt, -dt * sf * tt, -dt * cf * tt],
-            [-dt * a, 1.0, 0.0, 0.0, -dt * cf, dt * sf],
-            [dt * b * sec, dt * a * tt * sec, 1.0, 0.0, -dt * sf * sec, -dt * cf * sec],
-            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        ]
+    x_new = (phi + dt * (p + a * tt), theta + dt * b, wrap_pi(psi + dt * a * sec), bx, by, bz)
+    F = (
+        (1.0 + dt * b * tt, dt * a * sec * sec, 0.0, -dt, -dt * sf * tt, -dt * cf * tt),
+        (-dt * a, 1.0, 0.0, 0.0, -dt * cf, dt * sf),
+        (dt * b * sec, dt * a * tt * sec, 1.0, 0.0, -dt * sf * sec, -dt * cf * sec),
+        (0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0, 0.0, 1.0, 0.0),
+        (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
     )
     v1, v2, v3 = (dt * gyro_sigma[0]) ** 2, (dt * gyro_sigma[1]) ** 2, (dt * gyro_sigma[2]) ** 2
     w01, w02, w11, w12, w21, w22 = sf * tt, cf * tt, cf, -sf, sf * sec, cf * sec
     q01 = v2 * w01 * w11 + v3 * w02 * w12
     q02 = v2 * w01 * w21 + v3 * w02 * w22
     q12 = v2 * w11 * w21 + v3 * w12 * w22
-    Q = np.array(
-        [
-            [v1 + v2 * w01 * w01 + v3 * w02 * w02, q01, q02, 0.0, 0.0, 0.0],
-            [q01, v2 * w11 * w11 + v3 * w12 * w12, q12, 0.0, 0.0, 0.0],
-            [q02, q12, v2 * w21 * w21 + v3 * w22 * w22, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, bias_walk[0] ** 2 * dt, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, bias_walk[1] ** 2 * dt, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, bias_walk[2] ** 2 * dt],
-        ]
+    Q = (
+        (v1 + v2 * w01 * w01 + v3 * w02 * w02, q01, q02, 0.0, 0.0, 0.0),
+        (q01, v2 * w11 * w11 + v3 * w12 * w12, q12, 0.0, 0.0, 0.0),
+        (q02, q12, v2 * w21 * w21 + v3 * w22 * w22, 0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0, bias_walk[0] ** 2 * dt, 0.0, 0.0),
+        (0.0, 0.0, 0.0, 0.0, bias_walk[1] ** 2 * dt, 0.0),
+        (0.0, 0.0, 0.0, 0.0, 0.0, bias_walk[2] ** 2 * dt),
     )
     return x_new, F, Q

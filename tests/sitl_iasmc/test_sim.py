@@ -116,3 +116,30 @@ def test_without_the_reference_feedforward_the_sinusoids_are_not_tracked_within_
     _, ff = fly()
     _, no_ff = fly(overrides=("outer_loop.feedforward=false",))
     assert max(ff["angles"]["rmse_after_2s_deg"]) < 0.5 < max(no_ff["angles"]["rmse_after_2s_deg"])
+
+
+def test_a_yaw_step_beyond_the_rotors_authority_keeps_roll_pitch_and_collective():
+    """A 40 deg yaw step at t = 0 asks for far more than the 0.19 N m of yaw the rotors have at hover:
+    the mixer gives up yaw, keeps collective thrust (so the vehicle does not climb) and roll and pitch
+    track their sinusoids as well as without the step; the IASMC's yaw gain stays within k_max."""
+    common = (
+        "scenario.duration_s=4",
+        "reference.freq_rad_s=[0.6,0.8,0]",
+        "reference.phase_rad=[0,0.25,1.5707963267948966]",
+    )
+    rec, m = fly("iasmc", overrides=(*common, "reference.amplitude_deg=[12,10,40]"))
+    calm, calm_m = fly("iasmc", overrides=(*common, "reference.amplitude_deg=[12,10,0]"))
+    tilt = np.cos(rec.eta_true[:, 0]) * np.cos(rec.eta_true[:, 1])
+    early = rec.t_s < 1.0
+    assert rec.torque_applied[early, 2].max() > 0.17  # yaw ran at its authority ...
+    assert rec.torque_applied[:, 2].max() < 0.19  # ... and never beyond
+    vertical = rec.thrust_applied * tilt
+    assert np.abs(vertical[early] - 9.81).max() < 0.02 * 9.81, "collective thrust was not kept"
+    assert abs(rec.eta_true[-1, 2] - np.radians(40)) < np.radians(1.0)  # yaw got there
+    slew = early & (rec.t_s > 0.3)  # after the roll/pitch start-up transient both flights share
+    err = np.degrees(np.abs(rec.eta_d[slew, :2] - rec.eta_true[slew, :2])).max(axis=0)
+    calm_err = np.degrees(np.abs(calm.eta_d[slew, :2] - calm.eta_true[slew, :2])).max(axis=0)
+    assert np.all(err < calm_err + 0.5), (err, calm_err)  # roll and pitch tracked during the yaw slew
+    late, calm_late = m["angles"]["rmse_after_2s_deg"][:2], calm_m["angles"]["rmse_after_2s_deg"][:2]
+    assert np.all(np.asarray(late) < 1.5 * np.asarray(calm_late) + 0.05), (late, calm_late)
+    assert rec.gain[:, 2].max() <= load_params().iasmc.k_max[2]

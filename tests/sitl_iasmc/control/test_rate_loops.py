@@ -65,12 +65,13 @@ def test_anti_windup_stops_the_integral_while_saturated():
 
 
 def test_smc_switches_with_fixed_gain():
-    c = ClassicalSMC(P.iasmc, J, LIM)
+    c = ClassicalSMC(P.smc, J, LIM)
     t1 = c.update((0.0, 0.0, 0.0), (1e-4, -1e-4, 0.0), (0.0, 0.0, 0.0), 0.005)
     t2 = c.update((0.0, 0.0, 0.0), (-1e-4, 1e-4, 0.0), (0.0, 0.0, 0.0), 0.005)
-    # a tiny error flips the full J k_max
-    assert abs(t1[0] - t2[0]) > 1.9 * J[0] * P.iasmc.k_max[0]
-    assert c.k == list(P.iasmc.k_max)
+    # a tiny error flips the full J k (the paper's k_max)
+    assert P.smc.k == P.iasmc.k_max
+    assert abs(t1[0] - t2[0]) > 1.9 * J[0] * P.smc.k[0]
+    assert c.k == list(P.smc.k)
 
 
 def test_pid_integrates_clamps_and_damps():
@@ -90,3 +91,49 @@ def test_pid_integrates_clamps_and_damps():
     tau = c.update((1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.005)
     assert tau[0] < 0  # zero error, rising measured rate: D on the measurement brakes it
     assert np.isfinite(tau).all()
+
+
+def test_the_allocators_saturation_holds_the_iasmc_integral_and_gain_in_that_direction():
+    free, held = IASMC(P.iasmc, J, LIM), IASMC(P.iasmc, J, LIM)
+    held.set_saturation((1.0, 0.0, -1.0))  # roll could not go higher, yaw could not go lower
+    for c in (free, held):
+        c.update((0.0, 0.0, 0.0), (0.2, 0.2, 0.2), (0.0, 0.0, 0.0), 0.005)  # positive errors everywhere
+    assert held.error_integral[0] == 0.0 and held.k[0] == P.iasmc.k_init[0]  # pushing into the limit: held
+    assert held.error_integral[1] == free.error_integral[1] > 0.0 and held.k[1] == free.k[1] > P.iasmc.k_init[1]
+    assert held.error_integral[2] == free.error_integral[2] and held.k[2] == free.k[2]  # away from it: free
+    held.set_saturation((0.0, 0.0, 0.0))
+    held.update((0.0, 0.0, 0.0), (0.2, 0.2, 0.2), (0.0, 0.0, 0.0), 0.005)
+    assert held.error_integral[0] > 0.0 and held.k[0] > P.iasmc.k_init[0]
+
+
+def test_the_allocators_saturation_holds_the_pid_integral():
+    c = RatePID(P.pid, J, (10.0, 10.0, 10.0))
+    c.set_saturation((1.0, -1.0, 0.0))
+    c.update((0.0, 0.0, 0.0), (0.5, 0.5, 0.5), (0.0, 0.0, 0.0), 0.005)
+    assert c.integral[0] == 0.0 and c.integral[1] > 0.0 and c.integral[2] > 0.0
+
+
+def test_the_iasmc_lyapunov_function_decreases_outside_the_boundary_layer():
+    """Closed loop with the rigid body J w_dot = U + gyroscopic terms (no noise, no delay, no
+    disturbance): V = s^2 / 2 falls every step on each channel while |s| > phi, so s reaches the layer."""
+    from vehicle.plant import rk4_step
+
+    c = IASMC(P.iasmc, J, (10.0, 10.0, 10.0))  # limits out of the way
+    x = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.6, -0.5, 0.4)  # rates 0.6 -0.5 0.4 rad/s
+    dt, phi = 0.005, P.iasmc.boundary_rad_s
+    last_v, last_s, checked = None, (0.0, 0.0, 0.0), 0
+    for _ in range(400):
+        rates = x[10:13]
+        tau = c.update(rates, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), dt)
+        s = c.status().sliding
+        v = [0.5 * si * si for si in s]
+        if last_v is not None:
+            for i in range(3):
+                if abs(last_s[i]) > phi[i]:
+                    assert v[i] < last_v[i], (i, last_s[i], s[i])
+                    checked += 1
+        last_v, last_s = v, s
+        for _ in range(5):
+            x = rk4_step(x, dt / 5, 9.81, *tau, *J, 1.0, 0.0, 9.81)
+    assert checked > 20  # the test saw the reaching phase
+    assert all(abs(si) <= p for si, p in zip(s, phi))  # and ended inside the layer
