@@ -31,65 +31,31 @@ def _list(v: np.ndarray) -> list[float | None]:
     return [_num(x) for x in np.atleast_1d(v)]
 
 
-def _over(fn, x: np.ndarray) -> np.ndarray:
-    """fn over axis 0, or NaNs if x has no rows (a run shorter than the metric's window)."""
-    return fn(x, axis=0) if len(x) else np.full(x.shape[1:], math.nan)
-
-
-def _rms(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(_over(np.mean, np.square(x)))
-
-
-def settle_time(t: np.ndarray, err: np.ndarray, band: float) -> list[float]:
-    """Per axis: the first time after which |err| stays within band (nan if it never settles)."""
-    out = []
-    for i in range(err.shape[1]):
-        outside = np.nonzero(np.abs(err[:, i]) > band)[0]
-        if len(outside) == 0:
-            out.append(float(t[0]))
-        elif outside[-1] == len(t) - 1:
-            out.append(math.nan)
-        else:
-            out.append(float(t[outside[-1] + 1]))
-    return out
-
-
 def hf_share(signal: np.ndarray, dt: float, cutoff_hz: float) -> list[float]:
-    """Share of the detrended, Hann-windowed power above cutoff_hz, per column."""
-    n = len(signal)
+    """Share of the detrended, Hann-windowed power above cutoff_hz, per column (any number of columns).
+
+    The signal is taken as float32, as telemetry carries it: a report from a tlog and the fleet engine,
+    which keeps its torque series in float32, then give the very same number as the live run."""
+    x = np.asarray(signal, dtype=np.float32).astype(float)
+    n = len(x)
     if n < 8:
-        return [math.nan] * signal.shape[1]
-    t = np.arange(n)
-    shares = []
-    for i in range(signal.shape[1]):
-        x = signal[:, i]
-        slope, intercept = np.polyfit(t, x, 1)
-        spec = np.abs(np.fft.rfft((x - (slope * t + intercept)) * np.hanning(n))) ** 2
-        freq = np.fft.rfftfreq(n, dt)
-        total = spec.sum()
-        shares.append(float(spec[freq > cutoff_hz].sum() / total) if total > 0 else 0.0)
-    return shares
-
-
-def _estimate_errors(est: np.ndarray, truth: np.ndarray) -> dict[str, list[float]]:
-    err = np.degrees(wrap(est - truth))
-    return {
-        "rmse_deg": _list(_rms(err)),
-        "mae_deg": _list(np.mean(np.abs(err), axis=0)),
-        "bias_deg": _list(np.mean(err, axis=0)),
-        "std_deg": _list(np.std(err, axis=0)),
-    }
+        return [math.nan] * x.shape[1]
+    t = np.arange(n, dtype=float)
+    tc = t - t.mean()  # least-squares line per column, in closed form
+    slope = (tc @ (x - x.mean(axis=0))) / (tc @ tc)
+    intercept = x.mean(axis=0) - slope * t.mean()
+    spec = np.abs(np.fft.rfft((x - (t[:, None] * slope + intercept)) * np.hanning(n)[:, None], axis=0)) ** 2
+    freq = np.fft.rfftfreq(n, dt)
+    total = spec.sum(axis=0)
+    high = spec[freq > cutoff_hz].sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return [float(v) for v in np.where(total > 0, high / np.where(total > 0, total, 1.0), 0.0)]
 
 
 def angle_metrics(t: np.ndarray, eta_d: np.ndarray, eta_true: np.ndarray) -> dict[str, Any]:
-    ang_err = np.degrees(wrap(eta_d - eta_true))
-    after2 = t >= 2.0
-    return {
-        "rmse_deg": _list(_rms(ang_err)),
-        "rmse_after_2s_deg": _list(_rms(ang_err[after2])),
-        "max_abs_after_2s_deg": _list(_over(np.max, np.abs(ang_err[after2]))),
-        "settle_0p5deg_s": _list(settle_time(t, ang_err, ANGLE_BAND_DEG)),
-    }
+    acc = FlightMetrics(1)
+    acc.add({"eta_d": eta_d[:, None], "eta_true": eta_true[:, None]}, t)
+    return acc.group(0, "angles")
 
 
 def timing(duration_s: float, steps: int, wall_s: float) -> dict[str, Any]:
@@ -121,47 +87,193 @@ def truth_metrics(
 
 
 def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None = None) -> dict[str, Any]:
-    t = rec.t_s
-    dt = rec.control_dt_s
-    after2, after3 = t >= 2.0, t >= 3.0
-    rate_err = np.degrees(rec.rate_d - rec.rate_true)
-    tau = rec.torque_cmd[after3]
-    window_s = len(tau) * dt
-    s_norm = np.linalg.norm(rec.sliding, axis=1)
-    steps = len(t)
-    run: dict[str, Any] = {
+    acc = FlightMetrics(1, rec.control_dt_s)
+    acc.add({k: v[:, None] for k, v in rec.data.items() if k in FlightMetrics.COLUMNS}, rec.t_s)
+    run = {
         "scenario": rec.scenario,
         "controller": rec.controller,
         "seed": int(rec.seed),
         "mode": mode or rec.mode,
         "duration_s": float(rec.duration_s),
-        "control_dt_s": float(dt),
-        "angles": angle_metrics(t, rec.eta_d, rec.eta_true),
-        "rates": {
-            "rmse_deg_s": _list(_rms(rate_err)),
-            "rmse_after_2s_deg_s": _list(_rms(rate_err[after2])),
-        },
-        "torque": {
-            "tv_nm_s": _list(
-                _over(np.sum, np.abs(np.diff(tau, axis=0))) / window_s if len(tau) > 1 else np.full(3, math.nan)
-            ),
-            "hf_share_20hz": _list(hf_share(tau, dt, 20.0)),
-            "effort_mean_after_3s_nm": _num(np.mean(np.linalg.norm(rec.torque_applied[after3], axis=1)))
-            if after3.any()
-            else None,
-            "saturated_fraction": _list(np.mean(rec.saturated, axis=0)),
-        },
-        "sliding": {
-            "norm_peak": float(np.max(s_norm)),
-            "norm_mean_after_3s": _num(np.mean(s_norm[after3])) if after3.any() else None,
-        },
-        "gains": {"k_final": _list(rec.gain[-1]), "k_max_seen": _list(np.max(rec.gain, axis=0))},
-        "ekf": _estimate_errors(rec.eta_ekf, rec.eta_true),
-        "gyro_only": _estimate_errors(rec.eta_gyro, rec.eta_true),
+        "control_dt_s": float(rec.control_dt_s),
+        **acc.groups(0),
     }
     if wall_s is not None:
-        run["timing"] = timing(rec.duration_s, steps, wall_s)
+        run["timing"] = timing(rec.duration_s, len(rec.t_s), wall_s)
     return run
+
+
+class _Moments:
+    """Count, mean and sum of squared deviations per column, merged chunk by chunk (Chan et al.):
+    the standard deviation without the cancellation of E[x^2] - E[x]^2."""
+
+    def __init__(self, shape: tuple[int, ...]):
+        self.n = 0
+        self.mean = np.zeros(shape)
+        self.m2 = np.zeros(shape)
+
+    def add(self, x: np.ndarray) -> None:
+        k = len(x)
+        if k == 0:
+            return
+        mean = x.mean(axis=0)
+        m2 = np.square(x - mean).sum(axis=0)
+        n = self.n + k
+        delta = mean - self.mean
+        self.mean = self.mean + delta * (k / n)
+        self.m2 = self.m2 + m2 + np.square(delta) * (self.n * k / n)
+        self.n = n
+
+
+class FlightMetrics:
+    """Every metric of N flights at once, accumulated chunk by chunk of their records, so memory does
+    not grow with the flight's length (but for the torque series after 3 s, kept in float32 for the
+    20 Hz share). `run_metrics` feeds it one whole record; the fleet engine feeds it each chunk it flies.
+
+    `add(chunk, t)`: chunk maps record columns to arrays (K steps, N flights, width) or (K, N); t holds
+    the K sample times (s). Groups whose columns are absent are left out."""
+
+    COLUMNS = (
+        "eta_d",
+        "eta_true",
+        "rate_d",
+        "rate_true",
+        "torque_cmd",
+        "torque_applied",
+        "saturated",
+        "sliding",
+        "gain",
+        "eta_ekf",
+        "eta_gyro",
+    )
+
+    def __init__(self, n: int, dt_s: float = 0.0):
+        self.n, self.dt_s = n, dt_s
+        self.t_parts: list[np.ndarray] = []
+        self.steps = 0
+        z = np.zeros((n, 3))
+        self.ang_sq, self.ang_sq2, self.n2 = z.copy(), z.copy(), 0
+        self.ang_max2 = np.full((n, 3), -np.inf)
+        self.last_out = np.full((n, 3), -1, dtype=np.int64)  # last step with |error| > the band
+        self.rate_sq, self.rate_sq2 = z.copy(), z.copy()
+        self.tv, self.n3, self.last_tau = z.copy(), 0, None
+        self.tau_parts: list[np.ndarray] = []  # float32 (K3, N, 3), the torque after 3 s
+        self.effort = np.zeros(n)
+        self.sat = z.copy()
+        self.s_peak, self.s_late = np.full(n, -np.inf), np.zeros(n)
+        self.k_last, self.k_max = z.copy(), np.full((n, 3), -np.inf)
+        self.est = {name: (z.copy(), z.copy(), _Moments((n, 3))) for name in ("ekf", "gyro_only")}
+        self.has: set[str] = set()
+        self._hf: np.ndarray | None = None
+
+    def add(self, chunk: dict[str, np.ndarray], t: np.ndarray) -> None:
+        k = len(t)
+        if k == 0:
+            return
+        self.has |= set(chunk)
+        after2, after3 = t >= 2.0, t >= 3.0
+        if "eta_d" in chunk:
+            err = np.degrees(wrap(chunk["eta_d"] - chunk["eta_true"]))
+            self.ang_sq += np.square(err).sum(axis=0)
+            e2 = err[after2]
+            self.ang_sq2 += np.square(e2).sum(axis=0)
+            self.n2 += len(e2)
+            if len(e2):
+                self.ang_max2 = np.maximum(self.ang_max2, np.abs(e2).max(axis=0))
+            outside = np.abs(err) > ANGLE_BAND_DEG
+            anywhere = outside.any(axis=0)
+            last = k - 1 - np.argmax(outside[::-1], axis=0)
+            self.last_out = np.where(anywhere, self.steps + last, self.last_out)
+        if "rate_d" in chunk:
+            rate_err = np.degrees(chunk["rate_d"] - chunk["rate_true"])
+            self.rate_sq += np.square(rate_err).sum(axis=0)
+            self.rate_sq2 += np.square(rate_err[after2]).sum(axis=0)
+        if "torque_cmd" in chunk:
+            tau = chunk["torque_cmd"][after3]
+            if len(tau):
+                if self.last_tau is not None:
+                    self.tv += np.abs(tau[0] - self.last_tau)
+                self.tv += np.abs(np.diff(tau, axis=0)).sum(axis=0)
+                self.last_tau = tau[-1]
+                self.tau_parts.append(tau.astype(np.float32))
+                self.effort += np.linalg.norm(chunk["torque_applied"][after3], axis=-1).sum(axis=0)
+            self.n3 += len(tau)
+            self.sat += chunk["saturated"].sum(axis=0)
+            s_norm = np.linalg.norm(chunk["sliding"], axis=-1)
+            self.s_peak = np.maximum(self.s_peak, s_norm.max(axis=0))
+            self.s_late += s_norm[after3].sum(axis=0)
+            self.k_last = chunk["gain"][-1]
+            self.k_max = np.maximum(self.k_max, chunk["gain"].max(axis=0))
+        for name, column in (("ekf", "eta_ekf"), ("gyro_only", "eta_gyro")):
+            if column in chunk:
+                e = np.degrees(wrap(chunk[column] - chunk["eta_true"]))
+                sq, ab, mom = self.est[name]
+                sq += np.square(e).sum(axis=0)
+                ab += np.abs(e).sum(axis=0)
+                mom.add(e)
+        self.t_parts.append(np.asarray(t, dtype=float))
+        self.steps += k
+
+    # --- the groups of metrics.json, per flight --------------------------------------------------------
+
+    def groups(self, i: int) -> dict[str, Any]:
+        names = ["angles"] + (["rates"] if "rate_d" in self.has else [])
+        names += ["torque", "sliding", "gains"] if "torque_cmd" in self.has else []
+        names += [g for g, c in (("ekf", "eta_ekf"), ("gyro_only", "eta_gyro")) if c in self.has]
+        return {g: self.group(i, g) for g in names}
+
+    def group(self, i: int, name: str) -> dict[str, Any]:
+        n, n2, n3 = self.steps, self.n2, self.n3
+        with np.errstate(invalid="ignore", divide="ignore"):
+            if name == "angles":
+                return {
+                    "rmse_deg": _list(np.sqrt(self.ang_sq[i] / n)),
+                    "rmse_after_2s_deg": _list(np.sqrt(self.ang_sq2[i] / n2) if n2 else np.full(3, math.nan)),
+                    "max_abs_after_2s_deg": _list(self.ang_max2[i] if n2 else np.full(3, math.nan)),
+                    "settle_0p5deg_s": _list(self._settle(i)),
+                }
+            if name == "rates":
+                return {
+                    "rmse_deg_s": _list(np.sqrt(self.rate_sq[i] / n)),
+                    "rmse_after_2s_deg_s": _list(np.sqrt(self.rate_sq2[i] / n2) if n2 else np.full(3, math.nan)),
+                }
+            if name == "torque":
+                return {
+                    "tv_nm_s": _list(self.tv[i] / (n3 * self.dt_s) if n3 > 1 else np.full(3, math.nan)),
+                    "hf_share_20hz": _list(self._hf_shares()[i]),
+                    "effort_mean_after_3s_nm": _num(self.effort[i] / n3) if n3 else None,
+                    "saturated_fraction": _list(self.sat[i] / n),
+                }
+            if name == "sliding":
+                return {
+                    "norm_peak": float(self.s_peak[i]),
+                    "norm_mean_after_3s": _num(self.s_late[i] / n3) if n3 else None,
+                }
+            if name == "gains":
+                return {"k_final": _list(self.k_last[i]), "k_max_seen": _list(self.k_max[i])}
+            sq, ab, mom = self.est[name]
+            return {
+                "rmse_deg": _list(np.sqrt(sq[i] / n)),
+                "mae_deg": _list(ab[i] / n),
+                "bias_deg": _list(mom.mean[i]),
+                "std_deg": _list(np.sqrt(mom.m2[i] / n)),
+            }
+
+    def _hf_shares(self) -> np.ndarray:
+        """The 20 Hz shares of every flight's torque series after 3 s, (N, 3), computed once."""
+        if getattr(self, "_hf", None) is None:
+            tau = np.concatenate(self.tau_parts) if self.tau_parts else np.zeros((0, self.n, 3), dtype=np.float32)
+            self._hf = np.asarray(hf_share(tau.reshape(len(tau), self.n * 3), self.dt_s, 20.0)).reshape(self.n, 3)
+        return self._hf
+
+    def _settle(self, i: int) -> np.ndarray:
+        """Per axis: the first time after which |error| stays within the band (nan if it never settles)."""
+        t = np.concatenate(self.t_parts)
+        out = np.empty(3)
+        for axis in range(3):
+            last = self.last_out[i, axis]
+            out[axis] = t[0] if last < 0 else math.nan if last == len(t) - 1 else t[last + 1]
+        return out
 
 
 def value(run: dict[str, Any], group: str, key: str) -> Any:

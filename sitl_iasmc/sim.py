@@ -8,9 +8,13 @@ This is lockstep by construction, so a lockstep two-process run with the same se
 
 from __future__ import annotations
 
+import math
 import time
 
+import numpy as np
+
 from sitl_iasmc.control.pipeline import FlightController
+from sitl_iasmc.divergence import lost
 from sitl_iasmc.link import wire
 from sitl_iasmc.params import Params
 from sitl_iasmc.record import CONTROLLER_COLUMNS, VEHICLE_COLUMNS, FlightRecord, columns, controller_row, vehicle_row
@@ -18,7 +22,10 @@ from vehicle.model import VehicleModel
 
 
 def simulate(params: Params, controller: str = "iasmc", seed: int | None = None) -> tuple[FlightRecord, float]:
-    """Fly one scenario; returns the flight record and the wall time the loop took (s)."""
+    """Fly one scenario; returns the flight record and the wall time the loop took (s).
+
+    A flight that diverges (sitl_iasmc/divergence.py) stops at that step: its record ends there and
+    says so (`record.diverged`)."""
     sc = params.scenario
     seed = sc.seed if seed is None else seed
     vehicle = VehicleModel(params, seed)
@@ -26,19 +33,33 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
     steps = int(round(sc.duration_s / sc.control_dt_s))
     use_truth = sc.attitude_feedback == "truth"
     vehicle_rows, controller_rows = [], []
+    diverged = False
     start = time.perf_counter()
     for _ in range(steps):
         imu, attitude, truth = vehicle.sense()
-        imu = wire.imu(imu)
-        attitude = wire.attitude(attitude) if attitude is not None else None
-        truth_euler = wire.truth_euler(truth) if use_truth else None
-        cmd = wire.command(fc.step(imu, attitude, truth_euler))
+        try:
+            imu = wire.imu(imu)
+            attitude = wire.attitude(attitude) if attitude is not None else None
+            truth_euler = wire.truth_euler(truth) if use_truth else None
+            cmd = wire.command(fc.step(imu, attitude, truth_euler))
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError):  # numbers past float32 or a singular EKF
+            diverged = True
+            break
         bias_true = vehicle.gyro.total_bias  # the bias in the sample just taken
         vehicle.actuate(cmd)
         vehicle.advance()
         vehicle_rows.append(vehicle_row(truth, bias_true, vehicle.applied_wrench))
         controller_rows.append(controller_row(imu, fc.last_status))
+        ekf = fc.ekf.euler + fc.ekf.bias
+        if not all(math.isfinite(v) for v in vehicle.state) or lost(
+            truth.rates_rad_s, ekf, fc.last_status.rate.torque_cmd_nm
+        ):
+            diverged = True
+            break
     wall_s = time.perf_counter() - start
+    if not vehicle_rows:  # lost at the first step: one row of what there was
+        vehicle_rows.append(vehicle_row(truth, vehicle.gyro.total_bias, vehicle.applied_wrench))
+        controller_rows.append(tuple(math.nan for _ in range(sum(CONTROLLER_COLUMNS.values()))))
     record = FlightRecord.from_parts(
         columns(vehicle_rows, VEHICLE_COLUMNS),
         columns(controller_rows, CONTROLLER_COLUMNS),
@@ -49,4 +70,12 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
         control_dt_s=sc.control_dt_s,
         duration_s=steps * sc.control_dt_s,
     )
+    record.diverged = diverged
     return record, wall_s
+
+
+def flight_group(record: FlightRecord, steps: int) -> dict:
+    """metrics.json's `flight` group of an in-process flight."""
+    diverged = bool(getattr(record, "diverged", False))
+    flown = len(record.t_s)
+    return {"completed": not diverged and flown == steps, "steps": flown, "failsafe_steps": 0, "diverged": diverged}

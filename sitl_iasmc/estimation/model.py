@@ -85,7 +85,10 @@ def prediction(x: State, gyro: Vec3, dt: float, gyro_sigma: Vec3, bias_walk: Vec
         (0.0, 0.0, 0.0, 0.0, 1.0, 0.0),
         (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
     )
-    v1, v2, v3 = (dt * gyro_sigma[0]) ** 2, (dt * gyro_sigma[1]) ** 2, (dt * gyro_sigma[2]) ** 2
+    # squares as products: `x ** 2` is libm's pow in CPython and x * x once compiled, which differ in the
+    # last bit for about one value in a thousand
+    g0, g1, g2 = dt * gyro_sigma[0], dt * gyro_sigma[1], dt * gyro_sigma[2]
+    v1, v2, v3 = g0 * g0, g1 * g1, g2 * g2
     w01, w02, w11, w12, w21, w22 = sf * tt, cf * tt, cf, -sf, sf * sec, cf * sec
     q01 = v2 * w01 * w11 + v3 * w02 * w12
     q02 = v2 * w01 * w21 + v3 * w02 * w22
@@ -94,8 +97,8 @@ def prediction(x: State, gyro: Vec3, dt: float, gyro_sigma: Vec3, bias_walk: Vec
         (v1 + v2 * w01 * w01 + v3 * w02 * w02, q01, q02, 0.0, 0.0, 0.0),
         (q01, v2 * w11 * w11 + v3 * w12 * w12, q12, 0.0, 0.0, 0.0),
         (q02, q12, v2 * w21 * w21 + v3 * w22 * w22, 0.0, 0.0, 0.0),
-        (0.0, 0.0, 0.0, bias_walk[0] ** 2 * dt, 0.0, 0.0),
-        (0.0, 0.0, 0.0, 0.0, bias_walk[1] ** 2 * dt, 0.0),
-        (0.0, 0.0, 0.0, 0.0, 0.0, bias_walk[2] ** 2 * dt),
+        (0.0, 0.0, 0.0, bias_walk[0] * bias_walk[0] * dt, 0.0, 0.0),
+        (0.0, 0.0, 0.0, 0.0, bias_walk[1] * bias_walk[1] * dt, 0.0),
+        (0.0, 0.0, 0.0, 0.0, 0.0, bias_walk[2] * bias_walk[2] * dt),
     )
     return x_new, F, Q

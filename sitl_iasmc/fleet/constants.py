@@ -1,0 +1,149 @@
+"""What each fleet vehicle is made of, as rows of numbers for the kernel.
+
+Every value is read off the scalar engine's own objects (VehicleModel, FlightController, their mixer,
+rotors, sensors, EKF and loops) built from the flight's Params, so a vehicle's constants are derived
+by exactly the code `sim --engine scalar` runs: one derivation, not two. Flights that differ only in
+their seed share one row (the noise is the seed's, not the params').
+
+A row is floats (C_*) and integers (I_*); the names below are the kernel's column indices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sitl_iasmc.control.pipeline import RATE_LOOPS, FlightController
+from sitl_iasmc.params import Params
+from vehicle.model import VehicleModel
+
+CONTROLLER_KINDS = {"iasmc": 0, "smc": 1, "pid": 2}
+DISTURBANCE_KINDS = {"gauss-markov": 0, "white": 1, "none": 2}
+
+
+class _Columns:
+    """Consecutive named column blocks; `take(name, width)` returns the block's first index."""
+
+    def __init__(self) -> None:
+        self.width = 0
+        self.names: dict[str, tuple[int, int]] = {}
+
+    def take(self, name: str, width: int = 1) -> int:
+        start = self.width
+        self.names[name] = (start, width)
+        self.width += width
+        return start
+
+
+_c, _i = _Columns(), _Columns()
+# airframe and plant
+C_MASS, C_GRAVITY, C_DRAG, C_INERTIA = _c.take("mass"), _c.take("gravity"), _c.take("drag"), _c.take("inertia", 3)
+C_FORWARD, C_INVERSE = _c.take("forward", 16), _c.take("inverse", 16)
+C_SQ_MIN, C_SQ_MAX, C_HOVER_N = _c.take("sq_min"), _c.take("sq_max"), _c.take("hover_thrust")
+C_MOTOR_TAU = _c.take("motor_time_constant")
+C_X0, C_WRENCH0, C_TARGET0, C_SPEEDS0 = (
+    _c.take("x0", 13),
+    _c.take("wrench0", 4),
+    _c.take("target0", 4),
+    _c.take("speeds0", 4),
+)
+# disturbance and sensors
+C_GM_A, C_GM_B, C_DIST_SIGMA = _c.take("gm_a"), _c.take("gm_b"), _c.take("dist_sigma", 3)
+C_GYRO_SIGMA, C_GYRO_BIAS, C_WALK_STEP = _c.take("gyro_sigma", 3), _c.take("gyro_bias", 3), _c.take("walk_step", 3)
+C_ATT_SIGMA = _c.take("att_sigma", 3)
+# controller: reference, EKF, outer loop, rate loop
+C_NOMINAL_DT = _c.take("nominal_dt")
+C_REF = _c.take("reference", 27)  # axis-major: 3 harmonics x (amplitude rad, frequency, phase)
+C_EKF_R, C_EKF_ANGLE_VAR0, C_EKF_BIAS_VAR0 = _c.take("ekf_r", 3), _c.take("ekf_angle_var0", 3), _c.take("ekf_bias_var0")
+C_EKF_GYRO_SIGMA, C_EKF_WALK = _c.take("ekf_gyro_sigma", 3), _c.take("ekf_walk", 3)
+C_KP, C_KD, C_RATE_LIMIT = _c.take("kp", 3), _c.take("kd", 3), _c.take("rate_limit")
+C_LIMIT, C_LAMBDA, C_BOUNDARY = _c.take("torque_limit", 3), _c.take("lambda", 3), _c.take("boundary", 3)
+C_GAMMA, C_RHO, C_K_MAX, C_K0, C_K_SCALE = (_c.take(n, 3) for n in ("gamma", "rho", "k_max", "k0", "k_scale"))
+C_PID_KP, C_PID_KI, C_PID_KD, C_PID_ILIM = (_c.take(n, 3) for n in ("pid_kp", "pid_ki", "pid_kd", "pid_ilim"))
+C_PID_CUTOFF = _c.take("pid_cutoff")
+N_FLOATS = _c.width
+
+I_CONTROLLER, I_INTEGRAL_SURFACE, I_FEEDFORWARD, I_NUMERIC_RATE_SP_DOT = (
+    _i.take(n) for n in ("controller", "integral_surface", "feedforward", "numeric_rate_sp_dot")
+)
+I_USE_TRUTH, I_DISTURBANCE, I_DELAY_US, I_ATT_PERIOD_US = (
+    _i.take(n) for n in ("use_truth", "disturbance", "delay_us", "att_period_us")
+)
+I_MOTOR_LAG = _i.take("motor_lag")
+N_INTS = _i.width
+
+
+def time_grid(params: Params) -> tuple[int, int, int, float, float]:
+    """What every vehicle of one fleet shares: (control period us, physics substeps, control steps,
+    physics dt s, control dt s). Flights that differ here fly in separate fleets."""
+    sc = params.scenario
+    dt_us = int(round(sc.control_dt_s * 1e6))
+    substeps = int(round(sc.control_dt_s / sc.physics_dt_s))
+    steps = int(round(sc.duration_s / sc.control_dt_s))
+    return dt_us, substeps, steps, sc.physics_dt_s, sc.control_dt_s
+
+
+def constants_row(params: Params, controller: str) -> tuple[np.ndarray, np.ndarray]:
+    """(floats, ints) of one vehicle + controller pair, read off the scalar engine's objects."""
+    if controller not in CONTROLLER_KINDS:
+        raise ValueError(f"the fleet engine has no controller {controller!r} (known: {', '.join(CONTROLLER_KINDS)})")
+    v = VehicleModel(params, 0)  # (the seed only draws noise; the fleet draws its own)
+    fc = FlightController(params, controller)
+    c, i = np.zeros(N_FLOATS), np.zeros(N_INTS, dtype=np.int64)
+    plant, mixer = v.plant, v.mixer
+    c[C_MASS], c[C_GRAVITY], c[C_DRAG] = plant.mass_kg, plant.gravity, plant.drag
+    c[C_INERTIA : C_INERTIA + 3] = plant.inertia
+    c[C_FORWARD : C_FORWARD + 16] = np.array(mixer.forward).ravel()
+    c[C_INVERSE : C_INVERSE + 16] = np.array(mixer.inverse).ravel()
+    c[C_SQ_MIN], c[C_SQ_MAX] = mixer.speed_sq_min, mixer.speed_sq_max
+    af = params.airframe
+    c[C_HOVER_N] = af.mass_kg * af.gravity_m_s2
+    c[C_MOTOR_TAU] = v.rotors.time_constant_s
+    c[C_X0 : C_X0 + 13] = v.state
+    c[C_WRENCH0 : C_WRENCH0 + 4] = v.applied_wrench
+    c[C_TARGET0 : C_TARGET0 + 4] = v.rotors._target_sq
+    c[C_SPEEDS0 : C_SPEEDS0 + 4] = v.rotors._speeds
+    d = v.disturbance
+    c[C_GM_A], c[C_GM_B] = d._a, d._b
+    c[C_DIST_SIGMA : C_DIST_SIGMA + 3] = d.sigma
+    c[C_GYRO_SIGMA : C_GYRO_SIGMA + 3] = v.gyro.sigma
+    c[C_GYRO_BIAS : C_GYRO_BIAS + 3] = v.gyro.bias
+    c[C_WALK_STEP : C_WALK_STEP + 3] = v.gyro.walk_step
+    c[C_ATT_SIGMA : C_ATT_SIGMA + 3] = v.attitude_sensor.sigma
+    c[C_NOMINAL_DT] = fc.nominal_dt
+    c[C_REF : C_REF + 27] = np.array(fc.reference.axes).ravel()
+    ekf = fc.ekf
+    c[C_EKF_R : C_EKF_R + 3] = np.diag(ekf.R)
+    p = ekf.params
+    c[C_EKF_ANGLE_VAR0 : C_EKF_ANGLE_VAR0 + 3] = np.square(np.radians([p.initial_angle_sigma_deg] * 3))
+    c[C_EKF_BIAS_VAR0] = p.initial_bias_sigma_rad_s**2
+    c[C_EKF_GYRO_SIGMA : C_EKF_GYRO_SIGMA + 3] = ekf.gyro_sigma
+    c[C_EKF_WALK : C_EKF_WALK + 3] = ekf.bias_walk
+    outer = fc.outer
+    c[C_KP : C_KP + 3], c[C_KD : C_KD + 3], c[C_RATE_LIMIT] = outer.kp, outer.kd, outer.rate_limit
+    loop = fc.rate_loop
+    c[C_LIMIT : C_LIMIT + 3] = loop.limit
+    g = loop.gains
+    if controller in ("iasmc", "smc"):
+        c[C_LAMBDA : C_LAMBDA + 3] = g.lambda_per_s
+        c[C_BOUNDARY : C_BOUNDARY + 3] = g.boundary_rad_s
+        c[C_K_SCALE : C_K_SCALE + 3] = loop.k_scale
+        i[I_INTEGRAL_SURFACE] = int(loop.integral_surface)
+    if controller == "iasmc":
+        c[C_GAMMA : C_GAMMA + 3], c[C_RHO : C_RHO + 3] = g.gamma, g.rho
+        c[C_K_MAX : C_K_MAX + 3], c[C_K0 : C_K0 + 3] = g.k_max, g.k_init
+    elif controller == "smc":
+        c[C_K0 : C_K0 + 3] = loop.k
+    else:
+        c[C_PID_KP : C_PID_KP + 3], c[C_PID_KI : C_PID_KI + 3] = g.kp_per_s, g.ki_per_s2
+        c[C_PID_KD : C_PID_KD + 3], c[C_PID_ILIM : C_PID_ILIM + 3] = g.kd, g.integrator_limit_rad_s2
+        c[C_PID_CUTOFF] = g.d_cutoff_hz
+    i[I_CONTROLLER] = CONTROLLER_KINDS[controller]
+    i[I_FEEDFORWARD] = int(outer.feedforward)
+    i[I_NUMERIC_RATE_SP_DOT] = int(outer.rate_sp_dot_mode == "numeric")
+    i[I_USE_TRUTH] = int(fc.use_truth)
+    i[I_DISTURBANCE] = DISTURBANCE_KINDS[d.model]
+    i[I_DELAY_US] = v.rotors.delay_us
+    i[I_ATT_PERIOD_US] = v.attitude_sensor.period_us
+    i[I_MOTOR_LAG] = int(v.rotors.time_constant_s > 0.0)
+    assert set(CONTROLLER_KINDS) == set(RATE_LOOPS), "a rate loop the fleet kernel does not know"
+    return c, i

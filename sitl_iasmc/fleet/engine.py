@@ -1,0 +1,202 @@
+"""The fleet engine's driver: groups flights into fleets, draws their noise, runs the kernel chunk by
+chunk, and accumulates their metrics (sitl_iasmc.metrics.FlightMetrics) as they fly.
+
+Memory is bounded by the chunk, not the flight: per vehicle the state, one chunk of noise and of
+record rows, and the float32 torque series after 3 s that the 20 Hz share needs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sitl_iasmc import metrics
+from sitl_iasmc.fleet import constants as K
+from sitl_iasmc.fleet import kernel
+from sitl_iasmc.params import Params
+from sitl_iasmc.record import FlightRecord
+from vehicle.disturbance import scaled3
+from vehicle.noise import SOURCES
+
+NOISE_BYTES = 128 << 20  # one block of noise, for the whole batch
+RECORD_CACHE_BYTES = 4 << 20  # one chunk of record rows, for the whole batch
+BATCH_VEHICLES = 8192  # vehicles flown together by one kernel call
+_STREAMS = ("disturbance", "gyro_noise", "gyro_bias_walk", "attitude_noise")  # the ones the fleet draws
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight to fly: its parameters, its inner-loop controller and its noise seed."""
+
+    params: Params
+    controller: str = "iasmc"
+    seed: int = 1
+
+
+@dataclass
+class FlightResult:
+    run: dict  # one RUN of metrics.json, without `timing` (the fleet's is for the whole fleet)
+    record: FlightRecord | None = None  # the per-step record, when asked for
+
+
+@dataclass
+class _Batch:
+    flights: list[tuple[int, Flight]]  # (index in the caller's list, flight)
+    grid: tuple[int, int, int, float, float]
+    records: set[int] = field(default_factory=set)  # positions in this batch to record
+
+
+def fly(
+    flights: Sequence[Flight],
+    records: Sequence[int] = (),
+    progress: Callable[[int], None] | None = None,
+    batch_vehicles: int = BATCH_VEHICLES,
+) -> list[FlightResult]:
+    """Fly every flight; one result per flight, in order. `records`: indices of flights whose per-step
+    record to keep. `progress(n)` is called as n more flights finish."""
+    wanted = set(records)
+    groups: dict[tuple, list[tuple[int, Flight]]] = {}
+    for n, f in enumerate(flights):
+        groups.setdefault(K.time_grid(f.params), []).append((n, f))
+    results: list[FlightResult | None] = [None] * len(flights)
+    cache: dict[tuple[Params, str], tuple[np.ndarray, np.ndarray]] = {}
+    for grid, members in groups.items():
+        for start in range(0, len(members), batch_vehicles):
+            part = members[start : start + batch_vehicles]
+            batch = _Batch(part, grid, {j for j, (n, _) in enumerate(part) if n in wanted})
+            for (n, _), result in zip(part, _fly_batch(batch, cache)):
+                results[n] = result
+            if progress:
+                progress(len(part))
+    return results  # type: ignore[return-value]
+
+
+def _rows(batch: _Batch, cache: dict) -> tuple[np.ndarray, np.ndarray]:
+    C = np.empty((len(batch.flights), K.N_FLOATS))
+    I = np.empty((len(batch.flights), K.N_INTS), dtype=np.int64)
+    for j, (_, f) in enumerate(batch.flights):
+        key = (f.params, f.controller)
+        if key not in cache:
+            cache[key] = K.constants_row(f.params, f.controller)
+        C[j], I[j] = cache[key]
+    return C, I
+
+
+def _block_steps(n: int, substeps: int, steps: int) -> tuple[int, int]:
+    """(noise block, record chunk) in control steps: noise is drawn a block at a time (a numpy call per
+    vehicle and stream: big blocks); the kernel fills record rows a chunk at a time, small enough to
+    stay in the CPU's cache while the metrics read them."""
+    noise_bytes = 8 * 3 * (substeps + 3)  # per vehicle and step: disturbance, gyro, walk, attitude
+    block = max(16, min(256, NOISE_BYTES // max(1, n * noise_bytes)))
+    chunk = max(4, min(64, RECORD_CACHE_BYTES // max(1, n * 8 * kernel.RECORD_WIDTH)))
+    block = max(chunk, block // chunk * chunk)
+    return min(block, steps), min(chunk, steps)
+
+
+def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
+    dt_us, substeps, steps, pdt, control_dt_s = batch.grid
+    pdt_us = dt_us // substeps
+    n = len(batch.flights)
+    C, I = _rows(batch, cache)
+    gens = []
+    for _, f in batch.flights:
+        children = np.random.SeedSequence(f.seed).spawn(len(SOURCES))
+        gens.append([np.random.Generator(np.random.PCG64(children[SOURCES.index(s)])) for s in _STREAMS])
+
+    VS = np.zeros((n, kernel.N_VS))
+    VS[:, kernel.VS_X : kernel.VS_X + 13] = C[:, K.C_X0 : K.C_X0 + 13]
+    VS[:, kernel.VS_WRENCH : kernel.VS_WRENCH + 4] = C[:, K.C_WRENCH0 : K.C_WRENCH0 + 4]
+    VS[:, kernel.VS_TARGET : kernel.VS_TARGET + 4] = C[:, K.C_TARGET0 : K.C_TARGET0 + 4]
+    VS[:, kernel.VS_SPEEDS : kernel.VS_SPEEDS + 4] = C[:, K.C_SPEEDS0 : K.C_SPEEDS0 + 4]
+    for j in range(n):  # a Gauss-Markov torque starts from its stationary distribution: one draw
+        if I[j, K.I_DISTURBANCE] == K.DISTURBANCE_KINDS["gauss-markov"]:
+            draw = tuple(gens[j][0].standard_normal(3).tolist())
+            VS[j, kernel.VS_DIST : kernel.VS_DIST + 3] = scaled3(tuple(C[j, K.C_DIST_SIGMA : K.C_DIST_SIGMA + 3]), draw)
+    VI = np.zeros((n, kernel.N_VI), dtype=np.int64)
+    VI[:, kernel.VI_DIVERGED] = -1
+    q_cap = int(I[:, K.I_DELAY_US].max()) // dt_us + 3
+    QT = np.zeros((n, q_cap), dtype=np.int64)
+    QSQ = np.zeros((n, q_cap, 4))
+    CS = np.zeros((n, kernel.N_CS))
+    CS[:, kernel.CS_K : kernel.CS_K + 3] = C[:, K.C_K0 : K.C_K0 + 3]
+    CI = np.zeros((n, kernel.N_CI), dtype=np.int64)
+    CI[:, kernel.CI_LAST_US] = -1
+    P = np.zeros((n, 6, 6))
+    for a in range(3):
+        P[:, a, a] = C[:, K.C_EKF_ANGLE_VAR0 + a]
+        P[:, 3 + a, 3 + a] = C[:, K.C_EKF_BIAS_VAR0]
+
+    block, chunk = _block_steps(n, substeps, steps)
+    out = np.zeros((chunk, n, kernel.RECORD_WIDTH))
+    per_step_dist = np.select([I[:, K.I_DISTURBANCE] == 0, I[:, K.I_DISTURBANCE] == 1], [substeps, 1], 0)
+    walks = np.any(C[:, K.C_WALK_STEP : K.C_WALK_STEP + 3] != 0.0, axis=1)  # (a zero walk adds 0 * n: not drawn)
+    acc = metrics.FlightMetrics(n, control_dt_s)
+    kept: dict[int, list[np.ndarray]] = {j: [] for j in batch.records}
+    nz_at = np.zeros((n, kernel.N_NZ), dtype=np.int64)
+    period = I[:, K.I_ATT_PERIOD_US]
+    with np.errstate(all="ignore"):  # a diverged vehicle's rows are garbage; its metrics are dropped
+        for block0 in range(0, steps, block):
+            nb = min(block, steps - block0)
+            ks = np.arange(block0, block0 + nb, dtype=np.int64)
+            t_us = ks * dt_us
+            # the attitude sensor is due where its sample count (times of multiples of its period) grows
+            f_now = t_us[None, :] // period[:, None]
+            f_prev = np.where(ks[None, :] == 0, -1, (t_us[None, :] - dt_us) // period[:, None])
+            counts = [per_step_dist * nb, np.full(n, nb), np.where(walks, nb, 0), (f_now > f_prev).sum(axis=1)]
+            noise = tuple(np.zeros((n, max(1, int(c.max())), 3)) for c in counts)
+            for j in range(n):
+                if VI[j, kernel.VI_DIVERGED] < 0:
+                    for s, c in enumerate(counts):
+                        if c[j]:
+                            gens[j][s].standard_normal(out=noise[s][j, : c[j]])
+            nz_at[:] = 0
+            for step0 in range(block0, block0 + nb, chunk):
+                k = min(chunk, block0 + nb - step0)
+                kernel.fly_chunk(
+                    C, I, step0, k, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, P, noise, nz_at, out
+                )
+                rows = out[:k]
+                acc.add(_columns(rows), np.arange(step0, step0 + k, dtype=np.int64) * dt_us * 1e-6)
+                for j in kept:
+                    kept[j].append(rows[:, j].copy())
+    results = []
+    for j, (_, f) in enumerate(batch.flights):
+        diverged = bool(VI[j, kernel.VI_DIVERGED] >= 0)
+        sc = f.params.scenario
+        run = {
+            "scenario": sc.name,
+            "controller": f.controller,
+            "seed": int(f.seed),
+            "mode": "inprocess",
+            "duration_s": float(steps * sc.control_dt_s),
+            "control_dt_s": float(sc.control_dt_s),
+        }
+        groups = acc.groups(j)
+        run.update({g: None for g in groups} if diverged else groups)
+        flown = int(VI[j, kernel.VI_DIVERGED]) + 1 if diverged else steps
+        run["flight"] = {"completed": not diverged, "steps": flown, "failsafe_steps": 0, "diverged": diverged}
+        record = None
+        if j in kept:
+            table = np.concatenate(kept[j])[:flown]
+            record = FlightRecord(
+                sc.name,
+                f.controller,
+                int(f.seed),
+                "inprocess",
+                sc.control_dt_s,
+                steps * sc.control_dt_s,
+                _columns(table),
+            )
+        results.append(FlightResult(run, record))
+    return results
+
+
+def _columns(rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Named record columns of rows (..., RECORD_WIDTH); one-wide columns lose their last axis."""
+    data, o = {}, 0
+    for name, width in kernel.RECORD_COLUMNS:
+        data[name] = rows[..., o] if width == 1 else rows[..., o : o + width]
+        o += width
+    return data

@@ -1,0 +1,540 @@
+"""The fleet kernel: K control steps of N vehicle + controller pairs, compiled by numba.
+
+Each step of each vehicle is the scalar loop of `sitl_iasmc.sim.simulate`, statement for statement:
+sense (truth, gyro, attitude measurement when due), float32 wire rounding, the controller's step (EKF,
+gyro-only integrator, reference, outer PD, rate loop, allocation), float32 rounding of the command,
+actuation behind the transport delay, and the physics substeps (rotor lag, mixer, disturbance, RK4).
+The arithmetic is the laws' (sitl_iasmc/laws.py), compiled from the same source the scalar engine runs.
+
+Two things are the fleet's own, and why:
+- The EKF update and covariance algebra (`ekf_predict`, `ekf_update`): the scalar engine's EKF is
+  filterpy's, whose matrix products go through BLAS; here they are loops over 6x6 arrays. A test holds
+  the two equal step by step to 1e-12 (they differ in the last bits of a sum's order).
+- The accelerometer and magnetometer are not simulated: nothing downstream reads them, and their noise
+  streams are their own, so leaving them out changes no other number.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from sitl_iasmc.allocation import allocate, apply4, saturation_direction
+from sitl_iasmc.control.iasmc import adapt_gain, sliding_mode_channel
+from sitl_iasmc.control.outer import attitude_pd, rate_sp_difference
+from sitl_iasmc.control.pid import low_pass, pid_channel, rate_filter_alpha
+from sitl_iasmc.control.pipeline import MAX_GAP_S, tilt_compensated_thrust
+from sitl_iasmc.control.rate import gyroscopic
+from sitl_iasmc.divergence import lost
+from sitl_iasmc.estimation.gyro_only import gyro_integration
+from sitl_iasmc.estimation.model import prediction
+from sitl_iasmc.fleet import jit  # noqa: F401 - registers the laws and the cache before anything compiles
+from sitl_iasmc.fleet.constants import (
+    C_ATT_SIGMA,
+    C_BOUNDARY,
+    C_DIST_SIGMA,
+    C_DRAG,
+    C_EKF_BIAS_VAR0,
+    C_EKF_GYRO_SIGMA,
+    C_EKF_R,
+    C_EKF_WALK,
+    C_FORWARD,
+    C_GAMMA,
+    C_GM_A,
+    C_GM_B,
+    C_GRAVITY,
+    C_GYRO_BIAS,
+    C_GYRO_SIGMA,
+    C_HOVER_N,
+    C_INERTIA,
+    C_INVERSE,
+    C_K_MAX,
+    C_K_SCALE,
+    C_KD,
+    C_KP,
+    C_LAMBDA,
+    C_LIMIT,
+    C_MASS,
+    C_MOTOR_TAU,
+    C_NOMINAL_DT,
+    C_PID_CUTOFF,
+    C_PID_ILIM,
+    C_PID_KD,
+    C_PID_KI,
+    C_PID_KP,
+    C_RATE_LIMIT,
+    C_REF,
+    C_RHO,
+    C_SQ_MAX,
+    C_SQ_MIN,
+    C_WALK_STEP,
+    I_ATT_PERIOD_US,
+    I_CONTROLLER,
+    I_DELAY_US,
+    I_DISTURBANCE,
+    I_FEEDFORWARD,
+    I_INTEGRAL_SURFACE,
+    I_MOTOR_LAG,
+    I_NUMERIC_RATE_SP_DOT,
+    I_USE_TRUTH,
+)
+from sitl_iasmc.frames import body_rates_dot, quat_to_euler, wrap_pi
+from sitl_iasmc.reference import harmonic_axis
+from vehicle.disturbance import gauss_markov_step, scaled3
+from vehicle.plant import rk4_step
+from vehicle.rotors import motor_lag, squares4
+from vehicle.sensors import add3, attitude_reading, gyro_reading, noisy3
+
+jit_options = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+# --- state layouts -----------------------------------------------------------------------------------
+# vehicle floats: plant state, applied wrench, rotor target and speeds, disturbance, gyro drift
+VS_X, VS_WRENCH, VS_TARGET, VS_SPEEDS, VS_DIST, VS_DRIFT, N_VS = 0, 13, 17, 21, 25, 28, 31
+# vehicle ints: next attitude sample (us), rotor queue head and length, diverged at step (-1: never)
+VI_ATT_NEXT, VI_Q_HEAD, VI_Q_LEN, VI_DIVERGED, N_VI = 0, 1, 2, 3, 4
+# controller floats: EKF state, gyro-only attitude, integral, gain, saturation, filtered rate, last w_d
+CS_EKF_X, CS_GYRO, CS_INTEGRAL, CS_K, CS_SAT, CS_RATE_F, CS_LAST_SP, N_CS = 0, 6, 9, 12, 15, 18, 21, 24
+# controller ints: EKF initialised, gyro-only initialised, last sample time (-1: none), filtered rate
+# started, last w_d present
+CI_EKF_INIT, CI_GYRO_INIT, CI_LAST_US, CI_RATE_F, CI_LAST_SP, N_CI = 0, 1, 2, 3, 4, 5
+# noise streams drawn by the kernel (each vehicle's read position per stream)
+NZ_DIST, NZ_GYRO, NZ_WALK, NZ_ATT, N_NZ = 0, 1, 2, 3, 4
+
+# The record row (one per control step), by name: the flight record's columns.
+RECORD_COLUMNS = (
+    ("t_s", 1),
+    ("eta_true", 3),
+    ("bias_true", 3),
+    ("rate_true", 3),
+    ("torque_applied", 3),
+    ("thrust_applied", 1),
+    ("eta_d", 3),
+    ("eta_fb", 3),
+    ("eta_ekf", 3),
+    ("eta_gyro", 3),
+    ("bias_ekf", 3),
+    ("rate_d", 3),
+    ("rate_meas", 3),
+    ("torque_cmd", 3),
+    ("sliding", 3),
+    ("gain", 3),
+    ("saturated", 3),
+)
+_offsets = {}
+_o = 0
+for _name, _w in RECORD_COLUMNS:
+    _offsets[_name] = _o
+    _o += _w
+RECORD_WIDTH = _o
+(
+    O_T,
+    O_ETA_TRUE,
+    O_BIAS_TRUE,
+    O_RATE_TRUE,
+    O_TORQUE_APPLIED,
+    O_THRUST_APPLIED,
+    O_ETA_D,
+    O_ETA_FB,
+    O_ETA_EKF,
+    O_ETA_GYRO,
+    O_BIAS_EKF,
+    O_RATE_D,
+    O_RATE_MEAS,
+    O_TORQUE_CMD,
+    O_SLIDING,
+    O_GAIN,
+    O_SATURATED,
+) = _offsets.values()
+
+
+# --- small helpers -----------------------------------------------------------------------------------
+
+
+@numba.njit(**jit_options)
+def f32(v: float) -> float:
+    """What MAVLink's float32 does to a value (link/wire.py does it with struct in the scalar engine)."""
+    return np.float64(np.float32(v))
+
+
+@numba.njit(**jit_options)
+def v3(a, j):
+    return (a[j], a[j + 1], a[j + 2])
+
+
+@numba.njit(**jit_options)
+def m4(a, j):
+    return (
+        (a[j], a[j + 1], a[j + 2], a[j + 3]),
+        (a[j + 4], a[j + 5], a[j + 6], a[j + 7]),
+        (a[j + 8], a[j + 9], a[j + 10], a[j + 11]),
+        (a[j + 12], a[j + 13], a[j + 14], a[j + 15]),
+    )
+
+
+@numba.njit(**jit_options)
+def finite13(x) -> bool:
+    for j in range(13):
+        if not math.isfinite(x[j]):
+            return False
+    return True
+
+
+@numba.njit(**jit_options)
+def put3(a, j, v):
+    a[j], a[j + 1], a[j + 2] = v[0], v[1], v[2]
+
+
+# --- the EKF's algebra (filterpy's ExtendedKalmanFilter predict / update, as loops) -----------------
+
+
+@numba.njit(**jit_options)
+def ekf_reset(x, P, euler, angle_var, bias_var):
+    """filterpy state from the first measurement (its variances angle_var), zero bias."""
+    for r in range(6):
+        x[r] = 0.0
+        for c in range(6):
+            P[r, c] = 0.0
+    for j in range(3):
+        x[j] = euler[j]
+        P[j, j] = angle_var[j]
+        P[3 + j, 3 + j] = bias_var
+
+
+@numba.njit(**jit_options)
+def ekf_predict(x, P, gyro, dt, gyro_sigma, walk, T):
+    """x = f(x); P = F P F^T + Q (the law `prediction` gives f, F and Q)."""
+    x_new, F, Q = prediction((x[0], x[1], x[2], x[3], x[4], x[5]), gyro, dt, gyro_sigma, walk)
+    for r in range(6):
+        x[r] = x_new[r]
+    for r in range(6):  # T = F P
+        for c in range(6):
+            s = 0.0
+            for k in range(6):
+                s += F[r][k] * P[k, c]
+            T[r, c] = s
+    for r in range(6):  # P = T F^T + Q
+        for c in range(6):
+            s = 0.0
+            for k in range(6):
+                s += T[r, k] * F[c][k]
+            P[r, c] = s + Q[r][c]
+
+
+@numba.njit(**jit_options)
+def ekf_update(x, P, z, R, K, IKH, T, P2):
+    """filterpy's update with H = [I 0], the yaw residual wrapped, Joseph form; then yaw wrapped."""
+    s00, s01, s02 = P[0, 0] + R[0], P[0, 1], P[0, 2]
+    s10, s11, s12 = P[1, 0], P[1, 1] + R[1], P[1, 2]
+    s20, s21, s22 = P[2, 0], P[2, 1], P[2, 2] + R[2]
+    det = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
+    i00, i01, i02 = (s11 * s22 - s12 * s21) / det, (s02 * s21 - s01 * s22) / det, (s01 * s12 - s02 * s11) / det
+    i10, i11, i12 = (s12 * s20 - s10 * s22) / det, (s00 * s22 - s02 * s20) / det, (s02 * s10 - s00 * s12) / det
+    i20, i21, i22 = (s10 * s21 - s11 * s20) / det, (s01 * s20 - s00 * s21) / det, (s00 * s11 - s01 * s10) / det
+    for r in range(6):  # K = P H^T S^-1
+        a, b, c = P[r, 0], P[r, 1], P[r, 2]
+        K[r, 0] = a * i00 + b * i10 + c * i20
+        K[r, 1] = a * i01 + b * i11 + c * i21
+        K[r, 2] = a * i02 + b * i12 + c * i22
+    y0, y1, y2 = z[0] - x[0], z[1] - x[1], wrap_pi(z[2] - x[2])
+    for r in range(6):
+        x[r] = x[r] + (K[r, 0] * y0 + K[r, 1] * y1 + K[r, 2] * y2)
+    for r in range(6):  # I - K H
+        for c in range(6):
+            IKH[r, c] = (1.0 if r == c else 0.0) - (K[r, c] if c < 3 else 0.0)
+    for r in range(6):  # T = (I - K H) P
+        for c in range(6):
+            s = 0.0
+            for k in range(6):
+                s += IKH[r, k] * P[k, c]
+            T[r, c] = s
+    for r in range(6):  # P = T (I - K H)^T + K R K^T
+        for c in range(6):
+            s = 0.0
+            for k in range(6):
+                s += T[r, k] * IKH[c, k]
+            P2[r, c] = s + (K[r, 0] * R[0] * K[c, 0] + K[r, 1] * R[1] * K[c, 1] + K[r, 2] * R[2] * K[c, 2])
+    for r in range(6):
+        for c in range(6):
+            P[r, c] = P2[r, c]
+    x[2] = wrap_pi(x[2])
+
+
+# --- the kernel --------------------------------------------------------------------------------------
+
+
+@numba.njit(**jit_options)
+def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, P, noise, nz_at, out):
+    """Fly control steps step0 .. step0 + steps - 1 of every vehicle not yet diverged.
+
+    C, I: per-vehicle constants (fleet/constants.py); VS, VI, QT, QSQ, CS, CI, P: state (updated);
+    noise: one (N, n, 3) buffer per stream drawn here, nz_at their read positions (updated);
+    out[k, i, :]: the record row of vehicle i at step step0 + k (fleet.kernel.RECORD_COLUMNS)."""
+    n_vehicles = C.shape[0]
+    T = np.empty((6, 6))
+    P2 = np.empty((6, 6))
+    K = np.empty((6, 3))
+    IKH = np.empty((6, 6))
+    tq, sl, sat_own = np.empty(3), np.empty(3), np.empty(3)  # per channel: torque, s (or e), own saturation
+    dist_nz, gyro_nz, walk_nz, att_nz = noise
+    for i in range(n_vehicles):
+        if VI[i, VI_DIVERGED] >= 0:
+            continue
+        c, ic, vs, cs = C[i], I[i], VS[i], CS[i]
+        ekf_x, ekf_P = cs[CS_EKF_X : CS_EKF_X + 6], P[i]
+        jx, jy, jz = c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2]
+        inertia = (jx, jy, jz)
+        mass, drag, grav = c[C_MASS], c[C_DRAG], c[C_GRAVITY]
+        forward, inverse = m4(c, C_FORWARD), m4(c, C_INVERSE)
+        sq_lo, sq_hi = c[C_SQ_MIN], c[C_SQ_MAX]
+        kind = ic[I_CONTROLLER]
+        dist_kind = ic[I_DISTURBANCE]
+        r_ekf = v3(c, C_EKF_R)
+        x = (vs[0], vs[1], vs[2], vs[3], vs[4], vs[5], vs[6], vs[7], vs[8], vs[9], vs[10], vs[11], vs[12])
+        wrench = (vs[VS_WRENCH], vs[VS_WRENCH + 1], vs[VS_WRENCH + 2], vs[VS_WRENCH + 3])
+        target = (vs[VS_TARGET], vs[VS_TARGET + 1], vs[VS_TARGET + 2], vs[VS_TARGET + 3])
+        speeds = (vs[VS_SPEEDS], vs[VS_SPEEDS + 1], vs[VS_SPEEDS + 2], vs[VS_SPEEDS + 3])
+        dist, drift = v3(vs, VS_DIST), v3(vs, VS_DRIFT)
+        q_head, q_len = VI[i, VI_Q_HEAD], VI[i, VI_Q_LEN]
+        q_cap = QT.shape[1]
+        at_d, at_g, at_w, at_a = nz_at[i, NZ_DIST], nz_at[i, NZ_GYRO], nz_at[i, NZ_WALK], nz_at[i, NZ_ATT]
+        has_walk = c[C_WALK_STEP] != 0.0 or c[C_WALK_STEP + 1] != 0.0 or c[C_WALK_STEP + 2] != 0.0
+        for k in range(steps):
+            t_us = (step0 + k) * dt_us
+            # --- the vehicle senses (VehicleModel.sense)
+            quat = (x[6], x[7], x[8], x[9])
+            euler_true = quat_to_euler(quat)
+            rates_true = (x[10], x[11], x[12])
+            gyro = gyro_reading(rates_true, v3(c, C_GYRO_BIAS), drift, v3(c, C_GYRO_SIGMA), v3(gyro_nz[i, at_g], 0))
+            if has_walk:
+                drift = noisy3(drift, v3(c, C_WALK_STEP), v3(walk_nz[i, at_w], 0))
+                at_w += 1
+            at_g += 1
+            has_att = t_us >= VI[i, VI_ATT_NEXT]
+            att = (0.0, 0.0, 0.0)
+            if has_att:
+                while VI[i, VI_ATT_NEXT] <= t_us:
+                    VI[i, VI_ATT_NEXT] += ic[I_ATT_PERIOD_US]
+                att = attitude_reading(euler_true, v3(c, C_ATT_SIGMA), v3(att_nz[i, at_a], 0))
+                at_a += 1
+            bias_true = add3(v3(c, C_GYRO_BIAS), drift)
+            # --- across the wire (link/wire.py)
+            gyro = (f32(gyro[0]), f32(gyro[1]), f32(gyro[2]))
+            if has_att:
+                att = (f32(att[0]), f32(att[1]), f32(att[2]))
+            # --- the controller's step (FlightController.step)
+            last_us = CI[i, CI_LAST_US]
+            dt = c[C_NOMINAL_DT] if last_us < 0 else (t_us - last_us) * 1e-6
+            dt = min(dt, MAX_GAP_S)
+            CI[i, CI_LAST_US] = t_us
+            if last_us >= 0:
+                ekf_predict(ekf_x, ekf_P, gyro, dt, v3(c, C_EKF_GYRO_SIGMA), v3(c, C_EKF_WALK), T)
+                put3(cs, CS_GYRO, gyro_integration(v3(cs, CS_GYRO), gyro, dt))
+            if has_att:
+                if CI[i, CI_EKF_INIT] == 1:
+                    ekf_update(ekf_x, ekf_P, att, r_ekf, K, IKH, T, P2)
+                else:
+                    ekf_reset(ekf_x, ekf_P, att, r_ekf, c[C_EKF_BIAS_VAR0])
+                    CI[i, CI_EKF_INIT] = 1
+                if CI[i, CI_GYRO_INIT] == 0:
+                    put3(cs, CS_GYRO, att)
+                    CI[i, CI_GYRO_INIT] = 1
+            bias = (ekf_x[3], ekf_x[4], ekf_x[5])
+            rate_meas = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
+            euler_ekf = (ekf_x[0], ekf_x[1], ekf_x[2])
+            if ic[I_USE_TRUTH] == 1:
+                euler = quat_to_euler((f32(quat[0]), f32(quat[1]), f32(quat[2]), f32(quat[3])))
+            else:
+                euler = euler_ekf
+            t_s = t_us * 1e-6
+            ax0 = harmonic_axis(
+                t_s,
+                (
+                    (c[C_REF], c[C_REF + 1], c[C_REF + 2]),
+                    (c[C_REF + 3], c[C_REF + 4], c[C_REF + 5]),
+                    (c[C_REF + 6], c[C_REF + 7], c[C_REF + 8]),
+                ),
+            )
+            ax1 = harmonic_axis(
+                t_s,
+                (
+                    (c[C_REF + 9], c[C_REF + 10], c[C_REF + 11]),
+                    (c[C_REF + 12], c[C_REF + 13], c[C_REF + 14]),
+                    (c[C_REF + 15], c[C_REF + 16], c[C_REF + 17]),
+                ),
+            )
+            ax2 = harmonic_axis(
+                t_s,
+                (
+                    (c[C_REF + 18], c[C_REF + 19], c[C_REF + 20]),
+                    (c[C_REF + 21], c[C_REF + 22], c[C_REF + 23]),
+                    (c[C_REF + 24], c[C_REF + 25], c[C_REF + 26]),
+                ),
+            )
+            eta_d = (ax0[0], ax1[0], ax2[0])
+            eta_dot_d = (ax0[1], ax1[1], ax2[1])
+            eta_ddot_d = (ax0[2], ax1[2], ax2[2])
+            feedforward = ic[I_FEEDFORWARD] == 1
+            rate_sp, _ = attitude_pd(
+                euler, rate_meas, eta_d, eta_dot_d, v3(c, C_KP), v3(c, C_KD), feedforward, c[C_RATE_LIMIT]
+            )
+            if ic[I_NUMERIC_RATE_SP_DOT] == 0 or CI[i, CI_LAST_SP] == 0 or dt <= 0.0:
+                rate_sp_dot = body_rates_dot(eta_d, eta_dot_d, eta_ddot_d) if feedforward else (0.0, 0.0, 0.0)
+            else:
+                rate_sp_dot = rate_sp_difference(rate_sp, v3(cs, CS_LAST_SP), dt)
+            put3(cs, CS_LAST_SP, rate_sp)
+            CI[i, CI_LAST_SP] = 1
+            # the rate loop, per channel, with the allocator's saturation of the last step
+            if kind == 2:  # PID
+                alpha = rate_filter_alpha(dt, c[C_PID_CUTOFF])
+                if CI[i, CI_RATE_F] == 0:
+                    put3(cs, CS_RATE_F, rate_meas)
+                    CI[i, CI_RATE_F] = 1
+            else:
+                alpha = 0.0
+                gyro_terms = gyroscopic(inertia, rate_meas)
+            for j in range(3):
+                e = rate_sp[j] - rate_meas[j]
+                if kind == 2:
+                    prev = cs[CS_RATE_F + j]
+                    filtered = low_pass(prev, rate_meas[j], alpha)
+                    cs[CS_RATE_F + j] = filtered
+                    tau, integral, saturated = pid_channel(
+                        e,
+                        prev,
+                        filtered,
+                        cs[CS_INTEGRAL + j],
+                        c[C_PID_KP + j],
+                        c[C_PID_KI + j],
+                        c[C_PID_KD + j],
+                        c[C_PID_ILIM + j],
+                        inertia[j],
+                        c[C_LIMIT + j],
+                        dt,
+                        cs[CS_SAT + j],
+                    )
+                    cs[CS_INTEGRAL + j] = integral
+                    sl[j] = e
+                else:
+                    tau, s, integral, saturated, held = sliding_mode_channel(
+                        e,
+                        rate_sp_dot[j],
+                        gyro_terms[j],
+                        cs[CS_INTEGRAL + j],
+                        cs[CS_K + j],
+                        c[C_LAMBDA + j],
+                        inertia[j],
+                        c[C_K_SCALE + j],
+                        c[C_BOUNDARY + j],
+                        c[C_LIMIT + j],
+                        dt,
+                        ic[I_INTEGRAL_SURFACE] == 1,
+                        cs[CS_SAT + j],
+                    )
+                    cs[CS_INTEGRAL + j] = integral
+                    if kind == 0:
+                        cs[CS_K + j] = adapt_gain(
+                            cs[CS_K + j], s, c[C_GAMMA + j], c[C_RHO + j], c[C_K_MAX + j], dt, held
+                        )
+                    sl[j] = s
+                tq[j] = tau
+                sat_own[j] = 1.0 if saturated else 0.0
+            torque = (tq[0], tq[1], tq[2])
+            thrust = tilt_compensated_thrust(c[C_HOVER_N], euler[0], euler[1])
+            wanted = (thrust, torque[0], torque[1], torque[2])
+            sq = allocate(inverse, wanted, sq_lo, sq_hi)
+            applied_est = apply4(forward, sq)
+            for j in range(3):
+                cs[CS_SAT + j] = saturation_direction(wanted[j + 1], applied_est[j + 1])
+            # the command across the wire, then the vehicle's checks (samples.controls_valid)
+            ctl = (f32(sq[0] / sq_hi), f32(sq[1] / sq_hi), f32(sq[2] / sq_hi), f32(sq[3] / sq_hi))
+            valid = True
+            for j in range(4):
+                if not (ctl[j] == ctl[j] and 0.0 <= ctl[j] <= 1.0):
+                    valid = False
+            if valid:  # Rotors.command: clipped, queued behind the delay
+                cmd_sq = (ctl[0] * sq_hi, ctl[1] * sq_hi, ctl[2] * sq_hi, ctl[3] * sq_hi)
+                cmd_sq = (
+                    sq_lo if cmd_sq[0] < sq_lo else sq_hi if cmd_sq[0] > sq_hi else cmd_sq[0],
+                    sq_lo if cmd_sq[1] < sq_lo else sq_hi if cmd_sq[1] > sq_hi else cmd_sq[1],
+                    sq_lo if cmd_sq[2] < sq_lo else sq_hi if cmd_sq[2] > sq_hi else cmd_sq[2],
+                    sq_lo if cmd_sq[3] < sq_lo else sq_hi if cmd_sq[3] > sq_hi else cmd_sq[3],
+                )
+                slot = (q_head + q_len) % q_cap
+                QT[i, slot] = t_us + ic[I_DELAY_US]
+                for j in range(4):
+                    QSQ[i, slot, j] = cmd_sq[j]
+                q_len += 1
+            # --- physics over the control period (VehicleModel.advance)
+            if dist_kind == 1:
+                dist = scaled3(v3(c, C_DIST_SIGMA), v3(dist_nz[i, at_d], 0))
+                at_d += 1
+            s1 = s2 = s3 = s4 = 0.0
+            t_sub = t_us
+            for _ in range(substeps):
+                while q_len > 0 and QT[i, q_head] <= t_sub:
+                    target = (QSQ[i, q_head, 0], QSQ[i, q_head, 1], QSQ[i, q_head, 2], QSQ[i, q_head, 3])
+                    q_head = (q_head + 1) % q_cap
+                    q_len -= 1
+                if ic[I_MOTOR_LAG] == 1:
+                    speeds = motor_lag(speeds, target, pdt, c[C_MOTOR_TAU])
+                    sq_now = squares4(speeds)
+                    sq_now = (
+                        sq_lo if sq_now[0] < sq_lo else sq_hi if sq_now[0] > sq_hi else sq_now[0],
+                        sq_lo if sq_now[1] < sq_lo else sq_hi if sq_now[1] > sq_hi else sq_now[1],
+                        sq_lo if sq_now[2] < sq_lo else sq_hi if sq_now[2] > sq_hi else sq_now[2],
+                        sq_lo if sq_now[3] < sq_lo else sq_hi if sq_now[3] > sq_hi else sq_now[3],
+                    )
+                else:
+                    sq_now = target
+                u1, u2, u3, u4 = apply4(forward, sq_now)
+                d = dist
+                if dist_kind == 0:
+                    dist = gauss_markov_step(dist, c[C_GM_A], c[C_GM_B], v3(c, C_DIST_SIGMA), v3(dist_nz[i, at_d], 0))
+                    at_d += 1
+                x = rk4_step(x, pdt, u1, u2 + d[0], u3 + d[1], u4 + d[2], jx, jy, jz, mass, drag, grav)
+                s1 += u1
+                s2 += u2
+                s3 += u3
+                s4 += u4
+                t_sub += pdt_us
+            n = float(substeps)
+            wrench = (s1 / n, s2 / n, s3 / n, s4 / n)
+            # --- the record row (sim.py: the truth sensed, the wrench just applied, the controller's status)
+            row = out[k, i]
+            row[O_T] = t_s
+            put3(row, O_ETA_TRUE, euler_true)
+            put3(row, O_BIAS_TRUE, bias_true)
+            put3(row, O_RATE_TRUE, rates_true)
+            put3(row, O_TORQUE_APPLIED, (wrench[1], wrench[2], wrench[3]))
+            row[O_THRUST_APPLIED] = wrench[0]
+            put3(row, O_ETA_D, eta_d)
+            put3(row, O_ETA_FB, euler)
+            put3(row, O_ETA_EKF, euler_ekf)
+            put3(row, O_ETA_GYRO, v3(cs, CS_GYRO))
+            put3(row, O_BIAS_EKF, bias)
+            put3(row, O_RATE_D, rate_sp)
+            put3(row, O_RATE_MEAS, gyro)
+            put3(row, O_TORQUE_CMD, torque)
+            put3(row, O_SLIDING, (sl[0], sl[1], sl[2]))
+            if kind == 2:
+                put3(row, O_GAIN, (0.0, 0.0, 0.0))
+            else:
+                put3(row, O_GAIN, v3(cs, CS_K))
+            put3(row, O_SATURATED, (sat_own[0], sat_own[1], sat_own[2]))
+            if not finite13(x) or lost(
+                rates_true, (ekf_x[0], ekf_x[1], ekf_x[2], ekf_x[3], ekf_x[4], ekf_x[5]), torque
+            ):
+                VI[i, VI_DIVERGED] = step0 + k
+                break
+        for j in range(13):
+            vs[j] = x[j]
+        for j in range(4):
+            vs[VS_WRENCH + j] = wrench[j]
+            vs[VS_TARGET + j] = target[j]
+            vs[VS_SPEEDS + j] = speeds[j]
+        put3(vs, VS_DIST, dist)
+        put3(vs, VS_DRIFT, drift)
+        VI[i, VI_Q_HEAD], VI[i, VI_Q_LEN] = q_head, q_len
+        nz_at[i, NZ_DIST], nz_at[i, NZ_GYRO], nz_at[i, NZ_WALK], nz_at[i, NZ_ATT] = at_d, at_g, at_w, at_a
