@@ -1,11 +1,15 @@
 """The command line as a user runs it: real subprocesses, real files."""
 
 import json
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
+from sitl_iasmc import __version__
 from sitl_iasmc.metrics import SCHEMA
 
 
@@ -66,8 +70,9 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
     assert all((out / n).stat().st_size > 10_000 for n in names)
     assert len(list((out / "records").glob("*.npz"))) == 3
     assert "claims" in proc.stdout and "reproduced" in proc.stdout and "IASMC" in proc.stdout
-    params = json.loads((out / "params.json").read_text())
-    assert params["scenario"]["name"] == "paper-attitude"
+    info = json.loads((out / "params.json").read_text())
+    assert info["params"]["scenario"]["name"] == "paper-attitude"
+    assert info["command"] == f"sitl-iasmc sim --controller all --out {out}"
 
 
 def test_multi_seed_runs_one_record_per_controller_and_seed(tmp_path):
@@ -129,3 +134,51 @@ def test_a_udp_port_taken_by_another_process_is_refused(tmp_path):
         port = s.getsockname()[1]
         proc = run("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", timeout=60)
     assert proc.returncode == 2 and f"port {port} is already in use by another process" in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("command", ["sim", "run", "params", "bench sim", "param list"])
+def test_a_bad_flag_prints_the_commands_usage_not_the_top_levels(command):
+    proc = run(*command.split(), "--bogus", timeout=60)
+    name = command.split()[0]
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"usage: sitl-iasmc {name} "), proc.stderr
+    assert proc.stderr.splitlines()[-1] == f"sitl-iasmc {name}: error: unrecognized arguments: --bogus"
+
+
+def test_every_entry_point_reaches_the_same_command_line():
+    exe = Path(sys.executable).parent / "sitl-iasmc"  # the console script pyproject installs
+    script = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=60)
+    assert script.returncode == 0 and script.stdout.strip() == f"sitl-iasmc {__version__}"
+    for module, command in (("vehicle", "vehicle"), ("groundstation", "gcs")):
+        proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 0 and proc.stdout.startswith(f"usage: sitl-iasmc {command} "), module
+
+
+def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl_iasmc", "sim", "--seeds", "50", "--set", "scenario.duration_s=3"]
+        + ["--no-figures", "--out", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob("records/*.npz")) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    kept = len(list(tmp_path.glob("records/*.npz")))
+    assert proc.returncode == 130 and 1 <= kept < 50, err
+    assert err.strip() == (
+        f"sitl-iasmc sim: interrupted; after {kept} of 50 flights; kept in {tmp_path}: "
+        f"{kept} flight record{'s' if kept > 1 else ''} in records/; no metrics.json"
+    )
+    assert not (tmp_path / "metrics.json").exists()
+    # what it kept is listed: the next sim into the folder removes it
+    proc = run("sim", "--set", "scenario.duration_s=0.5", "--no-figures", "--out", str(tmp_path))
+    assert proc.returncode == 0 and f"removed the previous run's {kept} entr" in proc.stderr, proc.stderr
+    assert [p.name for p in tmp_path.glob("records/*.npz")] == ["iasmc_seed1.npz"]

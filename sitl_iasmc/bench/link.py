@@ -11,7 +11,6 @@ Benchmarks print numbers; no test asserts them.
 
 from __future__ import annotations
 
-import json
 import socket
 import subprocess
 import sys
@@ -19,6 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+HELP = "the two-process bridge"
 
 ECHO_CODE = """
 import sys
@@ -137,6 +138,10 @@ def bench_link(floor_round_trips: int = 5000) -> dict[str, Any]:
     }
 
 
+def run(args) -> dict[str, Any]:  # noqa: ARG001 - no flags of its own
+    return bench_link()
+
+
 def describe(r: dict[str, Any]) -> str:
     lines = [
         "bench link: vehicle and controller processes over UDP loopback",
@@ -151,7 +156,3 @@ def describe(r: dict[str, Any]) -> str:
             f"deadline misses {100 * x['deadline_miss_fraction']:.2f}%, {procs}"
         )
     return "\n".join(lines)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    print(json.dumps(bench_link(), indent=2))

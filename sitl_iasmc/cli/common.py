@@ -1,0 +1,126 @@
+"""What the commands share: the errors main() turns into one line, the argument helpers, and loading
+the parameters (the one place their warnings are printed)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from sitl_iasmc.params import ParamError, Params, load_params, scenario_names
+
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
+
+
+class LinkSetupError(RuntimeError):
+    """A URL, port or key that cannot be used (raised with a message naming it)."""
+
+
+class OutputDirError(RuntimeError):
+    """An output folder that cannot be made or written."""
+
+
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM, with what the command stopped and kept; main() prints it after "interrupted; "."""
+
+
+def add_param_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="paper-attitude", help=f"shipped scenario ({', '.join(scenario_names())})")
+    p.add_argument("--config", metavar="FILE", help="TOML file layered over the scenario")
+    p.add_argument(
+        "--set",
+        metavar="K=V",
+        action="append",
+        default=[],
+        dest="overrides",
+        help="override one parameter, e.g. --set actuator.delay_s=0.01 (repeatable; sitl-iasmc params lists them)",
+    )
+    p.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
+
+
+def param_argv(args: argparse.Namespace) -> list[str]:
+    """The flags of add_param_args as given (without --seed), to hand on to a child process."""
+    argv = ["--scenario", args.scenario]
+    if args.config:
+        argv += ["--config", args.config]
+    for item in args.overrides:
+        argv += ["--set", item]
+    return argv
+
+
+def load(args: argparse.Namespace) -> Params:
+    """The Params of add_param_args' flags; what loading warns about goes to stderr, one line each."""
+    params = load_params(args.scenario, args.config, args.overrides, args.seed)
+    for line in load_warnings(params):
+        print(f"sitl-iasmc: warning: {line}", file=sys.stderr)
+    return params
+
+
+def load_warnings(params: Params) -> list[str]:  # noqa: ARG001 - none yet
+    """Warnings about a parameter set that loads (e.g. a torque limit beyond the rotors' authority)."""
+    return []
+
+
+def add_health_arg(p: argparse.ArgumentParser) -> None:
+    from sitl_iasmc.link.health import default_url
+
+    p.add_argument(
+        "--health",
+        default=default_url(),
+        metavar="URL|none",
+        help="answer heartbeat probes here (sitl-iasmc probe), e.g. udpin:127.0.0.1:14600 "
+        "(default: $SITL_IASMC_HEALTH, else none)",
+    )
+
+
+def add_signing_arg(p: argparse.ArgumentParser, help: str = "32-byte key file (mode 600): sign and require signatures"):
+    p.add_argument("--signing-key", metavar="FILE", help=help)
+
+
+def add_verbose_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+
+
+def setup_logging(verbose: bool) -> None:
+    import logging
+
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO, format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S"
+    )
+    logging.getLogger("pymavlink").setLevel(logging.WARNING)  # its per-stream signing chatter
+
+
+def signing_key(path: str | None) -> bytes | None:
+    from sitl_iasmc.link.signing import SigningKeyError, load_key
+
+    if path is None:
+        return None
+    try:
+        return load_key(path)
+    except SigningKeyError as exc:
+        raise LinkSetupError(str(exc)) from None
+
+
+def url(value: str | None, flag: str, optional: bool = False) -> str | None:
+    """A URL flag's value, checked by the link's own rules; an optional one is None for `none` or empty."""
+    from sitl_iasmc.link.endpoint import EndpointError, check_url
+
+    if optional and value in (None, "none", ""):
+        return None
+    try:
+        check_url(value)
+    except EndpointError as exc:
+        raise LinkSetupError(f"{flag} {exc}") from None
+    return value
+
+
+def nonneg(value: float | None, flag: str) -> None:
+    if value is not None and not value >= 0:
+        raise ParamError(f"{flag} must be >= 0 (got {value})")
+
+
+def console():
+    """rich output; 120 columns when not on a terminal (a log file, CI), not rich's 80."""
+    from rich.console import Console
+
+    return Console() if sys.stdout.isatty() else Console(width=120, soft_wrap=True)

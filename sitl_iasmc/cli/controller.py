@@ -1,0 +1,62 @@
+"""`sitl-iasmc controller`: the companion computer (EKF + PD + IASMC/SMC/PID) over MAVLink."""
+
+from __future__ import annotations
+
+import argparse
+
+from sitl_iasmc.cli import common
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "controller",
+        help="the companion controller: EKF + PD + IASMC over MAVLink",
+        description="The companion-computer process. Point --connect at our vehicle or at PX4 SITL.",
+    )
+    common.add_param_args(p)
+    p.add_argument(
+        "--connect", default="udpin:0.0.0.0:14540", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14540)"
+    )
+    p.add_argument(
+        "--gcs",
+        default="udpout:127.0.0.1:14550",
+        metavar="URL|none",
+        help="ground station (default: udpout:127.0.0.1:14550)",
+    )
+    p.add_argument(
+        "--controller", default="iasmc", choices=("iasmc", "smc", "pid"), help="inner rate loop (default: iasmc)"
+    )
+    p.add_argument(
+        "--output",
+        default="motors",
+        choices=("motors", "torques", "attitude-target"),
+        help="motors | torques: SET_ACTUATOR_CONTROL_TARGET (this vehicle; torques for PX4 <= 1.13); "
+        "attitude-target: SET_ATTITUDE_TARGET body rates + thrust, for PX4 >= 1.14 and ArduPilot",
+    )
+    p.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
+    common.add_signing_arg(p)
+    common.add_health_arg(p)
+    common.add_verbose_arg(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from sitl_iasmc.cli.outputs import out_dir
+    from sitl_iasmc.controller import ControllerOptions, ControllerProcess
+    from sitl_iasmc.link.endpoint import EndpointError
+
+    common.setup_logging(args.verbose)
+    params = common.load(args)
+    opts = ControllerOptions(
+        common.url(args.connect, "--connect"),
+        common.url(args.gcs, "--gcs", optional=True),
+        args.controller,
+        args.output,
+        out_dir(args.out) if args.out else None,
+        signing_key=common.signing_key(args.signing_key),
+        health_url=common.url(args.health, "--health", optional=True),
+    )
+    try:
+        return ControllerProcess(params, opts).run()
+    except EndpointError as exc:
+        raise common.LinkSetupError(str(exc)) from None

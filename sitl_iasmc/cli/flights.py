@@ -1,0 +1,106 @@
+"""What `sim` and `run` share: the flights of --controller x --seeds, their --out folder, the files
+written at the end (metrics.json, params.json, figures), the tables, and what an interruption kept."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sitl_iasmc.cli.outputs import OutputFolder, figures, run_info, write_json
+from sitl_iasmc.params import ParamError, Params
+
+
+def add_flight_args(p: argparse.ArgumentParser, all_flies: str) -> None:
+    p.add_argument(
+        "--controller",
+        default="iasmc",
+        choices=("iasmc", "smc", "pid", "all"),
+        help=f"inner rate loop; `all` flies {all_flies} on identical noise (default: iasmc)",
+    )
+    p.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed (default: 1)")
+
+
+def add_out_args(p: argparse.ArgumentParser, out_default: str) -> None:
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help=f"output folder (default: {out_default}); the previous run's outputs there are removed first",
+    )
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+
+def plan(args: argparse.Namespace, params: Params) -> list[tuple[str, int]]:
+    """(controller, seed) of each flight, seed by seed: `all` flies the three on each seed in turn."""
+    from sitl_iasmc.control.pipeline import CONTROLLERS
+
+    if args.seeds < 1:
+        raise ParamError(f"--seeds must be >= 1 (got {args.seeds})")
+    controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    first = params.scenario.seed
+    return [(c, s) for s in range(first, first + args.seeds) for c in controllers]
+
+
+class Flights:
+    """The flights of one sim or run: their folder, their metrics and records, and what is written."""
+
+    def __init__(self, args: argparse.Namespace, params: Params, kind: str):
+        self.args, self.params = args, params
+        self.jobs = plan(args, params)
+        self.folder = OutputFolder(args.out or Path("out") / f"{kind}-{params.scenario.name}")
+        self.out = self.folder.path
+        self.runs: list[dict] = []
+        self.records: dict = {}  # the first record of each controller, for the figures
+        self.summary_written = False
+        self.figures: list[Path] = []
+
+    def add(self, run: dict, record) -> None:
+        self.runs.append(run)
+        self.records.setdefault(record.controller, record)
+
+    def finish(self) -> None:
+        """metrics.json, params.json and (unless --no-figures) the figures."""
+        from sitl_iasmc import metrics
+
+        self.folder.claim("metrics.json", "params.json")
+        write_json(self.out / "metrics.json", metrics.document(self.runs))
+        write_json(self.out / "params.json", run_info(self.params, getattr(self.args, "argv", [])))
+        self.summary_written = True
+        if not self.args.no_figures:
+            before = _pngs(self.out)
+            try:
+                self.figures = figures(list(self.records.values()), self.out)
+            finally:  # interrupted too: whatever PNG appeared or changed is ours
+                self.folder.claim(*sorted(name for name, stamp in _pngs(self.out).items() if before.get(name) != stamp))
+
+    def print_tables(self, console, no_claims_because: str = "") -> None:
+        """The results table and, for the paper's full 12 s run with an IASMC, its claims."""
+        from sitl_iasmc import claims
+        from sitl_iasmc.tables import claims_table, results_table
+
+        p = self.params
+        console.print(results_table(self.runs, p.scenario.name))
+        if p.scenario.name != "paper-attitude":
+            return
+        if p.scenario.duration_s < 12.0:
+            console.print("claims: the paper's claims are checked on its full 12 s run only")
+        elif no_claims_because:
+            console.print(f"claims: not checked: {no_claims_because}")
+        elif rows := claims.check(self.runs, p):
+            console.print(claims_table(rows))
+
+    def print_where(self, console) -> None:
+        figs = f"   figures: {len(self.figures)} PNGs in {self.out}" if self.figures else ""
+        console.print(f"metrics: {self.out / 'metrics.json'}" + figs)
+
+    def interrupted(self, done: int, kept: str) -> str:
+        """For Interrupted's message: how far the flights got (`done` flown) and what `--out` keeps
+        (`kept`: the flights' own files, '' if none)."""
+        total = len(self.jobs)
+        if self.summary_written:
+            figs = ", some figures" if not self.args.no_figures else ""
+            return f"after all {total} flights; kept in {self.out}: metrics.json, params.json, {kept}{figs}"
+        return f"after {done} of {total} flights; kept in {self.out}: {kept or 'nothing'}; no metrics.json"
+
+
+def _pngs(folder: Path) -> dict[str, int]:
+    return {p.name: p.stat().st_mtime_ns for p in folder.glob("*.png")}

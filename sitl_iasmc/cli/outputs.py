@@ -1,0 +1,171 @@
+"""Output folders and files: checked before any work, and a reused `--out` cleaned of our own files.
+
+`sim` and `run` list every file and folder they write in `--out` in OUTPUT_LIST before writing it.
+The next `sim` or `run` into that folder removes what the list names (figures, records/, flights/,
+metrics.json, params.json), says so in one line, and leaves every other file alone: a folder holds one
+run's results, never a mix of two, and nothing sitl-iasmc did not write is deleted.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import platform
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from sitl_iasmc import __version__
+from sitl_iasmc.cli.common import OutputDirError
+from sitl_iasmc.params import Params
+
+OUTPUT_LIST = ".sitl-iasmc-outputs"  # one path a line, relative to the folder; a folder ends in /
+
+
+def out_dir(path: str | Path, flag: str = "--out") -> Path:
+    """The output folder, made if needed; a clear error (not a traceback) if that cannot be."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputDirError(f"{flag} {p}: cannot write there ({exc.strerror})") from None
+    return p
+
+
+def out_file(path: str | Path, flag: str) -> Path:
+    """An output file whose folder is made if needed, checked before any work starts."""
+    p = Path(path)
+    if p.is_dir():
+        raise OutputDirError(f"{flag} {p}: is a folder; give a file name")
+    out_dir(p.parent, flag)
+    return p
+
+
+class OutputFolder:
+    """A run's `--out`: made, emptied of the previous run's outputs, and told of each new one."""
+
+    def __init__(self, path: str | Path, flag: str = "--out"):
+        self.path = out_dir(path, flag)
+        listed = (self.path / OUTPUT_LIST).is_file()
+        removed = remove_previous(self.path)
+        if removed:
+            print(
+                f"sitl-iasmc: {flag} {self.path}: removed the previous run's {removed} "
+                "(files sitl-iasmc did not write there are left alone)",
+                file=sys.stderr,
+            )
+        elif not listed and (self.path / "metrics.json").exists():
+            print(
+                f"sitl-iasmc: {flag} {self.path}: holds results without the list of files a run wrote there "
+                "(an older sitl-iasmc, or not ours): files of the same names are replaced, the rest left alone",
+                file=sys.stderr,
+            )
+
+    def claim(self, *names: str) -> None:
+        """Add names (relative to the folder; a folder as 'name/') to the list the next run removes.
+
+        Called before writing them, so an interrupted run's files are listed too."""
+        with open(self.path / OUTPUT_LIST, "a") as fh:
+            fh.writelines(f"{name}\n" for name in names)
+
+
+def remove_previous(folder: Path) -> str:
+    """Remove what the folder's output list names; '' if nothing, else what went, e.g.
+    'metrics.json, params.json, 32 PNGs, 3 entries in flights/'."""
+    listing = folder / OUTPUT_LIST
+    if not listing.is_file():
+        return ""
+    root = folder.resolve()
+    named, pngs, nested = [], 0, {}
+    parents = set()
+    for line in dict.fromkeys(listing.read_text().splitlines()):  # in order, once each
+        rel = Path(line.rstrip("/"))
+        target = (folder / rel).resolve()
+        if not line.strip() or rel.is_absolute() or ".." in rel.parts or not target.is_relative_to(root):
+            continue  # not one of ours: we only ever list paths inside the folder
+        if line.endswith("/") and target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        elif not line.endswith("/") and (target.is_file() or target.is_symlink()):
+            target.unlink()
+        else:
+            continue  # already gone
+        if len(rel.parts) > 1:
+            nested[rel.parts[0]] = nested.get(rel.parts[0], 0) + 1
+            parents.update(folder / Path(*rel.parts[:i]) for i in range(1, len(rel.parts)))
+        elif rel.suffix == ".png":
+            pngs += 1
+        else:
+            named.append(rel.name)
+    for p in sorted(parents, key=lambda p: len(p.parts), reverse=True):
+        try:
+            p.rmdir()  # only if empty: a file someone put there stays, and so does its folder
+        except OSError:
+            pass
+    listing.unlink()
+    parts = named + ([f"{pngs} PNG{'s' if pngs != 1 else ''}"] if pngs else [])
+    parts += [f"{n} {'entry' if n == 1 else 'entries'} in {name}/" for name, n in nested.items()]
+    return ", ".join(parts)
+
+
+@functools.cache
+def git_commit() -> tuple[str | None, bool | None]:
+    """(commit, has uncommitted changes) of the checkout this package runs from; (None, None) if it
+    is not one (an installed wheel) or git is missing."""
+    package = Path(__file__).resolve().parents[1]
+
+    def git(*argv: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(package), *argv],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            stdin=subprocess.DEVNULL,
+            check=True,
+        ).stdout.strip()
+
+    try:
+        top = Path(git("rev-parse", "--show-toplevel"))
+        if (top / package.name).resolve() != package:
+            return None, None  # inside some other repository (a venv in a project, say)
+        return git("rev-parse", "HEAD"), bool(git("status", "--porcelain", "--untracked-files=no"))
+    except (OSError, subprocess.SubprocessError):
+        return None, None
+
+
+def run_info(params: Params, argv: list[str]) -> dict[str, Any]:
+    """params.json: the resolved parameters and what made them (command line, version, git commit)."""
+    commit, dirty = git_commit()
+    return {
+        "tool": "sitl-iasmc",
+        "version": __version__,
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "python": platform.python_version(),
+        "command": shlex.join(["sitl-iasmc", *argv]),
+        "params": params.to_dict(),
+    }
+
+
+def write_json(path: Path, doc: Any) -> None:
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def figures(records: list, out: Path) -> list[Path]:
+    """The flight figures of each record (tagged by controller if several), the EKF figures of the
+    IASMC's (else the first), and the comparisons if several."""
+    from groundstation import figures
+
+    paths = []
+    for rec in records:
+        paths += figures.flight_figures(rec, out, rec.controller if len(records) > 1 else "")
+    ekf_rec = next((r for r in records if r.controller == "iasmc"), records[0])
+    paths += figures.ekf_figures(ekf_rec, out)
+    if len(records) > 1:
+        paths += figures.comparison_figures(records, out)
+    return paths

@@ -1,0 +1,83 @@
+"""`--out` of sim (run's is in tests/integration/test_cli_run.py): params.json, and a reused folder
+cleaned of our own files only. Through the real command line, main() in-process."""
+
+import json
+import re
+
+from sitl_iasmc import __version__
+from sitl_iasmc.cli import main
+from sitl_iasmc.cli.outputs import OUTPUT_LIST, remove_previous
+from sitl_iasmc.params import load_params
+
+SHORT = ["--set", "scenario.duration_s=0.5"]
+
+
+def cli(capsys, *args):
+    status = main(list(args))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_params_json_holds_the_resolved_parameters_the_command_line_and_the_version(capsys, tmp_path):
+    argv = ["sim", "--scenario", "paper-ekf", *SHORT, "--seed", "3", "--no-figures", "--out", str(tmp_path)]
+    status, _, err = cli(capsys, *argv)
+    assert status == 0, err
+    info = json.loads((tmp_path / "params.json").read_text())
+    assert info["tool"] == "sitl-iasmc" and info["version"] == __version__
+    assert info["command"] == "sitl-iasmc " + " ".join(argv)
+    assert info["git_commit"] is None or re.fullmatch(r"[0-9a-f]{40}", info["git_commit"])
+    assert (info["git_dirty"] is None) == (info["git_commit"] is None)
+    resolved = load_params("paper-ekf", overrides=["scenario.duration_s=0.5"], seed=3).to_dict()
+    assert info["params"] == json.loads(json.dumps(resolved))
+
+
+def test_a_reused_out_loses_the_previous_runs_files_and_keeps_everyone_elses(capsys, tmp_path):
+    status, _, err = cli(capsys, "sim", "--controller", "smc", *SHORT, "--out", str(tmp_path))
+    assert status == 0 and "removed" not in err
+    first = {p.name for p in tmp_path.glob("*.png")}
+    assert "fig2_angles.png" in first and (tmp_path / "records" / "smc_seed1.npz").exists()
+    (tmp_path / "notes.txt").write_text("mine")
+    (tmp_path / "my_plot.png").write_bytes(b"mine")
+    (tmp_path / "records" / "mine.npz").write_bytes(b"mine")
+
+    status, _, err = cli(capsys, "sim", "--controller", "pid", *SHORT, "--no-figures", "--out", str(tmp_path))
+    assert status == 0, err
+    assert f"--out {tmp_path}: removed the previous run's metrics.json, params.json, {len(first)} PNGs, " in err
+    assert "1 entry in records/" in err and "left alone" in err
+    assert {p.name for p in tmp_path.glob("*.png")} == {"my_plot.png"}
+    assert sorted(p.name for p in (tmp_path / "records").iterdir()) == ["mine.npz", "pid_seed1.npz"]
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+    assert [r["controller"] for r in json.loads((tmp_path / "metrics.json").read_text())["runs"]] == ["pid"]
+    assert "--controller pid" in json.loads((tmp_path / "params.json").read_text())["command"]
+
+    # a third run, into a folder whose records/ then holds only what we wrote: records/ goes with it
+    (tmp_path / "records" / "mine.npz").unlink()
+    status, _, err = cli(capsys, "sim", *SHORT, "--no-figures", "--out", str(tmp_path))
+    assert status == 0 and "removed the previous run's metrics.json, params.json, 1 entry in records/" in err
+    assert sorted(p.name for p in (tmp_path / "records").iterdir()) == ["iasmc_seed1.npz"]
+
+
+def test_a_refused_command_line_removes_nothing(capsys, tmp_path):
+    assert cli(capsys, "sim", *SHORT, "--no-figures", "--out", str(tmp_path))[0] == 0
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    for bad in (["--set", "airframe.mass_kg=-1"], ["--seeds", "0"], ["--scenario", "nope"]):
+        status, _, err = cli(capsys, "sim", *bad, "--out", str(tmp_path))
+        assert status == 2 and "removed" not in err, (bad, err)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
+def test_the_output_list_never_reaches_outside_its_folder(tmp_path):
+    folder, outside = tmp_path / "out", tmp_path / "precious.txt"
+    folder.mkdir()
+    outside.write_text("keep")
+    (folder / "ours.png").write_bytes(b"")
+    (folder / OUTPUT_LIST).write_text(f"../precious.txt\n{outside}\n../\nours.png\nmissing.json\n")
+    assert remove_previous(folder) == "1 PNG"
+    assert outside.read_text() == "keep" and not (folder / "ours.png").exists()
+    assert not (folder / OUTPUT_LIST).exists()
+
+
+def test_a_folder_with_results_but_no_list_is_said_to_be_written_over(capsys, tmp_path):
+    (tmp_path / "metrics.json").write_text("{}")  # e.g. from before the output list existed
+    status, _, err = cli(capsys, "sim", *SHORT, "--no-figures", "--out", str(tmp_path))
+    assert status == 0 and "holds results without the list of files" in err
