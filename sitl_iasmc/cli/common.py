@@ -12,6 +12,15 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 
 
+# The ports PX4 SITL and QGroundControl use: the vehicle sends offboard traffic to 14540 and ground-
+# station traffic to 14550; the controller and the ground station listen there.
+OFFBOARD_PORT, GCS_PORT = 14540, 14550
+VEHICLE_OFFBOARD_URL = f"udpout:127.0.0.1:{OFFBOARD_PORT}"
+CONTROLLER_CONNECT_URL = f"udpin:0.0.0.0:{OFFBOARD_PORT}"
+GCS_SEND_URL = f"udpout:127.0.0.1:{GCS_PORT}"
+GCS_LISTEN_URL = f"udpin:0.0.0.0:{GCS_PORT}"
+
+
 class LinkSetupError(RuntimeError):
     """A URL, port or key that cannot be used (raised with a message naming it)."""
 

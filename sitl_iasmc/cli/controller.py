@@ -15,13 +15,16 @@ def register(sub) -> None:
     )
     common.add_param_args(p)
     p.add_argument(
-        "--connect", default="udpin:0.0.0.0:14540", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14540)"
+        "--connect",
+        default=common.CONTROLLER_CONNECT_URL,
+        metavar="URL",
+        help=f"pymavlink URL (default: {common.CONTROLLER_CONNECT_URL})",
     )
     p.add_argument(
         "--gcs",
-        default="udpout:127.0.0.1:14550",
+        default=common.GCS_SEND_URL,
         metavar="URL|none",
-        help="ground station (default: udpout:127.0.0.1:14550)",
+        help=f"ground station (default: {common.GCS_SEND_URL})",
     )
     p.add_argument(
         "--controller", default="iasmc", choices=("iasmc", "smc", "pid"), help="inner rate loop (default: iasmc)"

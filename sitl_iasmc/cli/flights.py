@@ -24,7 +24,7 @@ def add_out_args(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument(
         "--out",
         metavar="DIR",
-        help=f"output folder (default: {out_default}); the previous run's outputs there are removed first",
+        help=f"output folder (default: {out_default}); files an earlier sim or run wrote there are removed first",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 

@@ -16,9 +16,9 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--listen",
-        default="udpin:0.0.0.0:14550",
+        default=common.GCS_LISTEN_URL,
         metavar="URL",
-        help="pymavlink URL (default: udpin:0.0.0.0:14550, QGC's port)",
+        help=f"pymavlink URL (default: {common.GCS_LISTEN_URL}, QGC's port)",
     )
     p.add_argument("--tlog", metavar="FILE", help="record everything received to this .tlog")
     p.add_argument("--headless", action="store_true", help="log lines instead of the dashboard (CI, Docker)")

@@ -17,7 +17,10 @@ def register(sub) -> None:
         "(The parameter files' keys and ranges: sitl-iasmc params.)",
     )
     p.add_argument(
-        "--connect", default="udpin:0.0.0.0:14550", metavar="URL", help="pymavlink URL (default: udpin:0.0.0.0:14550)"
+        "--connect",
+        default=common.GCS_LISTEN_URL,
+        metavar="URL",
+        help=f"pymavlink URL (default: {common.GCS_LISTEN_URL})",
     )
     p.add_argument("--target", metavar="SYS:COMP", help="talk to this component only (e.g. 1:191)")
     p.add_argument("--signing-key", metavar="FILE")

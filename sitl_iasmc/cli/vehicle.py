@@ -16,15 +16,15 @@ def register(sub) -> None:
     common.add_param_args(p)
     p.add_argument(
         "--offboard",
-        default="udpout:127.0.0.1:14540",
+        default=common.VEHICLE_OFFBOARD_URL,
         metavar="URL",
-        help="where the companion controller listens (default: udpout:127.0.0.1:14540, as PX4 SITL)",
+        help=f"where the companion controller listens (default: {common.VEHICLE_OFFBOARD_URL}, as PX4 SITL)",
     )
     p.add_argument(
         "--gcs",
-        default="udpout:127.0.0.1:14550",
+        default=common.GCS_SEND_URL,
         metavar="URL|none",
-        help="ground station (default: udpout:127.0.0.1:14550)",
+        help=f"ground station (default: {common.GCS_SEND_URL})",
     )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(

@@ -118,6 +118,11 @@ def test_output_paths_and_urls_are_checked_before_any_work_with_one_line(tmp_pat
         (("probe", "--timeout", "-1"), "--timeout", "must be > 0"),
         (("run", "--faults", ""), "--faults", "an empty spec"),
         (("vehicle", "--health", "udpout:127.0.0.1:5"), "--health", "udpin:HOST:PORT"),
+        # URLs go through the link's own check (check_url), named by their flag
+        (("vehicle", "--offboard", "udpout:127.0.0.1:0"), "--offboard", "'udpout:127.0.0.1:0'"),
+        (("controller", "--gcs", "udpout:127.0.0.1:x"), "--gcs", "'udpout:127.0.0.1:x'"),
+        (("gcs", "--listen", "nonsense"), "--listen", "'nonsense'"),
+        (("param", "--connect", "nonsense", "list"), "--connect", "'nonsense'"),
     ]
     for args, flag, words in cases:
         proc = run(*args, timeout=60)
