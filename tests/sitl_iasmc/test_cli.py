@@ -95,6 +95,12 @@ def test_bench_json_has_the_promised_keys(what):
     assert result["steps"] == 2400 and result["wall_s"] > 0
 
 
+def test_bench_refuses_a_repeat_below_one_with_its_own_usage():
+    proc = run("bench", "sim", "--repeat", "0", timeout=60)
+    assert proc.returncode == 2 and proc.stderr.startswith("usage: sitl-iasmc bench ")
+    assert "argument --repeat: must be >= 1 (got 0)" in proc.stderr
+
+
 def test_output_paths_and_urls_are_checked_before_any_work_with_one_line(tmp_path):
     a_file = tmp_path / "a_file"
     a_file.write_text("")

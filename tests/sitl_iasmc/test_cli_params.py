@@ -89,3 +89,12 @@ def test_a_bad_set_is_refused_as_everywhere(capsys):
 )
 def test_units_come_from_the_name_s_suffix(key, expected):
     assert unit(key) == expected
+
+
+def test_what_loading_warns_about_is_printed_once_a_line_on_stderr(capsys, monkeypatch):
+    from sitl_iasmc.cli import common
+
+    monkeypatch.setattr(common, "load_warnings", lambda params: [f"{params.scenario.name} one", "two"])
+    status, out, err = params_cmd(capsys, "scenario.name")
+    assert status == 0 and "paper-attitude" in out
+    assert err == "sitl-iasmc: warning: paper-attitude one\nsitl-iasmc: warning: two\n"
