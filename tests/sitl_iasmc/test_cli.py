@@ -174,15 +174,15 @@ def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
         text=True,
     )
     try:
-        deadline = time.monotonic() + 120
-        while not list(tmp_path.glob("records/*.npz")) and time.monotonic() < deadline and proc.poll() is None:
+        deadline = time.monotonic() + 120  # two files: the first is then complete (the second may be half)
+        while len(list(tmp_path.glob("records/*.npz"))) < 2 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    kept = len(list(tmp_path.glob("records/*.npz")))
+    kept = len(list(tmp_path.glob("records/*.npz")))  # a record being written when stopped is removed
     assert proc.returncode == 130 and 1 <= kept < 50, err
     assert err.strip() == (
         f"sitl-iasmc sim: interrupted; after {kept} of 50 flights; kept in {tmp_path}: "
