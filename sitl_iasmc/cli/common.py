@@ -65,9 +65,10 @@ def load(args: argparse.Namespace) -> Params:
     return params
 
 
-def load_warnings(params: Params) -> list[str]:  # noqa: ARG001 - none yet
-    """Warnings about a parameter set that loads (e.g. a torque limit beyond the rotors' authority)."""
-    return []
+def load_warnings(params: Params) -> list[str]:
+    """What loading had to say about a parameter set that loads: deprecated keys, torque limits beyond
+    the rotors' authority at hover (params.Params.notes)."""
+    return list(params.notes)
 
 
 def add_health_arg(p: argparse.ArgumentParser) -> None:

@@ -184,10 +184,12 @@ def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
             proc.kill()
     kept = len(list(tmp_path.glob("records/*.npz")))  # a record being written when stopped is removed
     assert proc.returncode == 130 and 1 <= kept < 50, err
-    assert err.strip() == (
+    said = [line for line in err.splitlines() if not line.startswith("sitl-iasmc: warning: ")]  # (the yaw limit)
+    assert said == [
         f"sitl-iasmc sim: interrupted; after {kept} of 50 flights; kept in {tmp_path}: "
         f"{kept} flight record{'s' if kept > 1 else ''} in records/; no metrics.json"
-    )
+    ]
+    assert "sitl-iasmc: warning: actuator.torque_limit_nm yaw 0.4 N m exceeds what the rotors give" in err
     assert not (tmp_path / "metrics.json").exists()
     # what it kept is listed: the next sim into the folder removes it
     proc = run("sim", "--set", "scenario.duration_s=0.5", "--no-figures", "--out", str(tmp_path))

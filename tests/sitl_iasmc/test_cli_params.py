@@ -9,11 +9,14 @@ from sitl_iasmc.cli import main
 from sitl_iasmc.cli.params import unit
 from sitl_iasmc.params import SECTIONS, load_params
 
+YAW_LIMIT = "exceeds what the rotors give at hover"  # the paper's own yaw limit: warned at every load
+
 
 def params_cmd(capsys, *args):
+    """(status, stdout, stderr without the paper scenario's yaw-authority warning)."""
     status = main(["params", *args])
     out, err = capsys.readouterr()
-    return status, out, err
+    return status, out, "".join(line for line in err.splitlines(keepends=True) if YAW_LIMIT not in line)
 
 
 def test_every_key_of_every_section_is_listed_once_with_its_value(capsys):
