@@ -1,8 +1,8 @@
 """`sitl-iasmc report FLIGHT.tlog --out DIR`: the flight record, metrics and figures from a tlog alone.
 
-Reads any .tlog (ours or MAVProxy's) with pymavlink, joins the vehicle's and the controller's
-DEBUG_FLOAT_ARRAY rows (link/telemetry.py) on their sample time, and computes the same metrics and
-figures as a live run. Values crossed the wire as float32, so they match the live run's metrics within
+Reads any .tlog (ours or MAVProxy's; link/tlog.py), turns the vehicle's and the controller's
+DEBUG_FLOAT_ARRAYs into record rows by their layouts (layout.py), joins them on their sample time, and
+computes the same metrics and figures as a live run. Values crossed the wire as float32, so they match the live run's metrics within
 float32 rounding.
 """
 
@@ -13,10 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sitl_iasmc import metrics
-from sitl_iasmc.link import telemetry
-from sitl_iasmc.link.mavlink import mavutil
-from sitl_iasmc.record import CONTROLLER_COLUMNS, VEHICLE_COLUMNS, FlightRecord, columns
+from sitl_iasmc import layout, metrics
+from sitl_iasmc.link import telemetry, tlog
+from sitl_iasmc.record import FlightRecord, columns
 
 
 class ReportError(ValueError):
@@ -37,22 +36,21 @@ def record_from_tlog(path: str | Path) -> FlightRecord:
     path = Path(path)
     if not path.is_file():
         raise ReportError(f"{path}: no such file")
-    log = mavutil.mavlink_connection(str(path), dialect="common", robust_parsing=True)
     # one dict per flight and side: a tlog appended to by several flights (the ground station opens it
     # for appending) holds several; each side's sample time going back starts its next flight
     vehicle: list[dict[int, tuple]] = [{}]
     controller: list[dict[int, tuple]] = [{}]
+    sides = {
+        (lay.name, lay.array_id): (lay, rows)
+        for lay, rows in ((layout.VEHICLE, vehicle), (layout.CONTROLLER, controller))
+    }
     meta: dict[str, str] = {}
-    while True:
-        m = log.recv_match(type=["DEBUG_FLOAT_ARRAY", "STATUSTEXT"])
-        if m is None:
-            break
-        if m.get_type() == "STATUSTEXT":
-            meta.update(telemetry.parse_scenario_text(m.text))
-        elif m.name == telemetry.VEHICLE_NAME and m.array_id == telemetry.VEHICLE_ID:
-            _add(vehicle, m.time_usec, telemetry.vehicle_row(m))
-        elif m.name == telemetry.CONTROLLER_NAME and m.array_id == telemetry.CONTROLLER_ID:
-            _add(controller, m.time_usec, telemetry.controller_row(m))
+    for item in tlog.read(path):
+        if isinstance(item, tlog.Text):
+            meta.update(telemetry.parse_scenario_text(item.text))
+        elif (side := sides.get((item.name, item.array_id))) is not None:
+            lay, rows = side
+            _add(rows, item.time_usec, lay.row_from_telemetry(item.time_usec, item.data))
     flights = max(len(vehicle), len(controller))
     vehicle, controller = vehicle[-1], controller[-1]  # the last flight (its scenario text came last, too)
     common = sorted(set(vehicle) & set(controller))
@@ -63,8 +61,8 @@ def record_from_tlog(path: str | Path) -> FlightRecord:
     if flights > 1:
         print(f"report: {path} holds {flights} flights; this is the last one")
     return FlightRecord.from_parts(
-        columns([vehicle[k] for k in common], VEHICLE_COLUMNS),
-        columns([controller[k] for k in common], CONTROLLER_COLUMNS),
+        columns([vehicle[k] for k in common], layout.VEHICLE.record_columns),
+        columns([controller[k] for k in common], layout.CONTROLLER.record_columns),
         scenario=meta.get("scenario", "unknown"),
         controller=meta.get("controller", "unknown"),
         seed=int(meta.get("seed", -1)),
@@ -74,8 +72,9 @@ def record_from_tlog(path: str | Path) -> FlightRecord:
     )
 
 
-def report(tlog: str | Path, out: Path, figures: bool = True) -> dict:
-    rec = record_from_tlog(tlog)
+def report(path: str | Path, out: Path, figures: bool = True) -> dict:
+    """metrics.json (and the figures) in `out` from the tlog at `path`."""
+    rec = record_from_tlog(path)
     run = metrics.run_metrics(rec)
     doc = metrics.document([run])
     out.mkdir(parents=True, exist_ok=True)

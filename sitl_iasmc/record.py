@@ -13,53 +13,25 @@ from typing import Any
 
 import numpy as np
 
-# What each side knows, name -> columns. The vehicle knows the truth and what its rotors applied; the
-# controller knows its estimates, setpoints and internals. A row of each is written per control step.
-VEHICLE_COLUMNS: dict[str, int] = {
-    "t_s": 1,
-    "eta_true": 3,  # true Euler angles (rad)
-    "bias_true": 3,  # gyro bias + drift in the sample
-    "rate_true": 3,  # true body rates (rad/s)
-    "torque_applied": 3,  # N m, from the clipped rotor speeds (without the disturbance)
-    "thrust_applied": 1,
-}
-CONTROLLER_COLUMNS: dict[str, int] = {
-    "t_s": 1,
-    "eta_d": 3,  # desired Euler angles (rad)
-    "eta_fb": 3,  # the attitude the controller fed back (EKF or truth)
-    "eta_ekf": 3,
-    "eta_gyro": 3,
-    "bias_ekf": 3,
-    "rate_d": 3,  # body-rate setpoint w_d (rad/s)
-    "rate_meas": 3,  # raw gyro as received
-    "torque_cmd": 3,  # N m, after the controller's limits
-    "sliding": 3,
-    "gain": 3,
-    "saturated": 3,
-}
+from sitl_iasmc import layout
+
+# What each side knows, name -> width, from the one table per side (layout.py). The vehicle knows the
+# truth and what its rotors applied; the controller knows its estimates, setpoints and internals. A row
+# of each is written per control step: `layout.VEHICLE.record_row(truth, bias_true, wrench)` and
+# `layout.CONTROLLER.record_row(status)`.
+VEHICLE_COLUMNS: dict[str, int] = layout.VEHICLE.record_columns
+CONTROLLER_COLUMNS: dict[str, int] = layout.CONTROLLER.record_columns
 
 
 def vehicle_row(truth, bias_true, applied_wrench) -> tuple[float, ...]:
-    w = applied_wrench
-    return (truth.time_usec * 1e-6, *truth.euler_rad, *bias_true, *truth.rates_rad_s, w[1], w[2], w[3], w[0])
+    """Deprecated name of `layout.VEHICLE.record_row` (same arguments)."""
+    return layout.VEHICLE.record_row(truth, bias_true, applied_wrench)
 
 
-def controller_row(imu, st) -> tuple[float, ...]:
-    rs = st.rate
-    return (
-        imu.time_usec * 1e-6,
-        *st.setpoint.eta,
-        *st.euler_est,
-        *st.euler_ekf,
-        *st.euler_gyro_only,
-        *st.bias_ekf,
-        *st.rate_sp,
-        *imu.gyro_rad_s,
-        *rs.torque_cmd_nm,
-        *rs.sliding,
-        *rs.gain,
-        *rs.saturated,
-    )
+def controller_row(imu, st) -> tuple[float, ...]:  # noqa: ARG001 - the old signature, until callers move
+    """Deprecated: `layout.CONTROLLER.record_row(status)`. The status carries the sample's time and
+    gyro, so `imu` is not needed."""
+    return layout.CONTROLLER.record_row(st)
 
 
 class RowStore:
@@ -79,22 +51,19 @@ class RowStore:
     def __len__(self) -> int:
         return len(self._data) // self.width
 
-    def last(self) -> tuple[float, ...]:
-        return tuple(self._data[-self.width :])
-
     def table(self) -> np.ndarray:
         return np.frombuffer(self._data, dtype=float).reshape(len(self), self.width).copy()
 
 
-def columns(rows, layout: dict[str, int]) -> dict[str, np.ndarray]:
+def columns(rows, widths: dict[str, int]) -> dict[str, np.ndarray]:
     """Named columns from a list of rows or a RowStore."""
     table = (
         rows.table()
         if isinstance(rows, RowStore)
-        else np.asarray(rows, dtype=float).reshape(len(rows), sum(layout.values()))
+        else np.asarray(rows, dtype=float).reshape(len(rows), sum(widths.values()))
     )
     data, i = {}, 0
-    for name, width in layout.items():
+    for name, width in widths.items():
         col = table[:, i : i + width]
         data[name] = col[:, 0] if width == 1 else col
         i += width

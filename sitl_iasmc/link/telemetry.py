@@ -1,6 +1,7 @@
-"""Telemetry to the ground station: the DEBUG_FLOAT_ARRAY layouts both processes send every control
-step, so that a .tlog alone rebuilds the flight record (`sitl-iasmc report`), and the scenario line.
+"""Telemetry to the ground station: the DEBUG_FLOAT_ARRAY both processes send every control step, so
+that a .tlog alone rebuilds the flight record (`sitl-iasmc report`), and the scenario line.
 
+The layouts are the tables in sitl_iasmc/layout.py (one per side; record and wire come from them):
 Controller: name "IASMC", array_id 1, data =
     [0:3] sliding surface s (rad/s)   [3:6] gains k          [6:9] torque command (N m)
     [9:12] rate setpoint w_d (rad/s)  [12:15] EKF attitude   [15:18] EKF gyro bias (rad/s)
@@ -11,71 +12,33 @@ Vehicle: name "VEHICLE", array_id 2, data =
     [0:3] applied torque (N m) over the step   [3] applied thrust (N)   [4:7] gyro bias + drift (rad/s)
     [7:10] true attitude (rad)                  [10:13] true body rates (rad/s)
 time_usec is the control step's sample time in both. Angles are ZYX Euler (roll, pitch, yaw).
+(tests/sitl_iasmc/test_layout.py holds this text and the tables equal.)
 """
 
 from __future__ import annotations
 
 import re
 
+from sitl_iasmc import layout
 from sitl_iasmc.link.mavlink import MAV
 
-CONTROLLER_NAME, CONTROLLER_ID = "IASMC", 1
-VEHICLE_NAME, VEHICLE_ID = "VEHICLE", 2
 SCENARIO_PREFIX = "sitl-iasmc "
 
 
-def _pad(values: list[float]) -> list[float]:
-    return values + [0.0] * (58 - len(values))
+def message(side: layout.Layout, *sources):
+    """The DEBUG_FLOAT_ARRAY of one side's layout, from the sources it reads."""
+    time_usec, data = side.telemetry(*sources)
+    return MAV.MAVLink_debug_float_array_message(time_usec, side.name.encode(), side.array_id, data)
 
 
 def controller_msg(st, turnaround_us: float):
-    r = st.rate
-    data = [
-        *r.sliding,
-        *r.gain,
-        *r.torque_cmd_nm,
-        *st.rate_sp,
-        *st.euler_ekf,
-        *st.bias_ekf,
-        turnaround_us,
-        *st.setpoint.eta,
-        *st.euler_est,
-        *st.euler_gyro_only,
-        *st.gyro_raw,
-        *(float(x) for x in r.saturated),
-    ]
-    return MAV.MAVLink_debug_float_array_message(st.time_usec, CONTROLLER_NAME.encode(), CONTROLLER_ID, _pad(data))
+    """`message(layout.CONTROLLER, status, turnaround_us)`."""
+    return message(layout.CONTROLLER, st, turnaround_us)
 
 
 def vehicle_msg(truth, bias_true, applied_wrench):
-    w = applied_wrench
-    data = [w[1], w[2], w[3], w[0], *bias_true, *truth.euler_rad, *truth.rates_rad_s]
-    return MAV.MAVLink_debug_float_array_message(truth.time_usec, VEHICLE_NAME.encode(), VEHICLE_ID, _pad(data))
-
-
-def controller_row(msg) -> tuple[float, ...]:
-    """The record.CONTROLLER_COLUMNS row a controller message carries."""
-    d = msg.data
-    return (
-        msg.time_usec * 1e-6,
-        *d[19:22],
-        *d[22:25],
-        *d[12:15],
-        *d[25:28],
-        *d[15:18],
-        *d[9:12],
-        *d[28:31],
-        *d[6:9],
-        *d[0:3],
-        *d[3:6],
-        *d[31:34],
-    )
-
-
-def vehicle_row(msg) -> tuple[float, ...]:
-    """The record.VEHICLE_COLUMNS row a vehicle message carries."""
-    d = msg.data
-    return (msg.time_usec * 1e-6, *d[7:10], *d[4:7], *d[10:13], d[0], d[1], d[2], d[3])
+    """`message(layout.VEHICLE, truth, bias_true, wrench)`."""
+    return message(layout.VEHICLE, truth, bias_true, applied_wrench)
 
 
 def scenario_text(**fields) -> str:
