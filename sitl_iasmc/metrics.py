@@ -170,6 +170,17 @@ def value(run: dict[str, Any], group: str, key: str) -> Any:
     return math.nan if v is None else v
 
 
+def stack(runs: list[dict[str, Any]], group: str, key: str, width: int = 3) -> np.ndarray:
+    """run[group][key] of every run as one (runs, width) array, or (runs,) for a scalar metric
+    (width 1); NaN where null. What claims and tables reduce over seeds, however many."""
+    rows = [np.asarray(value(r, group, key), dtype=float) for r in runs]
+    if width == 1:
+        return np.array([float(x) for x in rows], dtype=float)
+    return np.array([np.full(width, math.nan) if x.ndim == 0 else x for x in rows], dtype=float).reshape(
+        len(runs), width
+    )
+
+
 def document(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return {"schema": SCHEMA, "runs": runs}
 

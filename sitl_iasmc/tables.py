@@ -9,7 +9,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from sitl_iasmc.claims import Claim
-from sitl_iasmc.metrics import value
+from sitl_iasmc.metrics import stack, value
 
 VERDICT_STYLE = {"reproduced": "green", "contradicted": "red", "n/a": "dim"}
 
@@ -38,7 +38,8 @@ ROWS = (  # (label, group, key, digits)
 
 
 def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
-    """One column per controller, one row per metric; 3-lists read [roll pitch yaw] or [p q r]."""
+    """One column per controller, one row per metric (the mean over that controller's seeds);
+    3-lists read [roll pitch yaw] or [p q r]."""
     controllers = list(dict.fromkeys(r["controller"] for r in runs))
     groups = {c: [r for r in runs if r["controller"] == c] for c in controllers}
     n = len(groups[controllers[0]])
@@ -48,20 +49,12 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
     for c in controllers:
         table.add_column(c.upper(), justify="right")
     for label, group, key, digits in ROWS:
-        if group == "gains":  # PID has no adaptive gain
-            cells = [
-                _v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
-                if c != "pid"
-                else "n/a"
-                for c in controllers
-            ]
-            table.add_row(label, *cells)
-            continue
+        width = next((len(v) for r in runs if isinstance(v := value(r, group, key), list)), 1)
         cells = [
-            _v(np.mean([np.asarray(value(r, group, key), dtype=float) for r in groups[c]], axis=0), digits)
-            for c in controllers
+            "n/a" if group == "gains" and c == "pid" else _v(stack(groups[c], group, key, width).mean(axis=0), digits)
+            for c in controllers  # PID has no adaptive gain
         ]
-        table.add_row(label, *cells)
+        table.add_row(escape(label), *cells)  # a label's [deg] is text, not rich markup
     if any("timing" in r for r in runs):
         rtf = [
             np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan])
@@ -77,5 +70,11 @@ def claims_table(rows: list[Claim]) -> Table:
         table.add_column(col, overflow="fold")
     for row in rows:
         style = VERDICT_STYLE.get(row.verdict, "")
-        table.add_row(row.claim, row.paper, row.measured, f"[{style}]{row.verdict}[/{style}]", row.why)
+        table.add_row(
+            escape(row.claim),
+            escape(row.paper),
+            escape(row.measured),  # "[never, 1.2, ...]" would read as a markup tag
+            f"[{style}]{escape(row.verdict)}[/{style}]",
+            escape(row.why),
+        )
     return table
