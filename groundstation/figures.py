@@ -5,6 +5,7 @@ The only module that imports matplotlib (with the Agg backend: no display needed
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -21,8 +22,11 @@ RATES = ("p", "q", "r")
 TORQUES = ("roll $\\tau_\\phi$", "pitch $\\tau_\\theta$", "yaw $\\tau_\\psi$")
 
 
+ERROR_SIGN = "e = desired - actual"
+
+
 def _three(title: str, ylabels: tuple[str, ...]):
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True, layout="constrained")
     fig.suptitle(title)
     for ax, label in zip(axes, ylabels):
         ax.set_ylabel(label)
@@ -31,8 +35,22 @@ def _three(title: str, ylabels: tuple[str, ...]):
     return fig, axes
 
 
+def _one(title: str, ylabel: str):
+    fig, ax = plt.subplots(figsize=(8, 3.8), layout="constrained")
+    fig.suptitle(title)
+    ax.set(xlabel="time t [s]", ylabel=ylabel)
+    ax.grid(True, alpha=0.3)
+    return fig, ax
+
+
+def _legend(ax) -> None:
+    """The legend in a row above the (top) axes, under the title: never over the data, which
+    fills every corner of these plots."""
+    n = len(ax.get_legend_handles_labels()[1])
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=n, frameon=False, borderaxespad=0.2)
+
+
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
@@ -47,8 +65,9 @@ def _running_rms(x: np.ndarray, dt: float, window_s: float = 1.0) -> np.ndarray:
     return np.sqrt((c[idx] - c[lo]) / (idx - lo)[:, None])
 
 
-def flight_figures(rec: FlightRecord, out: Path, tag: str = "") -> list[Path]:
-    """Figures 2-9 of the paper and k_i(t) for one flight; file names end in _{tag} if given."""
+def flight_figures(rec: FlightRecord, out: Path, tag: str = "", k_max: Sequence[float] | None = None) -> list[Path]:
+    """Figures 2-9 of the paper and k_i(t) for one flight; file names end in _{tag} if given. Given
+    the controller's k_max (per axis), the gains figure shows it."""
     out.mkdir(parents=True, exist_ok=True)
     sfx = f"_{tag}" if tag else ""
     t = rec.t_s
@@ -61,14 +80,16 @@ def flight_figures(rec: FlightRecord, out: Path, tag: str = "") -> list[Path]:
     for i, ax in enumerate(axes):
         ax.plot(t, np.degrees(rec.eta_d[:, i]), "k--", lw=1.2, label="desired")
         ax.plot(t, np.degrees(rec.eta_true[:, i]), lw=1.0, label="actual")
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"fig2_angles{sfx}.png"))
 
-    fig, axes = _three(f"Fig. 3 - Euler angle tracking errors ({name})", tuple(f"e {a} [deg]" for a in ANGLES))
+    fig, axes = _three(
+        f"Fig. 3 - Euler angle tracking errors, {ERROR_SIGN} ({name})", tuple(f"e {a} [deg]" for a in ANGLES)
+    )
     for i, ax in enumerate(axes):
-        ax.plot(t, ang_err[:, i], lw=0.8)
+        ax.plot(t, ang_err[:, i], lw=0.8, label="e")
         ax.axhspan(-0.5, 0.5, color="g", alpha=0.1, label="+-0.5 deg")
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"fig3_angle_errors{sfx}.png"))
 
     fig, axes = _three(f"Fig. 4 - Body rates: actual, desired, measured ({name})", tuple(f"{r} [deg/s]" for r in RATES))
@@ -76,57 +97,56 @@ def flight_figures(rec: FlightRecord, out: Path, tag: str = "") -> list[Path]:
         ax.plot(t, np.degrees(rec.rate_meas[:, i]), color="0.7", lw=0.6, label="measured (gyro)")
         ax.plot(t, np.degrees(rec.rate_true[:, i]), lw=1.0, label="actual")
         ax.plot(t, np.degrees(rec.rate_d[:, i]), "k--", lw=1.0, label="desired")
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"fig4_rates{sfx}.png"))
 
-    fig, axes = _three(f"Fig. 5 - Body-rate tracking errors ({name})", tuple(f"e_{r} [deg/s]" for r in RATES))
+    fig, axes = _three(
+        f"Fig. 5 - Body-rate tracking errors, {ERROR_SIGN} ({name})", tuple(f"e_{r} [deg/s]" for r in RATES)
+    )
     for i, ax in enumerate(axes):
         ax.plot(t, rate_err[:, i], lw=0.8)
     paths.append(_save(fig, out / f"fig5_rate_errors{sfx}.png"))
 
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
     fig.suptitle(f"Fig. 6 - Time-varying RMS tracking error, 1 s window ({name})")
     for i in range(3):
-        axes[0].plot(t, _running_rms(ang_err, rec.control_dt_s)[:, i], label=ANGLES[i])
-        axes[1].plot(t, _running_rms(rate_err, rec.control_dt_s)[:, i], label=RATES[i])
+        axes[0].plot(t, _running_rms(ang_err, rec.control_dt_s)[:, i], label=f"{ANGLES[i]} / {RATES[i]}")
+        axes[1].plot(t, _running_rms(rate_err, rec.control_dt_s)[:, i])
     axes[0].set_ylabel("angle RMS [deg]")
     axes[1].set_ylabel("rate RMS [deg/s]")
     axes[1].set_xlabel("time t [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"fig6_rms{sfx}.png"))
 
     fig, axes = _three(f"Fig. 7 - Control torques, commanded vs applied ({name})", tuple(f"{a} [N m]" for a in TORQUES))
     for i, ax in enumerate(axes):
         ax.plot(t, rec.torque_cmd[:, i], lw=0.8, label="commanded")
         ax.plot(t, rec.torque_applied[:, i], lw=0.8, alpha=0.8, label="applied (delayed, rotor-limited)")
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"fig7_torques{sfx}.png"))
 
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig, ax = _one(f"Fig. 8 - Total control effort norm ||tau(t)|| ({name})", "N m")
     ax.plot(t, np.linalg.norm(rec.torque_cmd, axis=1), lw=0.8, label="commanded")
     ax.plot(t, np.linalg.norm(rec.torque_applied, axis=1), lw=0.8, label="applied")
     ax.axhline(0.02, color="r", ls=":", label="paper: 0.02 N m")
-    ax.set(title=f"Fig. 8 - Total control effort norm ||tau(t)|| ({name})", xlabel="time t [s]", ylabel="N m")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right")
+    _legend(ax)
     paths.append(_save(fig, out / f"fig8_effort{sfx}.png"))
 
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig, ax = _one(f"Fig. 9 - Sliding-surface norm ||s(t)||_2 ({name})", "rad/s")
     ax.plot(t, np.linalg.norm(rec.sliding, axis=1), lw=0.8)
-    ax.set(title=f"Fig. 9 - Sliding-surface norm ||s(t)||_2 ({name})", xlabel="time t [s]", ylabel="rad/s")
-    ax.grid(True, alpha=0.3)
     paths.append(_save(fig, out / f"fig9_sliding{sfx}.png"))
 
     if rec.controller == "pid":
         return paths  # no adaptive gain to show
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig, ax = _one(f"Adaptive gains k_i(t) ({name})", "k [rad/s^2]")
     for i in range(3):
-        ax.plot(t, rec.gain[:, i], label=f"k_{RATES[i]}")
-    ax.set(title=f"Adaptive gains k_i(t) ({name})", xlabel="time t [s]", ylabel="k [rad/s^2]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right")
+        ax.plot(t, rec.gain[:, i], color=f"C{i}", label=f"k_{RATES[i]}")
+    if k_max is not None:
+        for i, k in enumerate(k_max):  # dashes offset per axis: equal bounds (roll, pitch) show both colours
+            ax.axhline(k, color=f"C{i}", ls=(4 * i, (4, 8)), lw=1.2, label=f"k_max,{RATES[i]}")
+    _legend(ax)
     paths.append(_save(fig, out / f"fig10_gains{sfx}.png"))
     return paths
 
@@ -143,21 +163,23 @@ def ekf_figures(rec: FlightRecord, out: Path, tag: str = "") -> list[Path]:
         ax.plot(t, np.degrees(rec.eta_true[:, i]), "k", lw=1.2, label="truth")
         ax.plot(t, np.degrees(rec.eta_ekf[:, i]), lw=0.8, label="EKF")
         ax.plot(t, np.degrees(rec.eta_gyro[:, i]), lw=0.8, label="gyro-only")
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"ekf_estimates{sfx}.png"))
 
-    fig, axes = _three("EKF vs gyro-only: estimation errors" + who, tuple(f"err {a} [deg]" for a in ANGLES))
+    fig, axes = _three(
+        "EKF vs gyro-only: estimation errors, estimate - truth" + who, tuple(f"err {a} [deg]" for a in ANGLES)
+    )
     for i, ax in enumerate(axes):
         ax.plot(t, np.degrees(wrap(rec.eta_gyro[:, i] - rec.eta_true[:, i])), lw=0.8, label="gyro-only")
         ax.plot(t, np.degrees(wrap(rec.eta_ekf[:, i] - rec.eta_true[:, i])), lw=0.8, label="EKF")
-    axes[0].legend(loc="best")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"ekf_errors{sfx}.png"))
 
     fig, axes = _three("EKF gyro-bias estimate" + who, tuple(f"b_{r} [deg/s]" for r in RATES))
     for i, ax in enumerate(axes):
         ax.plot(t, np.degrees(rec.bias_true[:, i]), "k", lw=1.2, label="true bias + drift")
         ax.plot(t, np.degrees(rec.bias_ekf[:, i]), lw=0.8, label="EKF estimate")
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / f"ekf_bias{sfx}.png"))
     return paths
 
@@ -167,13 +189,14 @@ def comparison_figures(records: list[FlightRecord], out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     fig, axes = _three(
-        "Angle errors by controller (identical noise and disturbance)", tuple(f"e {a} [deg]" for a in ANGLES)
+        f"Angle errors by controller, {ERROR_SIGN} (identical noise and disturbance)",
+        tuple(f"e {a} [deg]" for a in ANGLES),
     )
     for rec in records:
         err = np.degrees(wrap(rec.eta_d - rec.eta_true))
         for i, ax in enumerate(axes):
             ax.plot(rec.t_s, err[:, i], lw=0.8, label=rec.controller.upper())
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / "compare_angle_errors.png"))
 
     fig, axes = _three("Commanded torque by controller (chattering)", tuple(f"{a} [N m]" for a in TORQUES))
@@ -186,14 +209,12 @@ def comparison_figures(records: list[FlightRecord], out: Path) -> list[Path]:
         peak = max((np.abs(rec.torque_cmd[w, i]).max() for rec, w in zip(records, window) if w.any()), default=0.0)
         if peak > 0:
             ax.set_ylim(-1.2 * peak, 1.2 * peak)
-    axes[0].legend(loc="upper right")
+    _legend(axes[0])
     paths.append(_save(fig, out / "compare_torques.png"))
 
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig, ax = _one("||s(t)|| (rate error for PID) by controller", "rad/s")
     for rec in records:
         ax.plot(rec.t_s, np.linalg.norm(rec.sliding, axis=1), lw=0.8, label=rec.controller.upper())
-    ax.set(title="||s(t)|| (rate error for PID) by controller", xlabel="time t [s]", ylabel="rad/s")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right")
+    _legend(ax)
     paths.append(_save(fig, out / "compare_sliding.png"))
     return paths
