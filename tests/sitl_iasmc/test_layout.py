@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 from sitl_iasmc import layout, record
-from sitl_iasmc.control.pipeline import FlightController
-from sitl_iasmc.link import telemetry, wire
+from sitl_iasmc.link import telemetry
 from sitl_iasmc.link.mavlink import MAV
-from vehicle.model import VehicleModel
+from tests.steps import flight_steps
 
 # the documented wire order (README "the controller sends ...", link/telemetry.py): scripts index by it
 CONTROLLER_WIRE = {
@@ -55,18 +54,7 @@ def test_the_wire_order_is_the_documented_one():
 
 
 def _flight(controller="iasmc", steps=400):
-    """What each process holds after each step of a real in-process flight."""
-    from sitl_iasmc.params import load_params
-
-    p = load_params("paper-attitude")
-    vehicle, fc = VehicleModel(p, 1), FlightController(p, controller)
-    for _ in range(steps):
-        imu, att, truth = vehicle.sense()
-        cmd = wire.command(fc.step(wire.imu(imu), wire.attitude(att) if att else None))
-        bias = vehicle.gyro.total_bias
-        vehicle.actuate(cmd)
-        vehicle.advance()
-        yield (fc.last_status, 123.0), (truth, bias, vehicle.applied_wrench)
+    return flight_steps(controller, steps)
 
 
 def test_every_signal_reads_its_width_and_the_rows_are_the_record_columns():
@@ -100,7 +88,7 @@ def test_a_sent_array_comes_back_as_the_record_row_within_float32():
             got = mav.decode(bytearray(msg.pack(mav)))
             assert (got.name, got.array_id, got.time_usec) == (lay.name, lay.array_id, sources[0].time_usec)
             if lay is layout.CONTROLLER:
-                assert got.data[lay.offsets["turnaround_us"]] == [123.0]
+                assert got.data[lay.offsets["turnaround_us"]] == [sources[1]]
             live = lay.record_row(*sources) if lay is layout.VEHICLE else lay.record_row(sources[0])
             rebuilt = lay.row_from_telemetry(got.time_usec, got.data)
             np.testing.assert_allclose(rebuilt, live, rtol=2e-7, atol=1e-30)
