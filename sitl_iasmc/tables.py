@@ -65,9 +65,9 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
 
 
 def claims_table(rows: list[Claim]) -> Table:
-    table = Table(title="The paper's claims (section 3) against this run (IASMC)")
-    for col in ("claim", "paper", "measured here", "verdict", "why"):
-        table.add_column(col, overflow="fold")
+    table = Table(title="The paper's claims (section 3) against this run (IASMC)", expand=True)
+    for col, ratio in (("claim", 2), ("paper", 2), ("measured here", 3), ("verdict", None), ("why", 4)):
+        table.add_column(col, overflow="fold", ratio=ratio, no_wrap=col == "verdict")
     for row in rows:
         style = VERDICT_STYLE.get(row.verdict, "")
         table.add_row(

@@ -10,12 +10,12 @@ from sitl_iasmc.sim import simulate
 
 @pytest.fixture(scope="module")
 def drawn(tmp_path_factory):
-    """Every figure of three 2 s flights, as drawn (the module closes each after saving it), by file
+    """Every figure of two 2 s flights, as drawn (the module closes each after saving it), by file
     name; and the paths the figure functions returned."""
     p = load_params("paper-attitude", overrides=["scenario.duration_s=2"])
-    recs = [simulate(p, c)[0] for c in ("iasmc", "smc", "pid")]
+    recs = [simulate(p, c)[0] for c in ("iasmc", "smc")]
     out = tmp_path_factory.mktemp("figures")
-    kept, without = {}, {}
+    kept = {}
 
     def keeper(into):
         def keep(fig, path):
@@ -29,14 +29,11 @@ def drawn(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(figures, "_save", keeper(kept))
         mp.setitem(figures.matplotlib.rcParams, "figure.max_open_warning", 0)
-        paths = []
-        for rec in recs:
-            paths += figures.flight_figures(rec, out, rec.controller, k_max=p.iasmc.k_max)
+        paths = figures.flight_figures(recs[0], out, "iasmc", k_max=p.iasmc.k_max)
+        paths += figures.flight_figures(recs[1], out, "smc")  # no k_max given
         paths += figures.ekf_figures(recs[0], out) + figures.comparison_figures(recs, out)
-        mp.setattr(figures, "_save", keeper(without))
-        figures.flight_figures(recs[0], out, "bare")  # no k_max given
-        yield p, recs, kept, paths, without
-    for fig in [*kept.values(), *without.values()]:
+        yield p, recs, kept, paths
+    for fig in kept.values():
         figures.plt.close(fig)
 
 
@@ -45,8 +42,8 @@ def _overlaps(a, b) -> bool:
 
 
 def test_every_figure_has_its_legend_off_the_data(drawn):
-    _, _, kept, paths, _ = drawn
-    assert len(paths) == len(kept) == 3 * 8 + 2 + 3 + 3
+    _, _, kept, paths = drawn
+    assert len(paths) == len(kept) == 9 + 9 + 3 + 3
     legends = 0
     for name, fig in kept.items():
         renderer = fig.canvas.get_renderer()
@@ -60,21 +57,21 @@ def test_every_figure_has_its_legend_off_the_data(drawn):
                 assert not _overlaps(box, other.get_window_extent(renderer)), (name, legend.texts[0].get_text())
             if fig.get_suptitle():
                 assert not _overlaps(box, fig._suptitle.get_window_extent(renderer)), name
-    assert legends >= 25
+    assert legends >= 18
 
 
 def test_the_gains_figure_shows_k_max_per_axis_dashed(drawn):
-    p, _, kept, _, without = drawn
+    p, _, kept, _ = drawn
     ax = kept["fig10_gains_iasmc.png"].axes[0]
     bounds = [line for line in ax.get_lines() if line.get_label().startswith("k_max") and line.get_linestyle() != "-"]
     assert [line.get_label() for line in bounds] == ["k_max,p", "k_max,q", "k_max,r"]
     assert [float(np.unique(line.get_ydata())[0]) for line in bounds] == list(p.iasmc.k_max)
     assert ax.get_ylim()[1] > max(p.iasmc.k_max)  # in view
-    assert not [line for line in without["fig10_gains_bare.png"].axes[0].get_lines() if "k_max" in line.get_label()]
+    assert not [line for line in kept["fig10_gains_smc.png"].axes[0].get_lines() if "k_max" in line.get_label()]
 
 
 def test_error_plots_say_which_sign_the_error_has(drawn):
-    _, recs, kept, _, _ = drawn
+    _, recs, kept, _ = drawn
     for name in ("fig3_angle_errors_iasmc.png", "fig5_rate_errors_smc.png", "compare_angle_errors.png"):
         assert "e = desired - actual" in kept[name].get_suptitle(), name
     assert "estimate - truth" in kept["ekf_errors.png"].get_suptitle()

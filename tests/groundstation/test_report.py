@@ -1,5 +1,7 @@
 """report from a tlog alone, without processes: real frames recorded by the ground station's TlogWriter."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -62,13 +64,12 @@ def test_the_tlog_rebuilds_the_record_within_float32(tmp_path):
             )
 
 
-def test_report_writes_metrics_and_figures(tmp_path):
+def test_report_writes_the_metrics(tmp_path):
     _record(tmp_path / "f.tlog", controller="smc")
-    doc = report(tmp_path / "f.tlog", tmp_path / "rep")
+    doc = report(tmp_path / "f.tlog", tmp_path / "rep", figures=False)  # (its figures: test_station)
     run = doc["runs"][0]
     assert run["controller"] == "smc" and run["mode"] == "tlog"
-    assert (tmp_path / "rep" / "metrics.json").is_file()
-    assert len(list((tmp_path / "rep").glob("fig*.png"))) == 9 and (tmp_path / "rep" / "ekf_errors.png").is_file()
+    assert json.loads((tmp_path / "rep" / "metrics.json").read_text()) == json.loads(json.dumps(doc))
 
 
 def test_samples_the_controller_never_answered_are_left_out(tmp_path):
