@@ -81,13 +81,17 @@ def test_settle_time_is_the_first_sample_after_the_last_excursion():
     inside_from_1s = np.where(t < 1.0, 2.0, 0.1)  # outside the band, then inside for good
     excursion_at_3s = np.where(np.abs(t - 3.0) < 0.01, -0.6, 0.0)  # inside, one late excursion
     never = 0.6 * np.ones_like(t)  # still outside at the end
-    err = np.column_stack([inside_from_1s, excursion_at_3s, never])
-    got = metrics.settle_time(t, err, 0.5)
+    err = np.column_stack([inside_from_1s, excursion_at_3s, never])  # deg, desired - true
+
+    def settle(err_deg):
+        return metrics.angle_metrics(t, np.radians(err_deg), np.zeros_like(err_deg))["settle_0p5deg_s"]
+
+    got = settle(err)
     assert got[0] == pytest.approx(1.0)
     last_out = t[np.abs(t - 3.0) < 0.01][-1]
     assert got[1] == pytest.approx(last_out + DT)
-    assert math.isnan(got[2])
-    assert metrics.settle_time(t, np.zeros((len(t), 1)), 0.5) == [0.0]  # always inside: the start
+    assert got[2] is None  # never settles: null in metrics.json
+    assert settle(np.zeros((len(t), 3))) == [0.0, 0.0, 0.0]  # always inside: the start
 
 
 def test_angle_metrics_in_degrees_with_their_windows():
