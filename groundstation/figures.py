@@ -218,3 +218,34 @@ def comparison_figures(records: list[FlightRecord], out: Path) -> list[Path]:
     _legend(ax)
     paths.append(_save(fig, out / "compare_sliding.png"))
     return paths
+
+
+DISTRIBUTED = (  # (file name, title, group, key, unit)
+    ("dist_angle_rmse", "Angle RMSE after 2 s", "angles", "rmse_after_2s_deg", "deg"),
+    ("dist_angle_max", "Max |angle error| after 2 s", "angles", "max_abs_after_2s_deg", "deg"),
+    ("dist_torque_tv", "Torque total variation after 3 s", "torque", "tv_nm_s", "N m/s"),
+)
+
+
+def distribution_figures(runs: list[dict], out: Path) -> list[Path]:
+    """Per metric, a box plot per axis and controller over every flight that did not diverge."""
+    from sitl_iasmc.metrics import value
+
+    out.mkdir(parents=True, exist_ok=True)
+    flown = [r for r in runs if not (r.get("flight") or {}).get("diverged")]
+    controllers = list(dict.fromkeys(r["controller"] for r in flown))
+    paths = []
+    for name, title, group, key, unit in DISTRIBUTED:
+        fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), layout="constrained", sharey=False)
+        n = len(flown) // max(1, len(controllers))
+        fig.suptitle(f"{title}: {n} seeds per controller ({ERROR_SIGN})" if group == "angles" else f"{title}: {n} seeds")
+        for axis, ax in enumerate(axes):
+            data = [
+                [np.atleast_1d(value(r, group, key))[axis] for r in flown if r["controller"] == c] for c in controllers
+            ]
+            ax.boxplot(data, tick_labels=[c.upper() for c in controllers], showfliers=True, whis=(5, 95))
+            ax.set_title(("roll", "pitch", "yaw")[axis])
+            ax.set_ylabel(f"[{unit}]")
+            ax.grid(True, axis="y", alpha=0.3)
+        paths.append(_save(fig, out / f"{name}.png"))
+    return paths

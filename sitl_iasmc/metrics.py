@@ -14,6 +14,8 @@ import numpy as np
 from sitl_iasmc.record import FlightRecord
 
 SCHEMA = "sitl-iasmc/metrics/1"
+# The groups a flight fills (null when it diverged); `flight`, `timing` and `link` say how it went.
+GROUPS = ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only")
 ANGLE_BAND_DEG = 0.5  # the paper's "errors within +-0.5 deg"
 
 
@@ -293,10 +295,15 @@ def stack(runs: list[dict[str, Any]], group: str, key: str, width: int = 3) -> n
     )
 
 
-def document(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    return {"schema": SCHEMA, "runs": runs}
+def document(runs: list[dict[str, Any]], timing: dict[str, Any] | None = None) -> dict[str, Any]:
+    """metrics.json; `timing` for the whole set of flights (the fleet engine times its fleet, not a flight)."""
+    doc: dict[str, Any] = {"schema": SCHEMA, "runs": runs}
+    if timing is not None:
+        doc["timing"] = timing
+    return doc
 
 
 def without_timing(doc: dict[str, Any]) -> dict[str, Any]:
     """The document minus wall-clock timing: what must be identical for identical seeds."""
-    return {**doc, "runs": [{k: v for k, v in run.items() if k != "timing"} for run in doc["runs"]]}
+    rest = {k: v for k, v in doc.items() if k != "timing"}
+    return {**rest, "runs": [{k: v for k, v in run.items() if k != "timing"} for run in doc["runs"]]}

@@ -11,10 +11,12 @@ from sitl_iasmc.params import ParamError, Params
 
 
 def add_flight_args(p: argparse.ArgumentParser, all_flies: str) -> None:
+    from sitl_iasmc.control.pipeline import CONTROLLERS
+
     p.add_argument(
         "--controller",
         default="iasmc",
-        choices=("iasmc", "smc", "pid", "all"),
+        choices=(*CONTROLLERS, "all"),
         help=f"inner rate loop; `all` flies {all_flies} on identical noise (default: iasmc)",
     )
     p.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed (default: 1)")
@@ -52,23 +54,30 @@ class Flights:
         self.records: dict = {}  # the first record of each controller, for the figures
         self.summary_written = False
         self.figures: list[Path] = []
+        self.timing: dict | None = None  # the whole command's (metrics.json top level)
 
-    def add(self, run: dict, record) -> None:
+    def add(self, run: dict, record=None) -> None:
+        """A flight's RUN, and its record if the figures may need it (the first of each controller)."""
         self.runs.append(run)
-        self.records.setdefault(record.controller, record)
+        if record is not None:
+            self.records.setdefault(record.controller, record)
 
     def finish(self) -> None:
         """metrics.json, params.json and (unless --no-figures) the figures."""
         from sitl_iasmc import metrics
 
         self.folder.claim("metrics.json", "params.json")
-        write_json(self.out / "metrics.json", metrics.document(self.runs))
+        write_json(self.out / "metrics.json", metrics.document(self.runs, self.timing))
         write_json(self.out / "params.json", run_info(self.params, getattr(self.args, "argv", [])))
         self.summary_written = True
         if not self.args.no_figures:
             before = _pngs(self.out)
             try:
-                self.figures = figures(list(self.records.values()), self.out)
+                self.figures = figures(list(self.records.values()), self.out, self.params)
+                if len({r["seed"] for r in self.runs}) > 1:
+                    from groundstation.figures import distribution_figures
+
+                    self.figures += distribution_figures(self.runs, self.out)
             finally:  # interrupted too: whatever PNG appeared or changed is ours
                 self.folder.claim(*sorted(name for name, stamp in _pngs(self.out).items() if before.get(name) != stamp))
 
@@ -78,14 +87,21 @@ class Flights:
         from sitl_iasmc.tables import claims_table, results_table
 
         p = self.params
-        console.print(results_table(self.runs, p.scenario.name))
+        flown = [r for r in self.runs if not (r.get("flight") or {}).get("diverged")]
+        if flown:
+            console.print(results_table(flown, p.scenario.name))
+        if len({r["seed"] for r in self.runs}) > 1:
+            from sitl_iasmc.summary import summarise, summary_table
+
+            n = len({r["seed"] for r in self.runs})
+            console.print(summary_table(summarise(self.runs), f"{p.scenario.name}: {n} seeds per controller"))
         if p.scenario.name != "paper-attitude":
             return
         if p.scenario.duration_s < 12.0:
             console.print("claims: the paper's claims are checked on its full 12 s run only")
         elif no_claims_because:
             console.print(f"claims: not checked: {no_claims_because}")
-        elif rows := claims.check(self.runs, p):
+        elif rows := claims.check(flown, p):
             console.print(claims_table(rows))
 
     def print_where(self, console) -> None:

@@ -156,14 +156,15 @@ def write_json(path: Path, doc: Any) -> None:
     path.write_text(json.dumps(doc, indent=2) + "\n")
 
 
-def figures(records: list, out: Path) -> list[Path]:
-    """The flight figures of each record (tagged by controller if several), the EKF figures of the
-    IASMC's (else the first), and the comparisons if several."""
+def figures(records: list, out: Path, params: Params | None = None) -> list[Path]:
+    """The flight figures of each record (tagged by controller if several; the IASMC's gains with its
+    k_max), the EKF figures of the IASMC's (else the first), and the comparisons if several."""
     from groundstation import figures
 
     paths = []
     for rec in records:
-        paths += figures.flight_figures(rec, out, rec.controller if len(records) > 1 else "")
+        k_max = params.iasmc.k_max if params is not None and rec.controller == "iasmc" else None
+        paths += figures.flight_figures(rec, out, rec.controller if len(records) > 1 else "", k_max=k_max)
     ekf_rec = next((r for r in records if r.controller == "iasmc"), records[0])
     paths += figures.ekf_figures(ekf_rec, out)
     if len(records) > 1:

@@ -1,53 +1,154 @@
-"""`sitl-iasmc sim`: fly a scenario in one process (no sockets)."""
+"""`sitl-iasmc sim`: fly a scenario in one process (no sockets), on the scalar or the fleet engine."""
 
 from __future__ import annotations
 
 import argparse
+import math
+import sys
+import time
 
 from sitl_iasmc.cli import common, flights
+
+ENGINES = ("auto", "scalar", "fleet")
+# `auto` flies the fleet once a command asks for more simulated time than this (vehicle-seconds), and
+# the scalar engine below it (measured: see the README's fleet section). The first fleet run on a
+# machine compiles the kernel first, which moves the break-even point up.
+FLEET_FROM_VEHICLE_S = {"compiled": 40.0, "cold": 400.0}
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "sim",
         help="fly a scenario in one process (no sockets); metrics, figures, table",
-        description="Fly a scenario in-process and write metrics.json, params.json, records/, figures and a table.",
+        description="Fly a scenario in-process and write metrics.json, params.json, figures and a table. "
+        "Many seeds fly on the fleet engine (thousands of vehicles at once, each exactly its scalar flight).",
     )
     common.add_param_args(p)
-    flights.add_flight_args(p, "the three")
+    flights.add_flight_args(p, "every controller")
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="auto",
+        help="scalar: one flight at a time; fleet: all at once, compiled (numba); auto: the fleet when the "
+        f"flights add up to {FLEET_FROM_VEHICLE_S['compiled']:g} simulated seconds or more (default)",
+    )
+    p.add_argument("--records", action="store_true", help="write every flight's per-step record to records/")
     flights.add_out_args(p, "out/sim-SCENARIO")
     p.set_defaults(func=run, stop_on_sigterm=True)
 
 
+def choose_engine(asked: str, vehicle_s: float) -> str:
+    if asked != "auto":
+        return asked
+    from sitl_iasmc.fleet.cache import compiled_before
+
+    return "fleet" if vehicle_s >= FLEET_FROM_VEHICLE_S["compiled" if compiled_before() else "cold"] else "scalar"
+
+
 def run(args: argparse.Namespace) -> int:
+    batch = flights.Flights(args, common.load(args), "sim")
+    console = common.console()
+    engine = choose_engine(args.engine, len(batch.jobs) * batch.params.scenario.duration_s)
+    fly = _fly_fleet if engine == "fleet" else _fly_scalar
+    saved = fly(args, batch, console)
+    try:
+        batch.finish()
+    except KeyboardInterrupt:
+        raise common.Interrupted(batch.interrupted(len(batch.runs), _kept(saved))) from None
+    batch.print_tables(console)
+    batch.print_where(console)
+    return 0
+
+
+def _kept(saved: int) -> str:
+    return f"{saved} flight record{'s' if saved != 1 else ''} in records/" if saved else ""
+
+
+def _fly_scalar(args, batch, console) -> int:
     from rich.progress import Progress
 
     from sitl_iasmc import metrics
-    from sitl_iasmc.sim import simulate
+    from sitl_iasmc.sim import flight_group, simulate
 
-    batch = flights.Flights(args, common.load(args), "sim")
-    console = common.console()
     saved, writing = 0, None
+    steps = int(round(batch.params.scenario.duration_s / batch.params.scenario.control_dt_s))
+    start = time.perf_counter()
     try:
         with Progress(console=console, transient=True, disable=len(batch.jobs) == 1) as progress:
             task = progress.add_task("flying", total=len(batch.jobs))
             for controller, seed in batch.jobs:
                 progress.update(task, description=f"{controller} seed {seed}")
                 record, wall_s = simulate(batch.params, controller, seed)
-                name = f"records/{controller}_seed{seed}.npz"
-                batch.folder.claim(name)
-                writing = batch.out / name
-                writing.parent.mkdir(exist_ok=True)
-                record.save(writing)
-                saved, writing = saved + 1, None
-                batch.add(metrics.run_metrics(record, wall_s), record)
+                if args.records:
+                    name = f"records/{controller}_seed{seed}.npz"
+                    batch.folder.claim(name)
+                    writing = batch.out / name
+                    writing.parent.mkdir(exist_ok=True)
+                    record.save(writing)
+                    saved, writing = saved + 1, None
+                run = metrics.run_metrics(record, wall_s)
+                run["flight"] = flight_group(record, steps)
+                if run["flight"]["diverged"]:
+                    run.update({g: None for g in metrics.GROUPS if g in run})
+                batch.add(run, record)
                 progress.advance(task)
-        batch.finish()
     except KeyboardInterrupt:
         if writing is not None:
             writing.unlink(missing_ok=True)  # half a record is not one
-        kept = f"{saved} flight record{'s' if saved != 1 else ''} in records/" if saved else ""
-        raise common.Interrupted(batch.interrupted(saved, kept)) from None
-    batch.print_tables(console)
-    batch.print_where(console)
-    return 0
+        done = max(saved, len(batch.runs))  # (a flight whose record was saved is flown)
+        raise common.Interrupted(batch.interrupted(done, _kept(saved))) from None
+    batch.timing = _timing("scalar", batch, time.perf_counter() - start)
+    return saved
+
+
+def _fly_fleet(args, batch, console) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from sitl_iasmc.fleet.cache import compiled_before
+
+    if not compiled_before():
+        print("sitl-iasmc sim: compiling the fleet engine (once per machine and version: ~20 s) ...", file=sys.stderr)
+    start = time.perf_counter()
+    from sitl_iasmc.fleet import Flight, fly
+
+    jobs = [Flight(batch.params, controller, seed) for controller, seed in batch.jobs]
+    firsts = {}
+    for n, f in enumerate(jobs):  # the figures show each controller's first seed
+        firsts.setdefault(f.controller, n)
+    keep = list(range(len(jobs))) if args.records else sorted(firsts.values())
+    columns = [TextColumn("fleet"), BarColumn(), MofNCompleteColumn(), TextColumn("flights"), TimeRemainingColumn()]
+    try:
+        with Progress(*columns, console=console, transient=True, disable=len(jobs) < 50) as progress:
+            task = progress.add_task("fleet", total=len(jobs))
+            results = fly(
+                jobs,
+                records=keep,
+                progress=lambda n: progress.advance(task, n),
+                batch_vehicles=max(64, min(8192, math.ceil(len(jobs) / 10))),
+            )
+    except KeyboardInterrupt:
+        raise common.Interrupted(batch.interrupted(0, "")) from None
+    wall_s = time.perf_counter() - start
+    saved = 0
+    for n, (f, r) in enumerate(zip(jobs, results)):
+        if args.records and r.record is not None:
+            name = f"records/{f.controller}_seed{f.seed}.npz"
+            batch.folder.claim(name)
+            (batch.out / "records").mkdir(exist_ok=True)
+            r.record.save(batch.out / name)
+            saved += 1
+        batch.add(r.run, r.record if n in firsts.values() else None)
+    batch.timing = _timing("fleet", batch, wall_s)
+    return saved
+
+
+def _timing(engine: str, batch, wall_s: float) -> dict:
+    """metrics.json's timing of the whole command: what the engine did, wall clock included start-up."""
+    sim_s = len(batch.jobs) * batch.params.scenario.duration_s
+    return {
+        "engine": engine,
+        "flights": len(batch.jobs),
+        "wall_s": wall_s,
+        "vehicle_s_per_wall_s": sim_s / wall_s if wall_s > 0 else None,
+        "flights_per_s": len(batch.jobs) / wall_s if wall_s > 0 else None,
+    }

@@ -21,6 +21,7 @@ import math
 import numba
 import numpy as np
 
+from sitl_iasmc import layout
 from sitl_iasmc.allocation import allocate, apply4, saturation_direction
 from sitl_iasmc.control.iasmc import adapt_gain, sliding_mode_channel
 from sitl_iasmc.control.outer import attitude_pd, rate_sp_difference
@@ -102,25 +103,10 @@ CI_EKF_INIT, CI_GYRO_INIT, CI_LAST_US, CI_RATE_F, CI_LAST_SP, N_CI = 0, 1, 2, 3,
 # noise streams drawn by the kernel (each vehicle's read position per stream)
 NZ_DIST, NZ_GYRO, NZ_WALK, NZ_ATT, N_NZ = 0, 1, 2, 3, 4
 
-# The record row (one per control step), by name: the flight record's columns.
-RECORD_COLUMNS = (
-    ("t_s", 1),
-    ("eta_true", 3),
-    ("bias_true", 3),
-    ("rate_true", 3),
-    ("torque_applied", 3),
-    ("thrust_applied", 1),
-    ("eta_d", 3),
-    ("eta_fb", 3),
-    ("eta_ekf", 3),
-    ("eta_gyro", 3),
-    ("bias_ekf", 3),
-    ("rate_d", 3),
-    ("rate_meas", 3),
-    ("torque_cmd", 3),
-    ("sliding", 3),
-    ("gain", 3),
-    ("saturated", 3),
+# The record row (one per control step): the flight record's columns, in the order of the one table
+# that defines them (sitl_iasmc/layout.py: the vehicle's, then the controller's).
+RECORD_COLUMNS = tuple(layout.VEHICLE.record_columns.items()) + tuple(
+    (name, width) for name, width in layout.CONTROLLER.record_columns.items() if name != "t_s"
 )
 _offsets = {}
 _o = 0
@@ -128,25 +114,27 @@ for _name, _w in RECORD_COLUMNS:
     _offsets[_name] = _o
     _o += _w
 RECORD_WIDTH = _o
-(
-    O_T,
-    O_ETA_TRUE,
-    O_BIAS_TRUE,
-    O_RATE_TRUE,
-    O_TORQUE_APPLIED,
-    O_THRUST_APPLIED,
-    O_ETA_D,
-    O_ETA_FB,
-    O_ETA_EKF,
-    O_ETA_GYRO,
-    O_BIAS_EKF,
-    O_RATE_D,
-    O_RATE_MEAS,
-    O_TORQUE_CMD,
-    O_SLIDING,
-    O_GAIN,
-    O_SATURATED,
-) = _offsets.values()
+O_T, O_ETA_TRUE, O_BIAS_TRUE, O_RATE_TRUE = (
+    _offsets["t_s"],
+    _offsets["eta_true"],
+    _offsets["bias_true"],
+    _offsets["rate_true"],
+)
+O_TORQUE_APPLIED, O_THRUST_APPLIED = _offsets["torque_applied"], _offsets["thrust_applied"]
+O_ETA_D, O_ETA_FB, O_ETA_EKF, O_ETA_GYRO = (
+    _offsets["eta_d"],
+    _offsets["eta_fb"],
+    _offsets["eta_ekf"],
+    _offsets["eta_gyro"],
+)
+O_BIAS_EKF, O_RATE_D, O_RATE_MEAS = _offsets["bias_ekf"], _offsets["rate_d"], _offsets["rate_meas"]
+O_TORQUE_CMD, O_SLIDING, O_GAIN, O_SATURATED = (
+    _offsets["torque_cmd"],
+    _offsets["sliding"],
+    _offsets["gain"],
+    _offsets["saturated"],
+)
+assert len(_offsets) == 17, f"the kernel writes 17 record columns; layout.py has {sorted(_offsets)}"
 
 
 # --- small helpers -----------------------------------------------------------------------------------

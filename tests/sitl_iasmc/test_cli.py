@@ -35,7 +35,7 @@ def test_bad_flag_and_bad_choice_exit_2():
 
 def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
     out = tmp_path / "run"
-    proc = run("sim", "--controller", "all", "--out", str(out))
+    proc = run("sim", "--controller", "all", "--records", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["schema"] == SCHEMA
@@ -72,7 +72,9 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
     assert "claims" in proc.stdout and "reproduced" in proc.stdout and "IASMC" in proc.stdout
     info = json.loads((out / "params.json").read_text())
     assert info["params"]["scenario"]["name"] == "paper-attitude"
-    assert info["command"] == f"sitl-iasmc sim --controller all --out {out}"
+    assert info["command"] == f"sitl-iasmc sim --controller all --records --out {out}"
+    assert doc["timing"]["engine"] == "scalar" and doc["timing"]["flights"] == 3  # 36 s of flight: below auto's mark
+    assert [r["flight"]["diverged"] for r in doc["runs"]] == [False] * 3
 
 
 def test_multi_seed_runs_one_record_per_controller_and_seed(tmp_path):
@@ -83,7 +85,8 @@ def test_multi_seed_runs_one_record_per_controller_and_seed(tmp_path):
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert [r["seed"] for r in doc["runs"]] == [5, 6, 7]
     assert not list(tmp_path.glob("*.png"))
-    assert "mean of 3 seeds" in proc.stdout
+    assert not (tmp_path / "records").exists()  # per-step records only with --records
+    assert "mean of 3 seeds" in proc.stdout and "3 seeds per controller" in proc.stdout  # the summary too
 
 
 @pytest.mark.parametrize("what", ["sim"])
@@ -167,7 +170,8 @@ def test_every_entry_point_reaches_the_same_command_line():
 
 def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sitl_iasmc", "sim", "--seeds", "50", "--set", "scenario.duration_s=3"]
+        [sys.executable, "-m", "sitl_iasmc", "sim", "--seeds", "50", "--set", "scenario.duration_s=3", "--records"]
+        + ["--engine", "scalar"]
         + ["--no-figures", "--out", str(tmp_path)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -192,6 +196,6 @@ def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
     assert "sitl-iasmc: warning: actuator.torque_limit_nm yaw 0.4 N m exceeds what the rotors give" in err
     assert not (tmp_path / "metrics.json").exists()
     # what it kept is listed: the next sim into the folder removes it
-    proc = run("sim", "--set", "scenario.duration_s=0.5", "--no-figures", "--out", str(tmp_path))
+    proc = run("sim", "--set", "scenario.duration_s=0.5", "--records", "--no-figures", "--out", str(tmp_path))
     assert proc.returncode == 0 and f"removed the previous run's {kept} entr" in proc.stderr, proc.stderr
     assert [p.name for p in tmp_path.glob("records/*.npz")] == ["iasmc_seed1.npz"]

@@ -9,7 +9,7 @@ from sitl_iasmc.cli import main
 from sitl_iasmc.cli.outputs import OUTPUT_LIST, remove_previous
 from sitl_iasmc.params import load_params
 
-SHORT = ["--set", "scenario.duration_s=0.5"]
+SHORT = ["--set", "scenario.duration_s=0.5", "--records"]
 
 
 def cli(capsys, *args):
