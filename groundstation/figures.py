@@ -238,7 +238,9 @@ def distribution_figures(runs: list[dict], out: Path) -> list[Path]:
     for name, title, group, key, unit in DISTRIBUTED:
         fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), layout="constrained", sharey=False)
         n = len(flown) // max(1, len(controllers))
-        fig.suptitle(f"{title}: {n} seeds per controller ({ERROR_SIGN})" if group == "angles" else f"{title}: {n} seeds")
+        fig.suptitle(
+            f"{title}: {n} seeds per controller ({ERROR_SIGN})" if group == "angles" else f"{title}: {n} seeds"
+        )
         for axis, ax in enumerate(axes):
             data = [
                 [np.atleast_1d(value(r, group, key))[axis] for r in flown if r["controller"] == c] for c in controllers
