@@ -265,7 +265,11 @@ class FlightMetrics:
         """The 20 Hz shares of every flight's torque series after 3 s, (N, 3), computed once."""
         if getattr(self, "_hf", None) is None:
             tau = np.concatenate(self.tau_parts) if self.tau_parts else np.zeros((0, self.n, 3), dtype=np.float32)
-            self._hf = np.asarray(hf_share(tau.reshape(len(tau), self.n * 3), self.dt_s, 20.0)).reshape(self.n, 3)
+            self.tau_parts = [tau]
+            flat = tau.reshape(len(tau), self.n * 3)
+            step = 768  # columns at a time: the FFT's float64 copies stay small for a big fleet
+            shares = [hf_share(flat[:, j : j + step], self.dt_s, 20.0) for j in range(0, flat.shape[1], step)]
+            self._hf = np.asarray([v for part in shares for v in part]).reshape(self.n, 3)
         return self._hf
 
     def _settle(self, i: int) -> np.ndarray:

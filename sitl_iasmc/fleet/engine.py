@@ -21,7 +21,7 @@ from vehicle.disturbance import scaled3
 from vehicle.noise import SOURCES
 
 NOISE_BYTES = 128 << 20  # one block of noise, for the whole batch
-RECORD_CACHE_BYTES = 4 << 20  # one chunk of record rows, for the whole batch
+RECORD_CACHE_BYTES = 16 << 20  # one chunk of record rows, for the whole batch
 BATCH_VEHICLES = 8192  # vehicles flown together by one kernel call
 _STREAMS = ("disturbance", "gyro_noise", "gyro_bias_walk", "attitude_noise")  # the ones the fleet draws
 

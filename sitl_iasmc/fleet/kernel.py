@@ -192,22 +192,28 @@ def ekf_reset(x, P, euler, angle_var, bias_var):
 
 @numba.njit(**jit_options)
 def ekf_predict(x, P, gyro, dt, gyro_sigma, walk, T):
-    """x = f(x); P = F P F^T + Q (the law `prediction` gives f, F and Q)."""
+    """x = f(x); P = F P F^T + Q (the law `prediction` gives f, F and Q). F is [[A, B], [0, I]] (the bias
+    only walks), so only its top three rows multiply: half the products of a dense 6x6 sandwich."""
     x_new, F, Q = prediction((x[0], x[1], x[2], x[3], x[4], x[5]), gyro, dt, gyro_sigma, walk)
     for r in range(6):
         x[r] = x_new[r]
-    for r in range(6):  # T = F P
+    for r in range(3):  # T = F P: the top rows mix, the bottom rows are P's own
         for c in range(6):
             s = 0.0
             for k in range(6):
                 s += F[r][k] * P[k, c]
             T[r, c] = s
-    for r in range(6):  # P = T F^T + Q
+    for r in range(3, 6):
         for c in range(6):
+            T[r, c] = P[r, c]
+    for r in range(6):  # P = T F^T + Q: the left columns mix, the right ones are T's own
+        for c in range(3):
             s = 0.0
             for k in range(6):
                 s += T[r, k] * F[c][k]
             P[r, c] = s + Q[r][c]
+        for c in range(3, 6):
+            P[r, c] = T[r, c] + Q[r][c]
 
 
 @numba.njit(**jit_options)
