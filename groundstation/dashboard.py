@@ -1,4 +1,9 @@
-"""The live terminal dashboard (rich): links, modes, attitude against setpoint, controller internals."""
+"""The live terminal dashboard (rich): links, modes, attitude against setpoint, controller internals.
+
+It reads the typed messages the ground station keeps (sitl_iasmc/messages.py). Each triple (roll pitch
+yaw, p q r) stays on one line at any width from 80 columns: those cells never wrap, and below 100
+columns the numbers take one decimal less.
+"""
 
 from __future__ import annotations
 
@@ -15,11 +20,20 @@ from sitl_iasmc.frames import quat_to_euler, wrap_pi
 DEG = 180.0 / math.pi
 
 
-def _deg3(v) -> str:
-    return " ".join(f"{x * DEG:7.2f}" for x in v)
+WIDE_COLUMNS = 100
 
 
-def render(gs) -> Group:
+def _deg3(v, wide: bool = True) -> str:
+    return " ".join(f"{x * DEG:7.2f}" if wide else f"{x * DEG:6.1f}" for x in v)
+
+
+def _triple(values, fmt: str) -> str:
+    return " ".join(format(x, fmt) for x in values)
+
+
+def render(gs, width: int = 120) -> Group:
+    """The dashboard for a console `width` columns wide."""
+    wide = width >= WIDE_COLUMNS
     now = time.monotonic()
     bad = gs.ep.parser.stats.bad_datagrams
     head = Text(
@@ -48,33 +62,36 @@ def render(gs) -> Group:
         )
 
     att = Table(title=escape("attitude [deg] and rates [deg/s]: roll pitch yaw"), expand=False)
-    for col in ("", "actual (truth)", "setpoint", "error"):
-        att.add_column(col, justify="right")
+    att.add_column("", justify="right")
+    for col in ("actual (truth)", "setpoint", "error"):
+        att.add_column(col, justify="right", no_wrap=True)
     truth = vehicle.latest.get("HIL_STATE_QUATERNION") if vehicle else None
     target = controller.latest.get("ATTITUDE_TARGET") if controller else None
     if truth is not None:
-        eta = quat_to_euler(tuple(truth.attitude_quaternion))
-        rates = (truth.rollspeed, truth.pitchspeed, truth.yawspeed)
+        eta = quat_to_euler(truth.quaternion)
+        rates = truth.rates_rad_s
         if target is not None:
-            eta_d = quat_to_euler(tuple(target.q))
-            rates_d = (target.body_roll_rate, target.body_pitch_rate, target.body_yaw_rate)
+            eta_d = quat_to_euler(target.quaternion)
+            rates_d = target.body_rates_rad_s
             err = (eta_d[0] - eta[0], eta_d[1] - eta[1], wrap_pi(eta_d[2] - eta[2]))
-            att.add_row("angles", _deg3(eta), _deg3(eta_d), _deg3(err))
-            att.add_row("rates", _deg3(rates), _deg3(rates_d), _deg3([a - b for a, b in zip(rates_d, rates)]))
+            att.add_row("angles", _deg3(eta, wide), _deg3(eta_d, wide), _deg3(err, wide))
+            rate_err = [a - b for a, b in zip(rates_d, rates)]
+            att.add_row("rates", _deg3(rates, wide), _deg3(rates_d, wide), _deg3(rate_err, wide))
         else:
-            att.add_row("angles", _deg3(eta), "-", "-")
-            att.add_row("rates", _deg3(rates), "-", "-")
+            att.add_row("angles", _deg3(eta, wide), "-", "-")
+            att.add_row("rates", _deg3(rates, wide), "-", "-")
 
     inner = Table(title="controller", expand=False)
-    for col in ("gains k", "sliding s [rad/s]", "torque [N m]", "turnaround [us]"):
-        inner.add_column(escape(col), justify="right")
+    for col in ("gains k", "sliding s [rad/s]", "torque [N m]"):
+        inner.add_column(escape(col), justify="right", no_wrap=True)
+    inner.add_column(escape("turnaround [us]"), justify="right")
     dbg = controller.latest.get("DEBUG_FLOAT_ARRAY") if controller else None
     if dbg is not None:
         d = dbg.data
         inner.add_row(
-            " ".join(f"{x:.2f}" for x in d[3:6]),
-            " ".join(f"{x:+.3f}" for x in d[0:3]),
-            " ".join(f"{x:+.4f}" for x in d[6:9]),
+            _triple(d[3:6], ".2f"),
+            _triple(d[0:3], "+.3f" if wide else "+.2f"),
+            _triple(d[6:9], "+.4f" if wide else "+.3f"),
             f"{d[18]:.0f}",
         )
 
@@ -83,9 +100,7 @@ def render(gs) -> Group:
         health.add_column(col, justify="right")
     st = vehicle.latest.get("SYS_STATUS") if vehicle else None
     if st is not None:
-        health.add_row(
-            *(str(v) for v in (st.errors_comm, st.errors_count1, st.errors_count2, st.errors_count3, st.errors_count4))
-        )
+        health.add_row(*(str(v) for v in (st.errors_comm, *st.errors_count)))
 
     texts = Table(title="STATUSTEXT", expand=False, show_header=False)
     texts.add_column("t")

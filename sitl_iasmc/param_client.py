@@ -1,97 +1,174 @@
 """`sitl-iasmc param --connect URL list | get NAME | set NAME VALUE`: a small MAVLink parameter client.
 
 It listens (or connects) like a ground station, finds the components that heartbeat to it, and talks
-the parameter protocol to them: to every component found, or to `--target SYS:COMP`.
+the parameter protocol to them: to every component found, or to `--target SYS:COMP`. When its udpin
+port is held by another process (a running ground station on 14550), it goes through that ground
+station's port for local clients instead (link/ports.py), so it can tune while the station records.
+A name nobody has gets the close ones suggested, and the component that does have it named.
 """
 
 from __future__ import annotations
 
+import difflib
+import sys
 import time
+from collections.abc import Callable
 
-from sitl_iasmc.link.endpoint import Endpoint, heartbeat
-from sitl_iasmc.link.mavlink import MAV
+from sitl_iasmc.link import ports
+from sitl_iasmc.link.endpoint import Endpoint, PortInUse
+from sitl_iasmc.mavconst import GCS_COMPID, GCS_SYSID, MAV_AUTOPILOT_INVALID, MAV_TYPE_GCS
+from sitl_iasmc.messages import (
+    Address,
+    Heartbeat,
+    ParamRequestList,
+    ParamRequestRead,
+    ParamSet,
+    ParamValue,
+    StatusText,
+)
 
 DISCOVER_S = 2.5
 QUIET_S = 1.0
+ANSWER_S = 1.0
+HEARTBEAT = Heartbeat(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID)
 
 
 class ParamClientError(RuntimeError):
     pass
 
 
-def _name(raw) -> str:
-    return (raw.decode(errors="replace") if isinstance(raw, bytes) else raw).rstrip("\x00")
+def _say(line: str) -> None:
+    print(f"sitl-iasmc param: {line}", file=sys.stderr)
+
+
+def open_link(url: str, signing_key: bytes | None = None, say: Callable[[str], None] = _say) -> Endpoint:
+    """The client's endpoint: url itself, or, when url is a udpin port another process holds, the
+    ground station's local-client port beside it (said on stderr)."""
+    try:
+        return Endpoint(url, GCS_SYSID, GCS_COMPID, signing_key, link_id=6)
+    except PortInUse as exc:
+        via = ports.via_ground_station(url)
+        if via is None:
+            raise
+        say(f"{exc.args[0]}: going through the ground station there ({via})")
+        return Endpoint(via, GCS_SYSID, GCS_COMPID, signing_key, link_id=6)
 
 
 class ParamClient:
-    def __init__(self, url: str, target: tuple[int, int] | None = None, signing_key: bytes | None = None):
-        self.ep = Endpoint(url, 255, 190, signing_key, link_id=6)
+    def __init__(
+        self,
+        url: str,
+        target: Address | None = None,
+        signing_key: bytes | None = None,
+        say: Callable[[str], None] = _say,
+    ):
+        self.ep = open_link(url, signing_key, say)
         self.target = target
-        self.backlog: list = []
+        self._found: list[Address] | None = None
 
     def _pump(self, seconds: float) -> list:
         end = time.monotonic() + seconds
         got = []
         while time.monotonic() < end:
-            got += self.ep.receive(min(0.05, max(0.0, end - time.monotonic())))
+            got += self.ep.receive_typed(min(0.05, max(0.0, end - time.monotonic())))
         return got
 
-    def components(self) -> list[tuple[int, int]]:
-        """The components heard heartbeating (only --target's, if given); an error if none."""
-        found: set[tuple[int, int]] = set()
-        end = time.monotonic() + DISCOVER_S
-        while time.monotonic() < end:
-            self.ep.send(heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID))
+    def discover(self) -> list[Address]:
+        """Every component heard heartbeating (not ground stations); an error if none."""
+        if self._found is not None:
+            return self._found
+        found: set[Address] = set()
+        start = time.monotonic()
+        while time.monotonic() < start + DISCOVER_S:
+            self.ep.send(HEARTBEAT)
             for m in self._pump(0.5):
-                if m.get_type() == "HEARTBEAT" and m.type != MAV.MAV_TYPE_GCS:
-                    found.add((m.get_srcSystem(), m.get_srcComponent()))
+                if isinstance(m, Heartbeat) and m.mav_type != MAV_TYPE_GCS:
+                    found.add(m.source)
             if self.target and self.target in found:
-                return [self.target]
-            if found and time.monotonic() > end - DISCOVER_S + 1.2:
                 break
-        if self.target:
-            raise ParamClientError(
-                f"no heartbeat from {self.target[0]}:{self.target[1]} on {self.ep.url} within {DISCOVER_S} s"
-            )
+            if found and time.monotonic() > start + 1.2:
+                break
         if not found:
             raise ParamClientError(f"no MAVLink component heard on {self.ep.url} within {DISCOVER_S} s")
-        return sorted(found)
+        self._found = sorted(found)
+        return self._found
 
-    def list(self) -> dict[tuple[int, int], dict[str, float]]:
-        out: dict[tuple[int, int], dict[str, float]] = {}
-        for comp in self.components():
-            self.ep.send(MAV.MAVLink_param_request_list_message(*comp))
-            values: dict[str, float] = {}
-            count, last = None, time.monotonic()
-            while time.monotonic() - last < QUIET_S and (count is None or len(values) < count):
-                for m in self._pump(0.1):
-                    if m.get_type() == "PARAM_VALUE" and (m.get_srcSystem(), m.get_srcComponent()) == comp:
-                        values[_name(m.param_id)] = m.param_value
-                        count, last = m.param_count, time.monotonic()
-            if values:
-                out[comp] = values
+    def components(self) -> list[Address]:
+        """The components to talk to: --target's, or every one heard."""
+        found = self.discover()
+        if self.target is None:
+            return found
+        if self.target not in found:
+            raise ParamClientError(
+                f"no heartbeat from {_name(self.target)} on {self.ep.url} within {DISCOVER_S} s"
+                f" (heard: {', '.join(_name(c) for c in found)})"
+            )
+        return [self.target]
+
+    def _list(self, comp: Address) -> dict[str, float]:
+        self.ep.send(ParamRequestList(comp))
+        values: dict[str, float] = {}
+        count, last = None, time.monotonic()
+        while time.monotonic() - last < QUIET_S and (count is None or len(values) < count):
+            for m in self._pump(0.1):
+                if isinstance(m, ParamValue) and m.source == comp:
+                    values[m.name] = m.value
+                    count, last = m.count, time.monotonic()
+        return values
+
+    def list(self) -> dict[Address, dict[str, float]]:
+        out = {comp: values for comp in self.components() if (values := self._list(comp))}
         if not out:
             raise ParamClientError("no parameters answered PARAM_REQUEST_LIST")
         return out
 
-    def get(self, name: str) -> tuple[tuple[int, int], float]:
-        for comp in self.components():
-            self.ep.send(MAV.MAVLink_param_request_read_message(*comp, name.encode(), -1))
-            for m in self._pump(1.0):
-                if m.get_type() == "PARAM_VALUE" and _name(m.param_id) == name:
-                    return (m.get_srcSystem(), m.get_srcComponent()), m.param_value
-        raise ParamClientError(f"no component has a parameter {name!r}")
+    def _read(self, comp: Address, name: str) -> float | None:
+        self.ep.send(ParamRequestRead(name, -1, comp))
+        end = time.monotonic() + ANSWER_S
+        while time.monotonic() < end:
+            for m in self._pump(0.05):
+                if isinstance(m, ParamValue) and m.name == name and m.source == comp:
+                    return m.value
+        return None
 
-    def set(self, name: str, value: float) -> tuple[tuple[int, int], float, str | None]:
+    def get(self, name: str) -> tuple[Address, float]:
+        for comp in self.components():
+            value = self._read(comp, name)
+            if value is not None:
+                return comp, value
+        raise ParamClientError(self._missing(name))
+
+    def _missing(self, name: str) -> str:
+        """Why nobody answered name: which component has it (outside --target), or the close names."""
+        asked = self.components()
+        others = [c for c in self.discover() if c not in asked]
+        for comp in others:
+            if self._read(comp, name) is not None:
+                return f"{_name(asked[0])} has no parameter {name!r}; {_name(comp)} has it (--target {_name(comp)})"
+        names: dict[str, Address] = {}
+        for comp in self.discover():
+            for n in self._list(comp):
+                names.setdefault(n, comp)
+        where = f"{_name(asked[0])} has" if self.target else "no component has"
+        close = difflib.get_close_matches(name.upper(), names, n=3, cutoff=0.6)
+        if not close:
+            return f"{where} no parameter {name!r}" + ("" if names else " (none answered PARAM_REQUEST_LIST)")
+        return f"{where} no parameter {name!r}; close: " + ", ".join(f"{n} ({_name(names[n])})" for n in close)
+
+    def set(self, name: str, value: float) -> tuple[Address, float, str | None]:
         """(component, value now, refusal reason or None)."""
         comp, _ = self.get(name)
-        self.ep.send(MAV.MAVLink_param_set_message(*comp, name.encode(), value, MAV.MAV_PARAM_TYPE_REAL32))
+        self.ep.send(ParamSet(name, value, comp))
         now_value, reason = None, None
-        for m in self._pump(1.0):
-            if m.get_type() == "PARAM_VALUE" and _name(m.param_id) == name:
-                now_value = m.param_value
-            elif m.get_type() == "STATUSTEXT" and name in m.text:
+        for m in self._pump(ANSWER_S):
+            if isinstance(m, ParamValue) and m.name == name and m.source == comp:
+                now_value = m.value
+            elif isinstance(m, StatusText) and name in m.text:
                 reason = m.text
         if now_value is None:
             raise ParamClientError(f"no PARAM_VALUE answered PARAM_SET {name}")
         return comp, now_value, reason
+
+
+def _name(comp: Address) -> str:
+    return f"{comp[0]}:{comp[1]}"

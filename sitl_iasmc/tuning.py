@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from sitl_iasmc.link.params_server import Param, tuple_param
+from sitl_iasmc.param_server import Param, tuple_param
 
 AXES = ("R", "P", "Y")  # roll, pitch, yaw (outer loop, torque limits)
 RATES = ("P", "Q", "R")  # body rates p, q, r (inner loop)
@@ -67,28 +67,4 @@ def controller_params(fc) -> list[Param]:
             params.append(_params_field(loop, field, i, f"{prefix}_{r}", lo, hi, doc))
     for i, a in enumerate(AXES):
         params.append(tuple_param(f"CTL_TAU_{a}", loop, "limit", i, 1e-4, 10.0, "torque output limit (N m)"))
-    return params
-
-
-def vehicle_params(autopilot, gcs_streams, stream_ids: dict[str, int]) -> list[Param]:
-    params = [
-        Param(
-            "COM_OF_LOSS_T",
-            lambda: autopilot.offboard_loss_timeout_s,
-            lambda v: setattr(autopilot, "offboard_loss_timeout_s", v),
-            0.1,
-            60.0,
-            "offboard loss timeout (s)",
-        )
-    ]
-    for name, msg_id in stream_ids.items():
-
-        def get(msg_id=msg_id) -> float:
-            iv = gcs_streams.interval_us[msg_id]
-            return 0.0 if iv < 0 else round(1e6 / iv, 2)
-
-        def put(v: float, msg_id=msg_id) -> None:
-            gcs_streams.set(msg_id, -1 if v == 0 else int(round(1e6 / v)))
-
-        params.append(Param(name, get, put, 0.0, 1000.0, "ground-station stream rate (Hz, 0 = off)"))
     return params

@@ -1,4 +1,5 @@
-"""DESIGN.md section 2: math never does I/O. The cores import no socket, pymavlink, matplotlib or clock."""
+"""Math never does I/O: the cores, and the protocol logic the processes call (autopilot rules, handshake,
+parameter server, lockstep schedule), import no socket, pymavlink, matplotlib or clock."""
 
 import ast
 import subprocess
@@ -16,6 +17,10 @@ PURE = [
     ROOT / "sitl_iasmc" / "samples.py",
     ROOT / "sitl_iasmc" / "link" / "wire.py",
     *[ROOT / "vehicle" / f for f in ("plant.py", "rotors.py", "sensors.py", "disturbance.py", "noise.py", "model.py")],
+    # the protocol logic: typed messages in and out, the time passed in
+    *[ROOT / "sitl_iasmc" / f for f in ("mavconst.py", "messages.py", "cadence.py", "companion.py", "param_server.py")],
+    ROOT / "sitl_iasmc" / "link" / "ftp.py",
+    *[ROOT / "vehicle" / f for f in ("autopilot.py", "streams.py", "schedule.py", "onboard.py", "parameters.py")],
 ]
 FORBIDDEN = {
     "socket",
@@ -42,7 +47,7 @@ def imported_modules(path: Path) -> set[str]:
 
 
 def test_core_sources_import_nothing_forbidden():
-    assert len(PURE) > 15
+    assert len(PURE) > 25
     for path in PURE:
         bad = imported_modules(path) & FORBIDDEN
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
@@ -50,7 +55,8 @@ def test_core_sources_import_nothing_forbidden():
 
 def test_loading_the_cores_pulls_in_no_mavlink_or_plotting():
     code = (
-        "import sys; import sitl_iasmc.sim, sitl_iasmc.metrics, vehicle.model;"
+        "import sys; import sitl_iasmc.sim, sitl_iasmc.metrics, vehicle.model, vehicle.autopilot, vehicle.schedule,"
+        " vehicle.onboard, vehicle.parameters, sitl_iasmc.companion, sitl_iasmc.param_server, sitl_iasmc.link.ftp;"
         "bad = [m for m in ('pymavlink', 'matplotlib') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

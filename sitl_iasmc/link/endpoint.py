@@ -16,13 +16,17 @@ Without signing, a sender that forges the peer's address can still be heard; sig
 
 from __future__ import annotations
 
+import ipaddress
+import logging
 import select
 import socket
 import time
 
 from sitl_iasmc.link import signing
-from sitl_iasmc.link.codec import DatagramParser
-from sitl_iasmc.link.mavlink import MAV, mavutil
+from sitl_iasmc.link.codec import DatagramParser, decode, encode
+from sitl_iasmc.link.mavlink import mavutil
+
+log = logging.getLogger("link")
 
 
 class Packet:
@@ -43,21 +47,58 @@ class EndpointError(RuntimeError):
     """An endpoint URL that cannot be opened; the message names the URL."""
 
 
+class PortInUse(EndpointError):
+    """A udpin: port another process holds."""
+
+
 NETWORK_SCHEMES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcpin:", "tcp:")
+URL_EXAMPLES = "e.g. udpin:0.0.0.0:14540, udpout:127.0.0.1:14550, tcp:HOST:5760, or a serial device /dev/ttyACM0"
 
 
 def check_url(url: str) -> None:
-    """Refuse a network URL whose host:port is malformed, before pymavlink fails obscurely on it."""
+    """Refuse what is not a MAVLink URL, or a network URL whose host:port is malformed, before pymavlink
+    fails obscurely on it (`foo://bar` made it say `invalid literal for int()`)."""
     scheme = next((s for s in NETWORK_SCHEMES if url.startswith(s)), None)
     if scheme is None:
-        if ":" not in url and not url.startswith("/dev/"):
-            raise EndpointError(
-                f"{url!r} is not a MAVLink URL (e.g. udpin:0.0.0.0:14540, udpout:127.0.0.1:14550, tcp:host:5760)"
-            )
-        return  # serial devices and the rest: pymavlink decides
+        if not _serial_device(url):
+            raise EndpointError(f"{url!r} is not a MAVLink URL ({URL_EXAMPLES})")
+        return
     host, _, port = url[len(scheme) :].rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+    if not host or not port.isdigit() or not 0 < int(port) < 65536 or "/" in host:
         raise EndpointError(f"{url!r}: expected {scheme}HOST:PORT with a port from 1 to 65535")
+
+
+def _serial_device(url: str) -> bool:
+    """A serial port as pymavlink opens one (/dev/ttyACM0, COM3; with a ':' it would take it for UDP)."""
+    if ":" in url:
+        return False
+    return url.startswith("/dev/") or (url.upper().startswith("COM") and url[3:].isdigit())
+
+
+def check_listen_url(url: str, flag: str, example: str) -> None:
+    """A process that listens (the ground station): refuse udpout:, which would hear only the one address
+    it sends to."""
+    check_url(url)
+    if url.startswith(("udpout:", "udpbcast:")):
+        raise EndpointError(f"{flag} {url!r}: this process listens: udpin:HOST:PORT (e.g. {example})")
+
+
+RESOLVE_WAIT_S = 2.0  # a host name that does not resolve within this long is refused ...
+RESOLVE_RETRY_S = 1.0  # ... unless a container start makes that normal: then retried this often
+RESOLVE_WARN_S = 30.0
+
+
+def _may_resolve_later(host: str) -> bool:
+    """A bare name (`controller`) is what containers on one network call each other, and it resolves only
+    once that container runs; a dotted name that does not resolve is a mistake."""
+    return "." not in host and host != "localhost"
+
+
+def _lookup(host: str) -> str | None:
+    try:
+        return socket.gethostbyname(host)
+    except OSError:
+        return None
 
 
 class Endpoint:
@@ -92,8 +133,67 @@ class Endpoint:
         self.single_peer = single_peer
         self._clients: dict[tuple, float] = {}  # udpin: address -> when it last sent MAVLink
         self._expected: tuple | None = None  # udpout: the resolved address we send to
+        self.unsent_datagrams = 0  # udpout to a host that does not resolve yet
+        self._unresolved_since: float | None = None
+        self._next_lookup = self._next_warning = 0.0
         if self.udp:
             _big_receive_buffer(conn.port)
+            if not self.server:
+                self._resolve_destination()
+
+    def _resolve_destination(self) -> None:
+        """Resolve a udpout host once, now: pymavlink would look it up on every send and, when that fails,
+        drop every datagram without a word."""
+        host, port = self.conn.destination_addr
+        try:
+            ipaddress.ip_address(host)
+            self._expected = (host, int(port))
+            return
+        except ValueError:
+            pass
+        deadline = time.monotonic() + RESOLVE_WAIT_S
+        while (ip := _lookup(host)) is None and time.monotonic() < deadline and not _may_resolve_later(host):
+            time.sleep(0.25)
+        if ip is not None:
+            self._use_address(ip, int(port))
+            return
+        if not _may_resolve_later(host):
+            self.close()
+            raise EndpointError(f"{self.url!r}: host {host!r} does not resolve (no such name?)")
+        now = time.monotonic()
+        self._unresolved_since, self._next_lookup, self._next_warning = now, now + RESOLVE_RETRY_S, now + RESOLVE_WARN_S
+        log.warning(
+            "%s: host %r does not resolve yet: nothing is sent there until it does; retrying every %g s "
+            "(normal while the container of that name starts)",
+            self.url,
+            host,
+            RESOLVE_RETRY_S,
+        )
+
+    def _use_address(self, ip: str, port: int) -> None:
+        self.conn.destination_addr = (ip, port)
+        self.conn.resolved_destination_addr = ip  # pymavlink's own lookup then never runs
+        self._expected = (ip, port)
+
+    def _still_unresolved(self) -> bool:
+        """Retry the lookup on its cadence; True while there is still no address to send to."""
+        now = time.monotonic()
+        if now < self._next_lookup:
+            return True
+        self._next_lookup = now + RESOLVE_RETRY_S
+        host, port = self.conn.destination_addr
+        ip = _lookup(host)
+        if ip is None:
+            if now >= self._next_warning:
+                self._next_warning = now + RESOLVE_WARN_S
+                log.warning(
+                    "%s: host %r still does not resolve after %.0f s", self.url, host, now - self._unresolved_since
+                )
+            return True
+        log.info("%s: %r resolved to %s after %.1f s", self.url, host, ip, now - self._unresolved_since)
+        self._use_address(ip, int(port))
+        self._unresolved_since = None
+        return False
 
     @property
     def local_address(self) -> str:
@@ -114,8 +214,10 @@ class Endpoint:
     def fileno(self) -> int:
         return self.conn.fd  # mavutil keeps it current (a tcpin: server swaps in the accepted socket)
 
-    def pack(self, *msgs) -> Packet:
-        """Frames for msgs, one sequence number each, concatenated (one datagram)."""
+    def pack(self, *items) -> Packet:
+        """Frames for items (typed messages, sitl_iasmc/messages.py, or MAVLink messages), one sequence
+        number each, concatenated (one datagram)."""
+        msgs = tuple(encode(i) for i in items)
         return Packet(msgs, self._frames(msgs))
 
     def _frames(self, msgs) -> bytes:
@@ -128,8 +230,8 @@ class Endpoint:
             mav.seq = (mav.seq + 1) % 256
         return bytes(out)
 
-    def send(self, *msgs) -> Packet:
-        packet = self.pack(*msgs)
+    def send(self, *items) -> Packet:
+        packet = self.pack(*items)
         self.write(packet)
         return packet
 
@@ -143,6 +245,9 @@ class Endpoint:
             data = packet.data
         else:
             data = packet
+        if self._unresolved_since is not None and self._still_unresolved():
+            self.unsent_datagrams += 1
+            return
         self.conn.write(data)
         self.sent_datagrams += 1
 
@@ -188,6 +293,14 @@ class Endpoint:
                 break
         return msgs
 
+    def receive_typed(self, timeout_s: float = 0.0, spin_s: float = 0.0) -> list:
+        """receive(), each message as its typed dataclass (link/codec.decode)."""
+        return [decode(m) for m in self.receive(timeout_s, spin_s)]
+
+    def receive_frames(self, timeout_s: float = 0.0) -> list[tuple[object, bytes]]:
+        """receive(), each message as (typed dataclass, its raw frame): for recorders and relays."""
+        return [(decode(m), bytes(m.get_msgbuf())) for m in self.receive(timeout_s)]
+
     def _receive_datagram(self, msgs: list) -> bool:
         """One UDP datagram, filtered by who sent it (module docstring); False when none is waiting."""
         conn = self.conn
@@ -196,9 +309,7 @@ class Endpoint:
         except OSError:  # nothing waiting, or an ICMP "port unreachable" from our last send
             return False
         if not self.server:
-            if self._expected is None:
-                self._expected = _resolve(conn.destination_addr)
-            if self._expected is not None and addr != self._expected:
+            if self._expected is None or addr != self._expected:
                 self.foreign_datagrams += 1
                 return True
             msgs += self.parser.parse(data)
@@ -243,7 +354,7 @@ def _refuse_if_bound(url: str) -> None:
             s.bind((host, int(port)))
         except OSError as exc:
             if exc.errno == 98:  # EADDRINUSE
-                raise EndpointError(f"{url!r}: port {port} is already in use by another process") from None
+                raise PortInUse(f"{url!r}: port {port} is already in use by another process") from None
             # other errors (a bad address, say) are pymavlink's to report
 
 
@@ -260,50 +371,3 @@ def _big_receive_buffer(sock: socket.socket) -> None:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         except OSError:
             pass
-
-
-def _resolve(addr: tuple) -> tuple | None:
-    try:
-        return (socket.gethostbyname(addr[0]), int(addr[1]))
-    except OSError:
-        return None  # not resolvable yet (a container still starting): try on the next datagram
-
-
-def heartbeat(
-    mav_type: int, autopilot: int, base_mode: int = 0, custom_mode: int = 0, status: int = MAV.MAV_STATE_ACTIVE
-):
-    return MAV.MAVLink_heartbeat_message(mav_type, autopilot, base_mode, custom_mode, status, 3)
-
-
-def statustext(text: str, severity: int = MAV.MAV_SEVERITY_INFO):
-    return MAV.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0)
-
-
-class Every:
-    """A wall-clock cadence: `due()` is true once per period."""
-
-    def __init__(self, period_s: float):
-        self.period_s = period_s
-        self._next = 0.0
-
-    def due(self, now: float | None = None) -> bool:
-        now = time.monotonic() if now is None else now
-        if now >= self._next:
-            self._next = now + self.period_s
-            return True
-        return False
-
-
-class Budget:
-    """At most `count` events per `period_s` of wall clock: bounds what a flood can make a process say."""
-
-    def __init__(self, count: int, period_s: float):
-        self.count, self.period_s = count, period_s
-        self._start, self._used = -period_s, 0
-
-    def allow(self, now: float | None = None) -> bool:
-        now = time.monotonic() if now is None else now
-        if now - self._start >= self.period_s:
-            self._start, self._used = now, 0
-        self._used += 1
-        return self._used <= self.count

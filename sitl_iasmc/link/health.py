@@ -14,13 +14,16 @@ import os
 import socket
 import time
 
-from sitl_iasmc.link.endpoint import Endpoint, EndpointError, Every, heartbeat
+from sitl_iasmc.cadence import Every
+from sitl_iasmc.link.endpoint import Endpoint, EndpointError
 from sitl_iasmc.link.mavlink import GCS_SYSID, MAV
+from sitl_iasmc.link.ports import HEALTH_URL, PROBE_URL
+from sitl_iasmc.messages import Heartbeat
 
 HEALTH_ENV = "SITL_IASMC_HEALTH"
-DEFAULT_PROBE_URL = "udpout:127.0.0.1:14600"
+DEFAULT_PROBE_URL = PROBE_URL
 POLL_S = 0.1
-PROBE_COMPID = 194  # MAV_COMP_ID_ONBOARD_COMPUTER4: not a component any of our processes talks to
+PROBE_COMPID = MAV.MAV_COMP_ID_ONBOARD_COMPUTER4  # not a component any of our processes talks to
 
 
 def default_url() -> str | None:
@@ -42,15 +45,15 @@ class HealthPort:
     def __init__(self, url: str, sysid: int, compid: int):
         if not url.startswith("udpin:"):
             raise EndpointError(
-                f"--health {url!r}: the health port listens: udpin:HOST:PORT (e.g. udpin:127.0.0.1:14600)"
+                f"--health {url!r}: the health port listens: udpin:HOST:PORT (e.g. {HEALTH_URL})"
                 + (f" (from ${HEALTH_ENV})" if url == default_url() else "")
             )
         self.ep = Endpoint(url, sysid, compid)
         self._every = Every(POLL_S)
         self.answered = 0
 
-    def poll(self, beat, now: float | None = None) -> None:
-        """Answer waiting probes with beat(), the process's current HEARTBEAT; cheap when none wait."""
+    def poll(self, beat, now: float) -> None:
+        """Answer waiting probes with beat(), the process's current Heartbeat; cheap when none wait."""
         if not self._every.due(now):
             return
         for m in self.ep.receive(0.0):
@@ -77,19 +80,18 @@ TYPE_NAMES = {
 def probe(url: str = DEFAULT_PROBE_URL, timeout_s: float = 3.0) -> tuple[bool, str]:
     """Ask the process behind url for its heartbeat. Healthy: one arrives within timeout_s and its
     system state is not CRITICAL or EMERGENCY (the vehicle's failsafe). Returns (healthy, one line)."""
-    ep = Endpoint(url, GCS_SYSID, PROBE_COMPID)
     host = url.split(":")[1] if url.count(":") >= 2 else ""
     try:
-        socket.gethostbyname(host)
+        socket.gethostbyname(host)  # a probe is one shot: a name that does not resolve now is an answer
     except OSError:
-        ep.close()
         raise EndpointError(f"--connect {url!r}: cannot resolve {host!r}") from None
+    ep = Endpoint(url, GCS_SYSID, PROBE_COMPID)
     try:
-        ask = heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID)
+        ask = Heartbeat(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID)
         deadline = time.monotonic() + timeout_s
         resend = Every(0.5)
         while time.monotonic() < deadline:
-            if resend.due():
+            if resend.due(time.monotonic()):
                 ep.send(ask)
             for m in ep.receive(0.05):
                 if m.get_type() != "HEARTBEAT":

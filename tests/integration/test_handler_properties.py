@@ -12,9 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from groundstation.station import GroundStation, StationOptions
+from sitl_iasmc import messages as msg
 from sitl_iasmc.controller import ControllerOptions, ControllerProcess
 from sitl_iasmc.link import ftp
-from sitl_iasmc.link.codec import DatagramParser
+from sitl_iasmc.link.codec import DatagramParser, decode
 from sitl_iasmc.link.faults import FaultPlan, FaultSpec, models
 from sitl_iasmc.link.mavlink import MAV, mavutil
 from sitl_iasmc.orchestra import free_udp_port
@@ -80,7 +81,14 @@ def _field(kind: str, length: int, name: str):
 
 @st.composite
 def messages(draw, types=TYPES):
-    """A message of one of `types` with drawn fields, through the wire and back (as a process gets it)."""
+    """A message of one of `types` with drawn fields, through the wire and back, decoded to its typed
+    dataclass (as a process gets it)."""
+    return decode(draw(raw_messages(types)))
+
+
+@st.composite
+def raw_messages(draw, types=TYPES):
+    """A message of one of `types` with drawn fields, through the wire and back (the pymavlink object)."""
     kind = draw(st.sampled_from(types))
     cls = getattr(MAV, "MAVLink_" + kind.lower() + "_message")
     lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
@@ -105,15 +113,15 @@ def test_the_autopilot_applies_only_valid_setpoints_and_never_raises(msgs):
     now = 0.0
     for m in msgs:
         now += 0.01
-        if m.get_type().startswith("SET_"):
+        if isinstance(m, msg.ActuatorControlTarget | msg.SetAttitudeTarget):
             got = ap.on_setpoint(m, now, 10_000_000)
             if isinstance(got, ActuatorCommand):
                 assert controls_valid(got)
             elif isinstance(got, RateTarget):
                 assert _finite((*got.rates_rad_s, got.thrust)) and 0.0 <= got.thrust <= 1.0
-        elif m.get_type() == "COMMAND_LONG":
+        elif isinstance(m, msg.CommandLong):
             replies = ap.on_command_long(m, now)
-            assert all(r.get_type() in ("COMMAND_ACK", "STATUSTEXT", "AUTOPILOT_VERSION") for r in replies)
+            assert all(isinstance(r, msg.CommandAck | msg.StatusText | msg.AutopilotVersion) for r in replies)
         ap.check_offboard_loss(now)
     assert ap.main_mode in range(0, 9) and isinstance(ap.armed, bool)
 
@@ -173,13 +181,18 @@ def test_the_vehicle_dispatches_anything_and_applies_only_valid_input(vehicle, m
 
 
 @SETTINGS
-@given(st.lists(messages(), min_size=1, max_size=30))
+@given(st.lists(raw_messages(), min_size=1, max_size=30))
 def test_the_ground_station_records_anything(tmp_path_factory, msgs):
-    gs = GroundStation(StationOptions(f"udpin:127.0.0.1:{free_udp_port()}", tmp_path_factory.mktemp("gs") / "x.tlog"))
+    opts = StationOptions(f"udpin:127.0.0.1:{free_udp_port()}", tmp_path_factory.mktemp("gs") / "x.tlog")
+    opts.clients_url = None
+    gs = GroundStation(opts)
     try:
         for m in msgs:
-            gs.on_message(m, time.monotonic())
+            gs.on_message(decode(m), time.monotonic(), bytes(m.get_msgbuf()))
         gs.summary_line(time.monotonic())
+        from groundstation.dashboard import render
+
+        render(gs, 80)
         assert gs.tlog.records == len(msgs)
     finally:
         gs.tlog.close()
@@ -190,10 +203,10 @@ def test_the_ground_station_records_anything(tmp_path_factory, msgs):
 @given(messages(types=["FILE_TRANSFER_PROTOCOL"]))
 def test_the_ftp_nak_answers_anything_for_us_and_nothing_else(m):
     nak = ftp.nak_for(m, 1, 1)
-    for_us = m.target_system in (0, 1) and m.target_component in (0, 1)
+    for_us = m.target[0] in (0, 1) and m.target[1] in (0, 1)
     assert (nak is not None) == for_us
     if nak is not None:
-        assert nak.payload[3] == ftp.OP_NAK
+        assert nak.payload[3] == ftp.OP_NAK and nak.target == m.source and len(nak.payload) == ftp.PAYLOAD_BYTES
 
 
 @settings(max_examples=500, deadline=None)

@@ -1,4 +1,4 @@
-"""The MAVLink parameter protocol, served by the controller and the vehicle.
+"""The MAVLink parameter protocol, served by the controller and the vehicle: pure, on typed messages.
 
 PARAM_REQUEST_LIST -> every PARAM_VALUE (with index and count); PARAM_REQUEST_READ (by name, or by
 index when the name is empty) -> one PARAM_VALUE; PARAM_SET -> applied live if finite and in range,
@@ -13,10 +13,19 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from sitl_iasmc.link.endpoint import Budget, statustext
-from sitl_iasmc.link.mavlink import MAV
+from sitl_iasmc.cadence import Budget
+from sitl_iasmc.mavconst import MAV_SEVERITY_WARNING
+from sitl_iasmc.messages import (
+    ParamRequestList,
+    ParamRequestRead,
+    ParamSet,
+    ParamValue,
+    StatusText,
+    addressed_to,
+)
 
-REAL32 = MAV.MAV_PARAM_TYPE_REAL32
+NAME_MAX = 16
+REFUSALS_TOLD_PER_S = 5
 
 
 @dataclass(frozen=True)
@@ -29,8 +38,8 @@ class Param:
     doc: str = ""
 
     def __post_init__(self):
-        if len(self.name) > 16:
-            raise ValueError(f"parameter name {self.name!r} is longer than 16 characters")
+        if len(self.name) > NAME_MAX:
+            raise ValueError(f"parameter name {self.name!r} is longer than {NAME_MAX} characters")
 
 
 def tuple_param(
@@ -49,57 +58,49 @@ def tuple_param(
     return Param(name, get, put, lo, hi, doc)
 
 
-def _name(raw) -> str:
-    if isinstance(raw, bytes):
-        raw = raw.decode(errors="replace")
-    return raw.rstrip("\x00")
-
-
 class ParamServer:
     def __init__(self, params: list[Param], sysid: int, compid: int):
         self.params = params
         self.by_name = {p.name: p for p in params}
         if len(self.by_name) != len(params):
             raise ValueError("duplicate parameter names")
+        self._index = {p.name: i for i, p in enumerate(params)}
         self.sysid, self.compid = sysid, compid
         self.rejected_sets = 0
+        self.applied_sets = 0
         self.not_for_us = 0  # parameter messages addressed to another component (normal on a shared link)
-        self._told = Budget(5, 1.0)
+        self._told = Budget(REFUSALS_TOLD_PER_S, 1.0)
 
-    def _value(self, p: Param):
-        return MAV.MAVLink_param_value_message(
-            p.name.encode(), float(p.get()), REAL32, len(self.params), self.params.index(p)
-        )
+    def _value(self, p: Param) -> ParamValue:
+        return ParamValue(p.name, float(p.get()), len(self.params), self._index[p.name])
 
-    def _for_us(self, msg) -> bool:
-        return msg.target_system in (self.sysid, 0) and msg.target_component in (self.compid, 0)
-
-    def handle(self, msg) -> list:
-        kind = msg.get_type()
-        if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+    def handle(self, req, now_s: float) -> list:
+        """The answers to one parameter request ([] for anything else): PARAM_VALUEs, and a STATUSTEXT
+        when a set is refused (within the budget)."""
+        if not isinstance(req, ParamRequestList | ParamRequestRead | ParamSet):
             return []
-        if not self._for_us(msg):
+        if not addressed_to(req.target, self.sysid, self.compid):
             self.not_for_us += 1
             return []
-        if kind == "PARAM_REQUEST_LIST":
+        if isinstance(req, ParamRequestList):
             return [self._value(p) for p in self.params]
-        name = _name(msg.param_id)
-        if kind == "PARAM_REQUEST_READ":
-            if name:
-                p = self.by_name.get(name)
+        if isinstance(req, ParamRequestRead):
+            if req.name:
+                p = self.by_name.get(req.name)
             else:
-                p = self.params[msg.param_index] if 0 <= msg.param_index < len(self.params) else None
+                p = self.params[req.index] if 0 <= req.index < len(self.params) else None
             return [self._value(p)] if p else []
-        p = self.by_name.get(name)
+        p = self.by_name.get(req.name)
         if p is None:
-            return self._refuse([], f"PARAM_SET {name}: no such parameter")
-        value = float(msg.param_value)
+            return self._refuse([], f"PARAM_SET {req.name}: no such parameter", now_s)
+        value = float(req.value)
         if not math.isfinite(value) or not p.lo <= value <= p.hi:
             why = "not finite" if not math.isfinite(value) else f"range {p.lo:g}..{p.hi:g}"
-            return self._refuse([self._value(p)], f"{name} {value:g} refused: {why}")
+            return self._refuse([self._value(p)], f"{req.name} {value:g} refused: {why}", now_s)
         p.set(value)
+        self.applied_sets += 1
         return [self._value(p)]
 
-    def _refuse(self, replies: list, why: str) -> list:
+    def _refuse(self, replies: list, why: str, now_s: float) -> list:
         self.rejected_sets += 1
-        return replies + ([statustext(why, MAV.MAV_SEVERITY_WARNING)] if self._told.allow() else [])
+        return replies + ([StatusText(why, MAV_SEVERITY_WARNING)] if self._told.allow(now_s) else [])

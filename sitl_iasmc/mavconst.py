@@ -1,0 +1,119 @@
+"""The MAVLink numbers the processes use, as plain ints (no pymavlink): pure code compares against these.
+
+Names are pymavlink's own (`common` dialect), so a reader can look each one up; a unit test checks every
+value against pymavlink. PX4's custom modes and this project's identities follow.
+"""
+
+from __future__ import annotations
+
+# MAV_CMD
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_REQUEST_MESSAGE = 512
+
+# MAV_RESULT
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_TEMPORARILY_REJECTED = 1
+MAV_RESULT_DENIED = 2
+MAV_RESULT_UNSUPPORTED = 3
+MAV_RESULT_FAILED = 4
+
+# MAV_SEVERITY
+MAV_SEVERITY_EMERGENCY = 0
+MAV_SEVERITY_ALERT = 1
+MAV_SEVERITY_CRITICAL = 2
+MAV_SEVERITY_ERROR = 3
+MAV_SEVERITY_WARNING = 4
+MAV_SEVERITY_NOTICE = 5
+MAV_SEVERITY_INFO = 6
+MAV_SEVERITY_DEBUG = 7
+
+# MAV_MODE_FLAG (HEARTBEAT base_mode)
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+
+# MAV_STATE (HEARTBEAT system_status)
+MAV_STATE_UNINIT = 0
+MAV_STATE_BOOT = 1
+MAV_STATE_CALIBRATING = 2
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+MAV_STATE_CRITICAL = 5
+MAV_STATE_EMERGENCY = 6
+MAV_STATE_POWEROFF = 7
+MAV_STATE_FLIGHT_TERMINATION = 8
+
+# MAV_TYPE, MAV_AUTOPILOT
+MAV_TYPE_GENERIC = 0
+MAV_TYPE_QUADROTOR = 2
+MAV_TYPE_GCS = 6
+MAV_TYPE_ONBOARD_CONTROLLER = 18
+MAV_AUTOPILOT_GENERIC = 0
+MAV_AUTOPILOT_INVALID = 8
+MAV_AUTOPILOT_PX4 = 12
+
+# MAV_COMPONENT
+MAV_COMP_ID_AUTOPILOT1 = 1
+MAV_COMP_ID_MISSIONPLANNER = 190
+MAV_COMP_ID_ONBOARD_COMPUTER = 191
+MAV_COMP_ID_ONBOARD_COMPUTER4 = 194
+
+# Message ids (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE, the stream tables)
+MAVLINK_MSG_ID_HEARTBEAT = 0
+MAVLINK_MSG_ID_SYS_STATUS = 1
+MAVLINK_MSG_ID_ATTITUDE = 30
+MAVLINK_MSG_ID_ATTITUDE_QUATERNION = 31
+MAVLINK_MSG_ID_LOCAL_POSITION_NED = 32
+MAVLINK_MSG_ID_HIGHRES_IMU = 105
+MAVLINK_MSG_ID_HIL_STATE_QUATERNION = 115
+MAVLINK_MSG_ID_AUTOPILOT_VERSION = 148
+MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY = 350
+
+# Odds and ends
+MAV_PARAM_TYPE_REAL32 = 9
+MAV_PROTOCOL_CAPABILITY_MAVLINK2 = 8192
+MAV_PROTOCOL_CAPABILITY_RESERVED2 = 65536  # where SET_ACTUATOR_TARGET was before MAVLink retired it
+MAV_SYS_STATUS_SENSOR_3D_GYRO = 1
+MAV_SYS_STATUS_SENSOR_3D_ACCEL = 2
+MAV_SYS_STATUS_SENSOR_3D_MAG = 4
+MAV_FTP_ERR_UNKNOWNCOMMAND = 7
+ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE = 128  # SET_ATTITUDE_TARGET: body rates + thrust only
+
+# The names above that pymavlink defines under the same name (the unit test compares each).
+PYMAVLINK_NAMES = tuple(n for n in dir() if n.startswith(("MAV_", "MAVLINK_MSG_ID_", "ATTITUDE_TARGET_")))
+
+# PX4 custom modes: custom_mode = main_mode << 16 | sub_mode << 24.
+PX4_MAIN_MODE_MANUAL = 1
+PX4_MAIN_MODE_AUTO = 4
+PX4_MAIN_MODE_OFFBOARD = 6
+PX4_AUTO_SUB_MODE_LAND = 6
+PX4_MAIN_MODES = {
+    1: "MANUAL",
+    2: "ALTCTL",
+    3: "POSCTL",
+    4: "AUTO",
+    5: "ACRO",
+    6: "OFFBOARD",
+    7: "STABILIZED",
+    8: "RATTITUDE",
+}
+
+
+def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
+    return (main_mode << 16) | (sub_mode << 24)
+
+
+def px4_main_mode(custom_mode: int) -> int:
+    return (custom_mode >> 16) & 0xFF
+
+
+def px4_sub_mode(custom_mode: int) -> int:
+    return (custom_mode >> 24) & 0xFF
+
+
+# Identities: the vehicle is system 1, component 1 (the autopilot); the controller the same system's
+# onboard computer; the ground station 255:190, like QGC and MAVProxy.
+VEHICLE_SYSID, VEHICLE_COMPID = 1, MAV_COMP_ID_AUTOPILOT1
+CONTROLLER_COMPID = MAV_COMP_ID_ONBOARD_COMPUTER
+GCS_SYSID, GCS_COMPID = 255, MAV_COMP_ID_MISSIONPLANNER
