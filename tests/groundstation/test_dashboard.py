@@ -12,7 +12,12 @@ from groundstation.dashboard import render
 from groundstation.station import Source
 from sitl_iasmc import messages as msg
 from sitl_iasmc.frames import euler_to_quat
-from sitl_iasmc.mavconst import MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4, MAV_TYPE_ONBOARD_CONTROLLER, MAV_TYPE_QUADROTOR
+from sitl_iasmc.mavconst import (
+    MAV_AUTOPILOT_INVALID,
+    MAV_AUTOPILOT_PX4,
+    MAV_TYPE_ONBOARD_CONTROLLER,
+    MAV_TYPE_QUADROTOR,
+)
 
 ETA = (0.0108, -0.1581, 2.9)  # rad: the yaw near +-180 deg makes the widest numbers
 ETA_D = (-0.0145, -0.163, -3.1)
