@@ -116,6 +116,8 @@ class Endpoint:
         check_url(url)
         if url.startswith("udpin:"):
             _refuse_if_bound(url)
+        if url.startswith("tcp:"):
+            _refuse_if_unresolvable(url)
         try:
             self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid, dialect="common")
         except Exception as exc:  # noqa: BLE001 - pymavlink raises many kinds for a bad URL
@@ -123,7 +125,11 @@ class Endpoint:
         self.mav = self.conn.mav
         self.signed = signing_key is not None
         if signing_key is not None:
-            signing.enable(self.conn, signing_key, link_id)
+            try:
+                signing.enable(self.conn, signing_key, link_id)
+            except ValueError as exc:  # the lag knob (link/signing.py)
+                self.close()
+                raise EndpointError(str(exc)) from None
         self.parser = DatagramParser(self.mav, signing_key)
         self.sent_datagrams = 0
         self.foreign_datagrams = 0
@@ -343,6 +349,18 @@ class Endpoint:
             self.conn.close()
         except OSError:
             pass
+
+
+def _refuse_if_unresolvable(url: str) -> None:
+    """tcp: to a dotted name that does not resolve: say so at once (pymavlink retries, then says less)."""
+    host = url[len("tcp:") :].rpartition(":")[0]
+    try:
+        ipaddress.ip_address(host)
+        return
+    except ValueError:
+        pass
+    if _lookup(host) is None and not _may_resolve_later(host):
+        raise EndpointError(f"{url!r}: host {host!r} does not resolve (no such name?)")
 
 
 def _refuse_if_bound(url: str) -> None:

@@ -18,14 +18,16 @@ def processes():
     """Yields a spawn(args) function; every process it started is stopped on exit, pass or fail."""
     started: list[subprocess.Popen] = []
 
-    def spawn(*args: str, log=None) -> subprocess.Popen:
+    def spawn(*args: str, log=None, env=None, argv=None) -> subprocess.Popen:
+        """`sitl-iasmc ARGS` (or argv as given) as its own process."""
         p = subprocess.Popen(
-            [sys.executable, "-m", "sitl_iasmc", *args],
+            argv or [sys.executable, "-m", "sitl_iasmc", *args],
             stdout=log or subprocess.DEVNULL,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
             preexec_fn=die_with_parent,
+            env=env,
         )
         started.append(p)
         return p

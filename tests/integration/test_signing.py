@@ -283,12 +283,19 @@ def test_the_controller_refuses_forged_and_replayed_parameter_sets(tmp_path):
 
 def test_a_peer_started_a_minute_after_the_vehicle_still_flies_signed(tmp_path):
     """pymavlink's signing clock advances one unit per message: without the catch-up to the wall clock
-    (link/signing.py) a long-running peer falls behind and one started later rejects it as a replay."""
+    (link/signing.py) a long-running peer falls behind and one started later rejects it as a replay.
+
+    The vehicle starts with its signing clock 61 s behind the wall clock ($SITL_IASMC_SIGNING_LAG_S), the
+    state a minute of pymavlink's own clock leaves it in, instead of the test waiting a minute: the same
+    process, the same bytes on the wire, the controller started after it. (Without the catch-up every one
+    of its messages is rejected and the flight never starts; tests/sitl_iasmc/test_signing_clock.py shows
+    that on an injected wall clock.)"""
     key = tmp_path / "key.bin"
     write_key(key)
     port = free_udp_port()
     out = tmp_path / "flight"
-    with processes() as spawn:
+    lagging = dict(os.environ, SITL_IASMC_SIGNING_LAG_S="61")
+    with open(tmp_path / "vehicle.log", "w") as vlog, processes() as spawn:
         veh = spawn(
             "vehicle",
             "--signing-key",
@@ -301,8 +308,12 @@ def test_a_peer_started_a_minute_after_the_vehicle_still_flies_signed(tmp_path):
             "none",
             "--out",
             str(out),
+            log=vlog,
+            env=lagging,
         )
-        time.sleep(61.0)
+        deadline = time.monotonic() + 30
+        while "vehicle up" not in (tmp_path / "vehicle.log").read_text() and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert veh.poll() is None
         spawn(
             "controller",
