@@ -149,11 +149,13 @@ class ParamClient:
         for comp in self.discover():
             for n in self._list(comp):
                 names.setdefault(n, comp)
-        where = f"{_name(asked[0])} has" if self.target else "no component has"
+        nobody = (
+            f"{_name(asked[0])} has no parameter {name!r}" if self.target else f"no component has a parameter {name!r}"
+        )
         close = difflib.get_close_matches(name.upper(), names, n=3, cutoff=0.6)
         if not close:
-            return f"{where} no parameter {name!r}" + ("" if names else " (none answered PARAM_REQUEST_LIST)")
-        return f"{where} no parameter {name!r}; close: " + ", ".join(f"{n} ({_name(names[n])})" for n in close)
+            return nobody + ("" if names else " (none answered PARAM_REQUEST_LIST)")
+        return f"{nobody}; close: " + ", ".join(f"{n} ({_name(names[n])})" for n in close)
 
     def set(self, name: str, value: float) -> tuple[Address, float, str | None]:
         """(component, value now, refusal reason or None)."""

@@ -10,6 +10,7 @@ import math
 import re
 import signal
 import socket
+import sys
 import time
 
 import pytest
@@ -229,3 +230,82 @@ def test_a_third_party_flood_during_a_flight_changes_nothing_but_the_counters(tm
     assert ctl_c["foreign_datagrams"] + ctl_c["bad_datagrams"] + ctl_c["unknown_messages"] >= FLOOD - drops[1]
     assert ctl_c["rejected_samples"] == 0 and ctl_c["resets"] == 0  # nothing of it reached the handlers
     assert "Failsafe" not in (out / "vehicle.log").read_text()
+
+
+# A controller with a handler bug on purpose: a PARAM_SET of BOOM raises inside its parameter server.
+# Nothing in the real handlers raises on any input (test_handler_properties.py); this stands for the
+# bug that would, to show what a flood of such messages does to the process and its log.
+BROKEN_CONTROLLER = """
+import sys
+from sitl_iasmc import param_server
+handle = param_server.ParamServer.handle
+def broken(self, req, now_s):
+    if getattr(req, "name", "") == "BOOM":
+        raise RuntimeError("a handler bug, on purpose")
+    return handle(self, req, now_s)
+param_server.ParamServer.handle = broken
+from sitl_iasmc.cli import main
+sys.exit(main(["controller", *sys.argv[1:]]))
+"""
+GCS_FLOOD = 5000
+
+
+def test_a_flood_that_makes_the_controllers_ground_station_handler_raise_is_counted_the_log_bounded(tmp_path):
+    """The controller's ground-station link has the handler-error budget too (sitl_iasmc/runtime.py):
+    5 tracebacks a second at most, every error counted, and the flight goes on."""
+    gcs = Peer()  # the ground station's seat: the controller sends there and takes datagrams from it
+    port = free_udp_port()
+    out = tmp_path / "flight"
+    ctl_log, veh_log = tmp_path / "controller.log", tmp_path / "vehicle.log"
+    with open(ctl_log, "w") as clog, open(veh_log, "w") as vlog, processes() as spawn:
+        ctl = spawn(
+            log=clog,
+            argv=[sys.executable, "-c", BROKEN_CONTROLLER, "--connect", f"udpin:127.0.0.1:{port}"]
+            + ["--gcs", f"udpout:127.0.0.1:{gcs.port}", "--out", str(out)],
+        )
+        veh = spawn(
+            "vehicle",
+            "--realtime",
+            "--set",
+            "scenario.duration_s=8",
+            "--offboard",
+            f"udpout:127.0.0.1:{port}",
+            "--gcs",
+            "none",
+            "--out",
+            str(out),
+            log=vlog,
+        )
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191, 30)
+        deadline = time.monotonic() + 30
+        while "arm accepted" not in ctl_log.read_text() and time.monotonic() < deadline:
+            gcs.pump(0.1)
+        controller_addr = gcs.ep.peer
+        frame = gcs.ep.pack(MAV.MAVLink_param_set_message(1, 191, b"BOOM", 1.0, MAV.MAV_PARAM_TYPE_REAL32)).data
+        sock = gcs.ep.conn.port
+        for i in range(GCS_FLOOD):  # in bursts of 50 every 20 ms: 2 s of it
+            sock.sendto(frame, controller_addr)
+            if i % 50 == 49:
+                gcs.pump(0.02)
+        drops = udp_drops(controller_addr[1])  # at the controller's ground-station socket
+        assert veh.wait(60) == 0  # the flight went on to its end
+        gcs.pump(0.5)
+        assert ctl.poll() is None or ctl.wait(15) == 0
+        status = [m for m in gcs.of("SYS_STATUS") if m.get_srcComponent() == 191]
+    text = ctl_log.read_text()
+    got = link_counters(text)
+    tracebacks = [ln for ln in text.splitlines() if "could not handle PARAM_SET" in ln]
+    per_second = {}
+    for ln in tracebacks:
+        per_second[ln[:8]] = per_second.get(ln[:8], 0) + 1  # HH:MM:SS
+    print(
+        f"measured: {GCS_FLOOD} raising messages, {got['handler_errors']} counted, {len(tracebacks)} logged {per_second}"
+    )
+    assert got["handler_errors"] == GCS_FLOOD - drops
+    assert tracebacks and text.count("Traceback") == len(tracebacks)
+    # a budget window of a second can straddle two calendar seconds: at most 10 in any one
+    assert max(per_second.values()) <= 10 and len(tracebacks) <= 5 * (len(per_second) + 1)
+    assert status and status[-1].errors_count2 > 0  # the ground station sees them counted (SYS_STATUS)
+    run = json.loads((out / "metrics.json").read_text())["runs"][0]
+    assert run["flight"]["completed"] and run["flight"]["failsafe_steps"] == 0
+    assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
