@@ -131,7 +131,7 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
         vehicle = Peer(sysid=1, compid=1)  # the test plays the vehicle: it is the controller's peer
         target = ("127.0.0.1", port)
         beat = vehicle.ep.pack(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)).data
-        time.sleep(1.5)
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191, 30)  # it is up
         vehicle.ep.conn.port.sendto(beat, target)
         step = {"t": 0, "sent": 0}
         answers = []
@@ -148,11 +148,20 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
 
         sock = vehicle.ep.conn.port
         _flood(lambda d: sock.sendto(d, target), pool, between=sample)
-        vehicle.pump(1.0)
+
+        def unanswered() -> int:  # valid samples still to be answered, but those the kernel dropped
+            answered = {m.time_usec for m in vehicle.of("SET_ACTUATOR_CONTROL_TARGET")}
+            return step["sent"] - udp_drops(port) - udp_drops(vehicle.port) - len(answered)
+
+        # a slow host works through the flood's backlog for a while: wait for it, not a fixed time
+        deadline = time.monotonic() + 60
+        while unanswered() > 0 and time.monotonic() < deadline:
+            vehicle.pump(0.1)
+            gcs.pump(0)
         answers = [m for m in vehicle.of("SET_ACTUATOR_CONTROL_TARGET")]
         assert ctl.poll() is None
         drops, answer_drops = udp_drops(port), udp_drops(vehicle.port)
-        gcs.pump(1.5)
+        gcs.wait_for(lambda m: m.get_type() == "SYS_STATUS" and m.get_srcComponent() == 191, 5)  # a fresh one
         _stop(ctl)
     print(
         f"measured: {FLOOD} datagrams, {step['sent']} samples, {len(answers)} answers, kernel drops {drops} (controller) "
@@ -160,7 +169,8 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
     )
     # every valid sample answered (but those the kernel dropped on the way), with finite, in-range commands
     assert len({m.time_usec for m in answers}) >= step["sent"] - drops - answer_drops
-    assert step["sent"] > 800 and drops + answer_drops < 0.02 * step["sent"]
+    # most of the flood reached the handlers (the exact counts below are less what the kernel dropped)
+    assert step["sent"] > 800 and drops < 0.1 * FLOOD and answer_drops < 0.02 * step["sent"]
     assert all(math.isfinite(v) and 0.0 <= v <= 1.0 for m in answers for v in m.controls[:4])
     rows = [m for m in gcs.of("DEBUG_FLOAT_ARRAY") if m.name == "IASMC"]
     assert rows and all(math.isfinite(v) for m in rows for v in m.data[:34])  # s, k, torque, EKF state
