@@ -12,7 +12,7 @@ import pytest
 
 from sitl_iasmc.link.mavlink import MAV, mavutil
 from sitl_iasmc.orchestra import free_udp_port
-from tests.integration.peers import processes
+from tests.integration.peers import processes, wait_for_line
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -101,9 +101,8 @@ def test_a_sigkilled_ground_station_leaves_a_tlog_readable_to_its_last_record(tm
             f"udpout:127.0.0.1:{port}",
         )
         deadline = time.time() + 30
-        while time.time() < deadline and (not tlog.exists() or tlog.stat().st_size < 2000):
-            time.sleep(0.1)
-        time.sleep(1.0)
+        while time.time() < deadline and (not tlog.exists() or tlog.stat().st_size < 4000):
+            time.sleep(0.1)  # a few flushes on disk
         gcs.send_signal(signal.SIGKILL)
         gcs.wait(5)
         killed_size = tlog.stat().st_size
@@ -142,9 +141,10 @@ def test_the_tlog_reaches_the_disk_within_100_ms_when_traffic_stops(tmp_path):
 
     port = free_udp_port()
     tlog = tmp_path / "idle.tlog"
-    with processes() as spawn:
-        gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{port}", "--headless", "--tlog", str(tlog))
-        time.sleep(3.0)  # started
+    log = tmp_path / "gcs.log"
+    with open(log, "w") as out, processes() as spawn:
+        gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{port}", "--headless", "--tlog", str(tlog), log=out)
+        wait_for_line(log, "ground station listening")
         ep = Endpoint(f"udpout:127.0.0.1:{port}", 1, 1)
         ep.send(MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3))  # one message, then silence
         time.sleep(0.15)

@@ -51,6 +51,15 @@ def stop_all(started: list[subprocess.Popen], grace_s: float = 5.0) -> None:
             p.wait()
 
 
+def wait_for_line(path, words: str, timeout_s: float = 30.0) -> str:
+    """Wait until a process's log holds `words` (it is up, or got that far); its text."""
+    deadline = time.monotonic() + timeout_s
+    while words not in (text := path.read_text() if path.exists() else ""):
+        assert time.monotonic() < deadline, f"{words!r} not in {path.name} within {timeout_s} s:\n{text[-2000:]}"
+        time.sleep(0.05)
+    return text
+
+
 class Peer:
     """A listening pymavlink endpoint that collects everything it receives, with arrival times."""
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sitl_iasmc.link.mavlink import MAV, PX4_MAIN_MODE_OFFBOARD, px4_main_mode
-from tests.integration.peers import Peer, processes
+from tests.integration.peers import Peer, processes, wait_for_line
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -244,7 +244,8 @@ def test_tcp_urls_carry_a_lockstep_flight_identical_to_the_sim(tmp_path):
     from sitl_iasmc.orchestra import free_udp_port
 
     port = free_udp_port()  # also free for TCP on loopback in practice; the test fails loudly if not
-    with processes() as spawn:
+    ctl_log = tmp_path / "controller.log"
+    with open(ctl_log, "w") as log, processes() as spawn:
         ctl = spawn(
             "controller",
             "--connect",
@@ -255,8 +256,9 @@ def test_tcp_urls_carry_a_lockstep_flight_identical_to_the_sim(tmp_path):
             "scenario.duration_s=2",
             "--out",
             str(tmp_path),
+            log=log,
         )
-        time.sleep(1.5)  # the server must listen before the client connects
+        wait_for_line(ctl_log, "listening on")  # the server must listen before the client connects
         veh = spawn(
             "vehicle",
             "--offboard",
@@ -288,7 +290,7 @@ def test_ctrl_c_stops_run_and_all_its_children(tmp_path):
         deadline = time.time() + 60
         while time.time() < deadline and not list(tmp_path.glob("flights/*/vehicle.log")):
             time.sleep(0.2)
-        time.sleep(3.0)  # mid-flight
+        wait_for_line(next(tmp_path.glob("flights/*/vehicle.log")), "flight starts")  # mid-flight
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from sitl_iasmc.orchestra import free_udp_port
-from tests.integration.peers import processes
+from tests.integration.peers import processes, wait_for_line
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -42,7 +42,8 @@ def test_the_relay_damages_each_direction_as_told_and_counts_what_it_did(tmp_pat
     listen, forward = free_udp_port(), free_udp_port()
     side_a, side_b, stranger = _udp(), _udp(forward), _udp()
     stats = tmp_path / "faults.json"
-    with processes() as spawn:
+    log = tmp_path / "relay.log"
+    with open(log, "w") as out, processes() as spawn:
         relay = spawn(
             "faults",
             "--listen",
@@ -57,8 +58,9 @@ def test_the_relay_damages_each_direction_as_told_and_counts_what_it_did(tmp_pat
             "back.loss=0,back.dup=0.5",
             "--stats",
             str(stats),
+            log=out,
         )
-        time.sleep(1.5)
+        wait_for_line(log, "relay 127.0.0.1")
         at_b, at_a = [], []
         for i in range(1000):  # in bursts of 50, read as they come (a socket buffer holds ~300 of them)
             side_a.sendto(b"a%d" % i, ("127.0.0.1", listen))

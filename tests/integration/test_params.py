@@ -10,7 +10,7 @@ import pytest
 
 from sitl_iasmc.link.mavlink import MAV
 from sitl_iasmc.orchestra import free_udp_port
-from tests.integration.peers import Peer, processes
+from tests.integration.peers import Peer, processes, wait_for_line
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -22,13 +22,6 @@ def param(port, *args):
         text=True,
         timeout=60,
     )
-
-
-def _wait_for_line(path, words: str, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while words not in path.read_text():
-        assert time.monotonic() < deadline, f"{words!r} not in {path.name}"
-        time.sleep(0.05)
 
 
 def test_list_get_set_and_refuse_across_both_components(tmp_path):
@@ -46,8 +39,8 @@ def test_list_get_set_and_refuse_across_both_components(tmp_path):
             f"udpout:127.0.0.1:{gcs}",
             log=vlog,
         )
-        _wait_for_line(ctl_log, "listening on")  # both up and heartbeating
-        _wait_for_line(veh_log, "vehicle up")
+        wait_for_line(ctl_log, "listening on")  # both up and heartbeating
+        wait_for_line(veh_log, "vehicle up")
         listed = param(gcs, "list")
         assert listed.returncode == 0, listed.stderr
         rows = [line.split() for line in listed.stdout.splitlines()]
@@ -127,9 +120,7 @@ def test_param_tunes_through_a_recording_ground_station_and_the_tlog_keeps_every
     gcs_log, ctl_log = tmp_path / "gcs.log", tmp_path / "controller.log"
     with open(gcs_log, "w") as glog, open(ctl_log, "w") as clog, processes() as spawn:
         gcs = spawn("gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(tlog), log=glog)
-        deadline = time.monotonic() + 20
-        while "ground station listening" not in gcs_log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_for_line(gcs_log, "ground station listening")
         assert f"serving local clients on udpin:127.0.0.1:{gcs_port + 1}" in gcs_log.read_text()
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}", log=clog)
         veh = spawn(
@@ -144,9 +135,7 @@ def test_param_tunes_through_a_recording_ground_station_and_the_tlog_keeps_every
             "--out",
             str(out),
         )
-        deadline = time.monotonic() + 30
-        while "[1:1] Armed" not in gcs_log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.1)
+        wait_for_line(gcs_log, "[1:1] Armed")
         assert veh.poll() is None, "the flight is still on while we tune"
         ok = param(gcs_port, "set", "SM_GAM_P", "5.5")
         assert ok.returncode == 0, ok.stderr

@@ -13,7 +13,7 @@ from sitl_iasmc.link.mavlink import MAV
 from sitl_iasmc.link.signing import write_key
 from sitl_iasmc.orchestra import free_udp_port
 from tests.integration.hostile import Forge, link_counters
-from tests.integration.peers import Peer, processes
+from tests.integration.peers import Peer, processes, wait_for_line
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -211,10 +211,11 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
         assert beats and beats[-1].base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # still armed
         _, status = peer.wait_for(lambda m: m.get_type() == "SYS_STATUS", 3)
         assert status.errors_comm >= injected
-        time.sleep(0.3)
+        for source in ("unsigned msg from 1:191", "wrong-key msg from 7:7"):  # announced, and recorded
+            wait_for_line(tmp_path / "gcs.log", f"[1:1] Signing: rejected {source}")
         veh.send_signal(signal.SIGTERM)
         veh.wait(15)
-        time.sleep(0.3)
+        wait_for_line(tmp_path / "gcs.log", "[1:1] SIM STOPPED")  # the vehicle's last words reached the tlog
         gcs.terminate()
         gcs.wait(15)
     vehicle_log = (tmp_path / "vehicle.log").read_text()
@@ -311,9 +312,7 @@ def test_a_peer_started_a_minute_after_the_vehicle_still_flies_signed(tmp_path):
             log=vlog,
             env=lagging,
         )
-        deadline = time.monotonic() + 30
-        while "vehicle up" not in (tmp_path / "vehicle.log").read_text() and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_for_line(tmp_path / "vehicle.log", "vehicle up")
         assert veh.poll() is None
         spawn(
             "controller",
