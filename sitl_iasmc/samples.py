@@ -1,8 +1,10 @@
-"""The plain dataclasses that cross process boundaries (DESIGN.md section 2).
+"""The plain dataclasses the simulation cores exchange, in one process or across two.
 
 The vehicle core produces `ImuSample`, `AttitudeSample` and `TruthState`; the controller core answers
-with an `ActuatorCommand`. Only `link/` turns them into MAVLink messages; `link/wire.py` rounds them
-exactly as the wire does, so the in-process simulation sees the same numbers a socket would deliver.
+with an `ActuatorCommand` (or a `RateTarget`). Only `sitl_iasmc/link/` turns them into MAVLink messages
+(a test greps the tree for it: tests/test_mavlink_boundary.py); the processes carry them inside the
+typed messages of `sitl_iasmc/messages.py`. `link/wire.py` rounds them exactly as the wire does, so the
+in-process simulation sees the same numbers a socket would deliver.
 """
 
 from __future__ import annotations

@@ -285,11 +285,6 @@ def decode(msg):
     return dec(msg, src) if dec is not None else m.Other(msg.get_type(), src)
 
 
-def kind(msg) -> str:
-    """The MAVLink name of a received message."""
-    return msg.get_type()
-
-
 ANNOUNCED_SOURCES_MAX = 16  # STATUSTEXTs about signing rejects: one per source, this many sources at most
 
 

@@ -1,6 +1,6 @@
 """MAVLink 2 message signing: the key file, and keeping the signing clock on the wall clock.
 
-The key is 32 raw bytes in a file only its owner may read. pymavlink's pitfalls (DESIGN.md section 7):
+The key is 32 raw bytes in a file only its owner may read. pymavlink's pitfalls:
 the key must be bytes; it advances the signing timestamp by one unit per message only, so a process
 that sends little falls behind the wall clock and a peer started later rejects it as a replay. We move
 the timestamp up to the wall clock before every send. The key itself is never logged.

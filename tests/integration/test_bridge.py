@@ -1,4 +1,4 @@
-"""The MAVLink bridge with real processes over UDP loopback (DESIGN.md sections 7 and 7a)."""
+"""The MAVLink bridge with real processes over UDP loopback: lockstep identity, PX4 rules, restarts, URLs."""
 
 import json
 import math

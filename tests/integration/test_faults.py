@@ -114,7 +114,7 @@ def _metrics(path):
 
 
 def test_lockstep_through_20_percent_loss_each_way_flies_the_clean_trajectory(tmp_path):
-    """Retransmission plus idempotent answers (DESIGN.md section 7): the lossy run equals sim, bit for bit."""
+    """Retransmission plus idempotent answers (the lockstep contract): the lossy run equals sim, bit for bit."""
     spec = "loss=0.2,dup=0.01,reorder=0.01,seed=1"
     r = cli("run", "--faults", spec, "--out", str(tmp_path / "lossy"), "--no-figures")
     assert r.returncode == 0, r.stderr + r.stdout
