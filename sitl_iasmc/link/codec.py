@@ -16,8 +16,7 @@ from dataclasses import dataclass, field
 from sitl_iasmc import messages as m
 from sitl_iasmc.frames import quat_to_euler
 from sitl_iasmc.link.mavlink import MAV
-from sitl_iasmc.mavconst import ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
-from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, RateTarget, TruthState
+from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState
 
 HIGHRES_IMU_FIELDS = 0x1FF  # xacc..zmag: accel, gyro, mag updated
 OUTPUT_GROUP = {"motors": 0, "torques": 0}
@@ -66,30 +65,6 @@ def command_to_msg(cmd: ActuatorCommand, target_system: int, target_component: i
 
 def msg_to_command(msg, output: str = "motors") -> ActuatorCommand:
     return ActuatorCommand(int(msg.time_usec), tuple(msg.controls[:4]), output)  # type: ignore[arg-type]
-
-
-ATTITUDE_IGNORE = ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE  # body rates + thrust only
-
-
-def rate_target_to_msg(rt: RateTarget, target_system: int, target_component: int):
-    r = rt.rates_rad_s
-    return MAV.MAVLink_set_attitude_target_message(
-        rt.time_usec // 1000,
-        target_system,
-        target_component,
-        ATTITUDE_IGNORE,
-        [1.0, 0.0, 0.0, 0.0],
-        r[0],
-        r[1],
-        r[2],
-        rt.thrust,
-    )
-
-
-def msg_to_rate_target(msg) -> RateTarget:
-    return RateTarget(
-        int(msg.time_boot_ms) * 1000, (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), msg.thrust
-    )
 
 
 def _i16(v: float) -> int:

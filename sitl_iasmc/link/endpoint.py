@@ -33,10 +33,10 @@ class Packet:
     """Frames packed for one datagram, with the messages they came from: a signed resend must be packed
     anew (a fresh signing timestamp), or the peer rightly rejects it as a replay."""
 
-    __slots__ = ("msgs", "data", "sent")
+    __slots__ = ("msgs", "data")
 
     def __init__(self, msgs: tuple, data: bytes):
-        self.msgs, self.data, self.sent = msgs, data, False
+        self.msgs, self.data = msgs, data
 
 
 PEER_SILENT_S = 1.0
@@ -247,7 +247,6 @@ class Endpoint:
         if isinstance(packet, Packet):
             if self.signed:
                 packet.data = self._frames(packet.msgs)
-            packet.sent = True
             data = packet.data
         else:
             data = packet
