@@ -189,8 +189,9 @@ class GroundStation:
         """A client spoke within CLIENT_EXPIRY_S: relay to it (else nobody listens there any more)."""
         return self.clients is not None and now - self._client_heard_at < CLIENT_EXPIRY_S
 
-    def _pump(self, now: float) -> None:
+    def _pump(self) -> None:
         got = self.ep.receive_frames(0.02)
+        now = time.monotonic()
         for m, frame in got:
             self.on_message(m, now, frame)
         if got and self._serving(now):
@@ -231,7 +232,7 @@ class GroundStation:
                 now = time.monotonic()
                 if self.opts.duration_s > 0 and now - self.started >= self.opts.duration_s:
                     break
-                self._pump(time.monotonic())
+                self._pump()
                 if self.tlog is not None:
                     self.tlog.flush_if_due()
                 if beat.due(now):
