@@ -1,13 +1,13 @@
-"""The parameters each process exposes over MAVLink (names of at most 16 characters, all REAL32).
-
-Controller (component 191): the outer loop, the IASMC (or PID) inner loop and the torque limits.
-Vehicle (component 1): COM_OF_LOSS_T and the ground-station stream rates. A PARAM_SET takes effect at
-the next control step.
+"""The controller's parameters over MAVLink (component 191; names of at most 16 characters, all REAL32):
+the outer loop, the inner loop of the controller that flies, and the torque limits. Each reads and
+changes the gains only through the controller's gains API (FlightController.gains / set_gains /
+set_torque_limit), so a PARAM_SET is validated like `--set` and takes effect at the next control step.
+The vehicle's own (COM_OF_LOSS_T, stream rates) are in vehicle/parameters.py.
 """
 
 from __future__ import annotations
 
-from sitl_iasmc.link.params_server import Param
+from sitl_iasmc.param_server import Param
 
 AXES = ("R", "P", "Y")  # roll, pitch, yaw (outer loop, torque limits)
 RATES = ("P", "Q", "R")  # body rates p, q, r (inner loop)
@@ -82,27 +82,3 @@ def _torque_limit(fc, index: int, name: str, hi: float) -> Param:
         fc.set_torque_limit(tuple(t))
 
     return Param(name, lambda: fc.torque_limit_nm[index], put, 1e-4, hi, "torque output limit (N m)")
-
-
-def vehicle_params(autopilot, gcs_streams, stream_ids: dict[str, int]) -> list[Param]:
-    params = [
-        Param(
-            "COM_OF_LOSS_T",
-            lambda: autopilot.offboard_loss_timeout_s,
-            lambda v: setattr(autopilot, "offboard_loss_timeout_s", v),
-            0.1,
-            60.0,
-            "offboard loss timeout (s)",
-        )
-    ]
-    for name, msg_id in stream_ids.items():
-
-        def get(msg_id=msg_id) -> float:
-            iv = gcs_streams.interval_us[msg_id]
-            return 0.0 if iv < 0 else round(1e6 / iv, 2)
-
-        def put(v: float, msg_id=msg_id) -> None:
-            gcs_streams.set(msg_id, -1 if v == 0 else int(round(1e6 / v)))
-
-        params.append(Param(name, get, put, 0.0, 1000.0, "ground-station stream rate (Hz, 0 = off)"))
-    return params

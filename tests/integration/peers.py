@@ -18,14 +18,16 @@ def processes():
     """Yields a spawn(args) function; every process it started is stopped on exit, pass or fail."""
     started: list[subprocess.Popen] = []
 
-    def spawn(*args: str, log=None) -> subprocess.Popen:
+    def spawn(*args: str, log=None, env=None, argv=None) -> subprocess.Popen:
+        """`sitl-iasmc ARGS` (or argv as given) as its own process."""
         p = subprocess.Popen(
-            [sys.executable, "-m", "sitl_iasmc", *args],
+            argv or [sys.executable, "-m", "sitl_iasmc", *args],
             stdout=log or subprocess.DEVNULL,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
             preexec_fn=die_with_parent,
+            env=env,
         )
         started.append(p)
         return p
@@ -47,6 +49,15 @@ def stop_all(started: list[subprocess.Popen], grace_s: float = 5.0) -> None:
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+
+
+def wait_for_line(path, words: str, timeout_s: float = 30.0) -> str:
+    """Wait until a process's log holds `words` (it is up, or got that far); its text."""
+    deadline = time.monotonic() + timeout_s
+    while words not in (text := path.read_text() if path.exists() else ""):
+        assert time.monotonic() < deadline, f"{words!r} not in {path.name} within {timeout_s} s:\n{text[-2000:]}"
+        time.sleep(0.05)
+    return text
 
 
 class Peer:

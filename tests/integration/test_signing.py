@@ -13,7 +13,7 @@ from sitl_iasmc.link.mavlink import MAV
 from sitl_iasmc.link.signing import write_key
 from sitl_iasmc.orchestra import free_udp_port
 from tests.integration.hostile import Forge, link_counters
-from tests.integration.peers import Peer, processes
+from tests.integration.peers import Peer, processes, wait_for_line
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -211,10 +211,11 @@ def test_unsigned_wrong_key_and_replayed_setpoints_commands_and_params_are_never
         assert beats and beats[-1].base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # still armed
         _, status = peer.wait_for(lambda m: m.get_type() == "SYS_STATUS", 3)
         assert status.errors_comm >= injected
-        time.sleep(0.3)
+        for source in ("unsigned msg from 1:191", "wrong-key msg from 7:7"):  # announced, and recorded
+            wait_for_line(tmp_path / "gcs.log", f"[1:1] Signing: rejected {source}")
         veh.send_signal(signal.SIGTERM)
         veh.wait(15)
-        time.sleep(0.3)
+        wait_for_line(tmp_path / "gcs.log", "[1:1] SIM STOPPED")  # the vehicle's last words reached the tlog
         gcs.terminate()
         gcs.wait(15)
     vehicle_log = (tmp_path / "vehicle.log").read_text()
@@ -283,12 +284,19 @@ def test_the_controller_refuses_forged_and_replayed_parameter_sets(tmp_path):
 
 def test_a_peer_started_a_minute_after_the_vehicle_still_flies_signed(tmp_path):
     """pymavlink's signing clock advances one unit per message: without the catch-up to the wall clock
-    (link/signing.py) a long-running peer falls behind and one started later rejects it as a replay."""
+    (link/signing.py) a long-running peer falls behind and one started later rejects it as a replay.
+
+    The vehicle starts with its signing clock 61 s behind the wall clock ($SITL_IASMC_SIGNING_LAG_S), the
+    state a minute of pymavlink's own clock leaves it in, instead of the test waiting a minute: the same
+    process, the same bytes on the wire, the controller started after it. (Without the catch-up every one
+    of its messages is rejected and the flight never starts; tests/sitl_iasmc/test_signing_clock.py shows
+    that on an injected wall clock.)"""
     key = tmp_path / "key.bin"
     write_key(key)
     port = free_udp_port()
     out = tmp_path / "flight"
-    with processes() as spawn:
+    lagging = dict(os.environ, SITL_IASMC_SIGNING_LAG_S="61")
+    with open(tmp_path / "vehicle.log", "w") as vlog, processes() as spawn:
         veh = spawn(
             "vehicle",
             "--signing-key",
@@ -301,8 +309,10 @@ def test_a_peer_started_a_minute_after_the_vehicle_still_flies_signed(tmp_path):
             "none",
             "--out",
             str(out),
+            log=vlog,
+            env=lagging,
         )
-        time.sleep(61.0)
+        wait_for_line(tmp_path / "vehicle.log", "vehicle up")
         assert veh.poll() is None
         spawn(
             "controller",
