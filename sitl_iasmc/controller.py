@@ -86,7 +86,7 @@ class ControllerProcess:
         self.fc = FlightController(
             params, opts.controller, "motors" if opts.output == "attitude-target" else opts.output
         )
-        self.full_thrust_n = 4.0 * params.airframe.thrust_coeff_n_s2 * params.rotor.speed_max_rad_s**2
+        self.full_thrust_n = self.fc.mixer.full_thrust_n
         self.use_truth = params.scenario.attitude_feedback == "truth"
         self.param_server = ParamServer(controller_params(self.fc), VEHICLE_SYSID, CONTROLLER_COMPID)
         self.gate = SampleGate()

@@ -103,7 +103,8 @@ def fly_two_processes(
         children.append(
             _spawn(
                 "gcs",
-                ["gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--headless", "--tlog", str(out / "flight.tlog")]
+                ["gcs", "--listen", f"udpin:127.0.0.1:{gcs_port}", "--clients", "none", "--headless"]
+                + ["--tlog", str(out / "flight.tlog")]
                 + (["--signing-key", key] if key else []),
                 out,
             )

@@ -97,7 +97,10 @@ class ParamServer:
         if not math.isfinite(value) or not p.lo <= value <= p.hi:
             why = "not finite" if not math.isfinite(value) else f"range {p.lo:g}..{p.hi:g}"
             return self._refuse([self._value(p)], f"{req.name} {value:g} refused: {why}", now_s)
-        p.set(value)
+        try:
+            p.set(value)
+        except ValueError as exc:  # the gains API's own check (params.ParamError), e.g. k_init above k_max
+            return self._refuse([self._value(p)], f"{req.name} {value:g} refused: {exc}", now_s)
         self.applied_sets += 1
         return [self._value(p)]
 

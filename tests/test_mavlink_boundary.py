@@ -5,20 +5,12 @@ sitl_iasmc/messages.py."""
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("sitl_iasmc", "vehicle", "groundstation")
 PATTERNS = {
     "a MAVLink message class": re.compile(r"MAVLink_\w+_message"),
     "a pymavlink sender": re.compile(r"\.mav\.\w+_(send|encode)\("),
     "a message's get_type()": re.compile(r"get_type\(\)"),
-}
-# Still to move into link/ at merge (owned by other branches now). Strict: once a file is clean its
-# entry fails as XPASS, and the lead removes it.
-KNOWN = {
-    "groundstation/report.py": "the tlog reading moves into link/ (helper H3)",
-    "sitl_iasmc/bench_link.py": "the raw pymavlink floor moves into link/ (helper H4)",
 }
 
 
@@ -37,15 +29,8 @@ def offenders() -> dict[str, list[str]]:
 
 
 def test_no_file_outside_link_knows_mavlink_messages():
-    found = {path: hits for path, hits in offenders().items() if path not in KNOWN}
+    found = offenders()
     assert not found, found
-
-
-@pytest.mark.parametrize(
-    "path", [pytest.param(p, marks=pytest.mark.xfail(strict=True, reason=f"{p}: {why}")) for p, why in KNOWN.items()]
-)
-def test_the_files_still_to_move(path):
-    assert path not in offenders(), offenders()[path]
 
 
 def test_the_patterns_find_what_they_look_for():

@@ -44,8 +44,9 @@ class Onboard:
 
     def _rate_loop(self, rt: RateTarget, gyro, at_usec: int) -> ActuatorCommand:
         torque = self.rate_loop.update(gyro, rt.rates_rad_s, (0.0, 0.0, 0.0), self.dt_s)
-        thrust = rt.thrust * 4.0 * self.params.airframe.thrust_coeff_n_s2 * self.mixer.speed_sq_max  # 0..1 of full
-        return ActuatorCommand(at_usec, self.mixer.to_fractions(self.mixer.allocate((thrust, *torque))))
+        alloc = self.mixer.allocation((rt.thrust * self.mixer.full_thrust_n, *torque))  # thrust: 0..1 of full
+        self.rate_loop.set_saturation(alloc.saturation)  # as PX4's allocator tells its rate controller
+        return ActuatorCommand(at_usec, self.mixer.to_fractions(alloc.speeds_sq))
 
     def failsafe_command(self, truth: TruthState) -> ActuatorCommand:
         """Level, descending at DESCENT_RATE_M_S: thrust from the vertical speed error, attitude on truth."""

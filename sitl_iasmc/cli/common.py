@@ -6,19 +6,17 @@ from __future__ import annotations
 import argparse
 import sys
 
+from sitl_iasmc.link.ports import CONTROLLER_CONNECT_URL as CONTROLLER_CONNECT_URL
+from sitl_iasmc.link.ports import GCS_LISTEN_URL as GCS_LISTEN_URL
+from sitl_iasmc.link.ports import VEHICLE_GCS_URL as VEHICLE_GCS_URL
+from sitl_iasmc.link.ports import VEHICLE_OFFBOARD_URL as VEHICLE_OFFBOARD_URL
 from sitl_iasmc.params import ParamError, Params, load_params, scenario_names
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 
 
-# The ports PX4 SITL and QGroundControl use: the vehicle sends offboard traffic to 14540 and ground-
-# station traffic to 14550; the controller and the ground station listen there.
-OFFBOARD_PORT, GCS_PORT = 14540, 14550
-VEHICLE_OFFBOARD_URL = f"udpout:127.0.0.1:{OFFBOARD_PORT}"
-CONTROLLER_CONNECT_URL = f"udpin:0.0.0.0:{OFFBOARD_PORT}"
-GCS_SEND_URL = f"udpout:127.0.0.1:{GCS_PORT}"
-GCS_LISTEN_URL = f"udpin:0.0.0.0:{GCS_PORT}"
+# The default URLs above are PX4 SITL's and QGroundControl's ports, every one defined in link/ports.py.
 
 
 class LinkSetupError(RuntimeError):

@@ -23,9 +23,9 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--gcs",
-        default=common.GCS_SEND_URL,
+        default=common.VEHICLE_GCS_URL,
         metavar="URL|none",
-        help=f"ground station (default: {common.GCS_SEND_URL})",
+        help=f"ground station (default: {common.VEHICLE_GCS_URL})",
     )
     p.add_argument("--controller", default="iasmc", choices=CONTROLLERS, help="inner rate loop (default: iasmc)")
     p.add_argument(

@@ -20,6 +20,13 @@ def register(sub) -> None:
         metavar="URL",
         help=f"pymavlink URL (default: {common.GCS_LISTEN_URL}, QGC's port)",
     )
+    p.add_argument(
+        "--clients",
+        default="auto",
+        metavar="URL|none",
+        help="where local clients (sitl-iasmc param, another tool) connect to be relayed to what it listens to; "
+        "auto: on loopback at the listen port + 1, e.g. udpin:127.0.0.1:14551 (default: auto)",
+    )
     p.add_argument("--tlog", metavar="FILE", help="record everything received to this .tlog")
     p.add_argument("--headless", action="store_true", help="log lines instead of the dashboard (CI, Docker)")
     p.add_argument(
@@ -53,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
         args.duration,
         common.signing_key(args.signing_key),
         common.url(args.health, "--health", optional=True),
+        clients_url=args.clients if args.clients == "auto" else common.url(args.clients, "--clients", optional=True),
     )
     try:
         status = GroundStation(opts).run()

@@ -20,7 +20,8 @@ def register(sub) -> None:
         "--connect",
         default=common.GCS_LISTEN_URL,
         metavar="URL",
-        help=f"pymavlink URL (default: {common.GCS_LISTEN_URL})",
+        help=f"pymavlink URL (default: {common.GCS_LISTEN_URL}; when a ground station holds that port, "
+        "through the ground station's client port, the listen port + 1)",
     )
     p.add_argument("--target", metavar="SYS:COMP", help="talk to this component only (e.g. 1:191)")
     p.add_argument("--signing-key", metavar="FILE")

@@ -22,9 +22,9 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--gcs",
-        default=common.GCS_SEND_URL,
+        default=common.VEHICLE_GCS_URL,
         metavar="URL|none",
-        help=f"ground station (default: {common.GCS_SEND_URL})",
+        help=f"ground station (default: {common.VEHICLE_GCS_URL})",
     )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
