@@ -120,7 +120,7 @@ def check(runs: list[dict[str, Any]], params: Params) -> list[Claim]:
     if not ias:
         return []
     c = _Runs(ias, params)
-    rows = [_band(c), _rms(c), _rates(ias, c), _sliding(ias, c), _effort(ias, c), _gains(c), _estimator(ias)]
+    rows = [_band(c), _rms(c), _rates(ias, c), _sliding(ias, c), _effort(ias, c), _gains(c), _estimator(ias, params)]
     smc = [r for r in runs if r["controller"] == "smc"]
     if smc:
         rows.append(_chatter(ias, smc))
@@ -240,8 +240,19 @@ def _gains(c: _Runs) -> Claim:
     )
 
 
-def _estimator(ias: list[dict[str, Any]]) -> Claim:
+def _estimator(ias: list[dict[str, Any]], params: Params) -> Claim:
+    """The paper's EKF study is of a gyro with bias and drift; without either, integrating the gyro alone
+    only accumulates white noise and may well beat an EKF that pulls it toward noisy measurements."""
     n = len(ias)
+    s = params.sensors
+    if not any(b != 0.0 for b in (*s.gyro_bias_rad_s, *s.gyro_bias_walk_rad_s_sqrt_s)):
+        return Claim(
+            "the EKF estimates attitude better than gyro-only integration",
+            "EKF errors well below gyro-only",
+            "this scenario's gyro has no bias and no drift",
+            "n/a",
+            "the paper's EKF claim is for a biased, drifting gyro: see sitl-iasmc sim --scenario paper-ekf",
+        )
     ekf, gyro = stack(ias, "ekf", "rmse_deg"), stack(ias, "gyro_only", "rmse_deg")
     ratio = gyro / ekf
     worse = ~(ekf < gyro)

@@ -27,6 +27,7 @@ from sitl_iasmc.cadence import Every
 from sitl_iasmc.companion import INVALID, REBOOT, REPEAT, STALE, Handshake, SampleGate, TimeSyncClock
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.frames import euler_to_quat, quat_to_euler
+from sitl_iasmc.layout import CONTROLLER
 from sitl_iasmc.link import ftp, ports, telemetry
 from sitl_iasmc.link.endpoint import Endpoint
 from sitl_iasmc.link.health import HealthPort
@@ -41,7 +42,7 @@ from sitl_iasmc.mavconst import (
 from sitl_iasmc.param_server import ParamServer
 from sitl_iasmc.params import Params
 from sitl_iasmc.procutil import process_usage
-from sitl_iasmc.record import CONTROLLER_COLUMNS, RowStore, columns, controller_row
+from sitl_iasmc.record import RowStore, columns
 from sitl_iasmc.runtime import (
     FlightGc,
     HandlerErrors,
@@ -97,7 +98,7 @@ class ControllerProcess:
         self.flight_gc = FlightGc()
         self.recording = opts.out_dir is not None
         self.steps = 0
-        self.rows = RowStore(sum(CONTROLLER_COLUMNS.values()))
+        self.rows = RowStore(CONTROLLER.record_width)
         self.turnaround_us = RowStore(1)
         self.last_reply = None  # the Packet answering the latest sample
         self.resets = 0
@@ -159,7 +160,7 @@ class ControllerProcess:
         self.gate.answered(t)
         self.steps += 1
         if self.recording:  # ~280 bytes a step, kept only when there is somewhere to write it
-            self.rows.append(controller_row(imu, self.fc.last_status))
+            self.rows.append(CONTROLLER.record_row(self.fc.last_status))
             self.turnaround_us.append((self._turnaround,))
         self.handshake.replied(time.monotonic())
         if self.gcs:
@@ -226,7 +227,7 @@ class ControllerProcess:
     def _telemetry(self) -> None:
         """Internals every step (a tlog then rebuilds the record), ATTITUDE_TARGET at 50 Hz."""
         st = self.fc.last_status
-        out = [telemetry.controller_msg(st, self._turnaround)]
+        out = [telemetry.message(CONTROLLER, st, self._turnaround)]
         if self.steps % self.att_target_every == 1 or self.att_target_every == 1:
             q = euler_to_quat(*st.setpoint.eta)
             out.append(msg.AttitudeTarget(st.time_usec // 1000, q, st.rate_sp, st.thrust_n / self.full_thrust_n))
@@ -318,7 +319,7 @@ class ControllerProcess:
         if out is None or not len(self.rows):
             return
         out.mkdir(parents=True, exist_ok=True)
-        data = columns(self.rows, CONTROLLER_COLUMNS)
+        data = columns(self.rows, CONTROLLER.record_columns)
         data["turnaround_us"] = self.turnaround_us.table()[-len(self.rows) :, 0]
         data["timesync_rtt_us"] = np.asarray(self.timesync.rtt_us, dtype=float)
         usage = process_usage()

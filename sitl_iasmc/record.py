@@ -23,17 +23,6 @@ VEHICLE_COLUMNS: dict[str, int] = layout.VEHICLE.record_columns
 CONTROLLER_COLUMNS: dict[str, int] = layout.CONTROLLER.record_columns
 
 
-def vehicle_row(truth, bias_true, applied_wrench) -> tuple[float, ...]:
-    """Deprecated name of `layout.VEHICLE.record_row` (same arguments)."""
-    return layout.VEHICLE.record_row(truth, bias_true, applied_wrench)
-
-
-def controller_row(imu, st) -> tuple[float, ...]:  # noqa: ARG001 - the old signature, until callers move
-    """Deprecated: `layout.CONTROLLER.record_row(status)`. The status carries the sample's time and
-    gyro, so `imu` is not needed."""
-    return layout.CONTROLLER.record_row(st)
-
-
 class RowStore:
     """Rows of floats for a long flight, 8 bytes a value (a list of tuples costs ~5x that): the
     processes record every step for as long as they fly."""

@@ -15,9 +15,10 @@ import numpy as np
 
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.divergence import lost
+from sitl_iasmc.layout import CONTROLLER, VEHICLE
 from sitl_iasmc.link import wire
 from sitl_iasmc.params import Params
-from sitl_iasmc.record import CONTROLLER_COLUMNS, VEHICLE_COLUMNS, FlightRecord, columns, controller_row, vehicle_row
+from sitl_iasmc.record import FlightRecord, columns
 from vehicle.model import VehicleModel
 
 
@@ -48,8 +49,8 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
         bias_true = vehicle.gyro.total_bias  # the bias in the sample just taken
         vehicle.actuate(cmd)
         vehicle.advance()
-        vehicle_rows.append(vehicle_row(truth, bias_true, vehicle.applied_wrench))
-        controller_rows.append(controller_row(imu, fc.last_status))
+        vehicle_rows.append(VEHICLE.record_row(truth, bias_true, vehicle.applied_wrench))
+        controller_rows.append(CONTROLLER.record_row(fc.last_status))
         ekf = fc.ekf.euler + fc.ekf.bias
         if not all(math.isfinite(v) for v in vehicle.state) or lost(
             truth.rates_rad_s, ekf, fc.last_status.rate.torque_cmd_nm
@@ -58,11 +59,11 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
             break
     wall_s = time.perf_counter() - start
     if not vehicle_rows:  # lost at the first step: one row of what there was
-        vehicle_rows.append(vehicle_row(truth, vehicle.gyro.total_bias, vehicle.applied_wrench))
-        controller_rows.append(tuple(math.nan for _ in range(sum(CONTROLLER_COLUMNS.values()))))
+        vehicle_rows.append(VEHICLE.record_row(truth, vehicle.gyro.total_bias, vehicle.applied_wrench))
+        controller_rows.append(tuple(math.nan for _ in range(CONTROLLER.record_width)))
     record = FlightRecord.from_parts(
-        columns(vehicle_rows, VEHICLE_COLUMNS),
-        columns(controller_rows, CONTROLLER_COLUMNS),
+        columns(vehicle_rows, VEHICLE.record_columns),
+        columns(controller_rows, CONTROLLER.record_columns),
         scenario=sc.name,
         controller=controller,
         seed=seed,

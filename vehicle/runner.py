@@ -22,6 +22,7 @@ import numpy as np
 from sitl_iasmc import messages as msg
 from sitl_iasmc import metrics
 from sitl_iasmc.cadence import Budget, Every
+from sitl_iasmc.layout import VEHICLE
 from sitl_iasmc.link import ftp, ports, telemetry
 from sitl_iasmc.link.endpoint import Endpoint
 from sitl_iasmc.link.health import HealthPort
@@ -43,7 +44,7 @@ from sitl_iasmc.mavconst import (
 from sitl_iasmc.param_server import ParamServer
 from sitl_iasmc.params import Params
 from sitl_iasmc.procutil import process_usage
-from sitl_iasmc.record import VEHICLE_COLUMNS, RowStore, columns, vehicle_row
+from sitl_iasmc.record import RowStore, columns
 from sitl_iasmc.reference import HarmonicReference
 from sitl_iasmc.runtime import FlightGc, HandlerErrors, end_text, log_link_summary, signing_announcements
 from vehicle.autopilot import Autopilot
@@ -110,7 +111,7 @@ class VehicleProcess:
         self.send_truth = sc.attitude_feedback == "truth"
         self.recording = opts.out_dir is not None
         self.steps = 0
-        self.rows = RowStore(sum(VEHICLE_COLUMNS.values()))
+        self.rows = RowStore(VEHICLE.record_width)
         self.eta_d = RowStore(3)
         self.stop = False
         self.heartbeat_every = Every(1.0)
@@ -177,10 +178,10 @@ class VehicleProcess:
         m.advance()
         self.steps += 1
         if self.recording:  # ~160 bytes a step, kept only when there is somewhere to write it
-            self.rows.append(vehicle_row(self._truth, self._bias_true, m.applied_wrench))
+            self.rows.append(VEHICLE.record_row(self._truth, self._bias_true, m.applied_wrench))
             self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
         if self.gcs and self.gcs_streams.due(MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, self._truth.time_usec):
-            self.gcs.send(telemetry.vehicle_msg(self._truth, self._bias_true, m.applied_wrench))
+            self.gcs.send(telemetry.message(VEHICLE, self._truth, self._bias_true, m.applied_wrench))
         self._sample = self._sense()
         if self.gcs:
             self._gcs_telemetry()
@@ -391,7 +392,7 @@ class VehicleProcess:
         if out is None or not len(self.rows):
             return
         out.mkdir(parents=True, exist_ok=True)
-        data = columns(self.rows, VEHICLE_COLUMNS)
+        data = columns(self.rows, VEHICLE.record_columns)
         data["eta_d"] = self.eta_d.table()
         np.savez_compressed(out / "vehicle_record.npz", **data)
         log.info("wrote %s (%d steps)", out / "vehicle_record.npz", len(self.rows))

@@ -31,16 +31,6 @@ def message(side: layout.Layout, *sources):
     return MAV.MAVLink_debug_float_array_message(time_usec, side.name.encode(), side.array_id, data)
 
 
-def controller_msg(st, turnaround_us: float):
-    """`message(layout.CONTROLLER, status, turnaround_us)`."""
-    return message(layout.CONTROLLER, st, turnaround_us)
-
-
-def vehicle_msg(truth, bias_true, applied_wrench):
-    """`message(layout.VEHICLE, truth, bias_true, wrench)`."""
-    return message(layout.VEHICLE, truth, bias_true, applied_wrench)
-
-
 def scenario_text(**fields) -> str:
     """A STATUSTEXT (50 chars) naming what flies: `sitl-iasmc scenario=paper-attitude seed=1 dt=0.005`."""
     return (SCENARIO_PREFIX + " ".join(f"{k}={v}" for k, v in fields.items()))[:50]

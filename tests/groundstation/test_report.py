@@ -27,10 +27,10 @@ def _record(path, steps=STEPS, seed=1, controller="iasmc", skip_controller=()):
     w.write(MAV.MAVLink_statustext_message(6, text.encode()).pack(mav))
     vrows, crows = [], []
     for k, (ctl, veh) in enumerate(flight_steps(controller, steps, seed)):
-        w.write(telemetry.vehicle_msg(*veh).pack(mav))
+        w.write(telemetry.message(layout.VEHICLE, *veh).pack(mav))
         vrows.append(layout.VEHICLE.record_row(*veh))
         if k not in skip_controller:
-            w.write(telemetry.controller_msg(*ctl).pack(mav))
+            w.write(telemetry.message(layout.CONTROLLER, *ctl).pack(mav))
             crows.append(layout.CONTROLLER.record_row(ctl[0]))
         if k % 50 == 0:
             w.write(MAV.MAVLink_debug_float_array_message(0, b"OTHER", 7, [1.0] * 58).pack(mav))

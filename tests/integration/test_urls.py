@@ -37,7 +37,8 @@ def cli(*args):
 def test_a_bad_url_is_refused_in_one_line(args, words):
     r = cli(*args)
     assert r.returncode == 2 and words in r.stderr, r.stderr
-    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    said = [line for line in r.stderr.strip().splitlines() if not line.startswith("sitl-iasmc: warning: ")]
+    assert "Traceback" not in r.stderr and len(said) == 1, r.stderr  # (warnings about the parameters aside)
 
 
 def test_a_bare_name_that_does_not_resolve_yet_is_retried_and_said_so(tmp_path):

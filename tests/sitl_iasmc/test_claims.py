@@ -56,14 +56,20 @@ def test_sign_smc_chatters_three_times_more_on_every_seed(runs, paper):
 
 def test_the_ekf_beats_gyro_only_on_every_seed(runs, paper):
     # in the paper's EKF study (bias and its random walk) tenfold on every axis, on every seed
+    ekf_study = []
     for seed in SEEDS:
         m = fly("iasmc", seed, "paper-ekf", ["scenario.duration_s=30"])
         ekf, gyro = np.array(m["ekf"]["rmse_deg"]), np.array(m["gyro_only"]["rmse_deg"])
         assert np.all(ekf * 10 <= gyro), (seed, ekf, gyro)
-    # and on the attitude study, where the gyro has no bias, still better on every seed and axis
+        ekf_study.append(m)
+    ekf_params = load_params("paper-ekf", overrides=["scenario.duration_s=30"])
+    assert claim(claims.check(ekf_study, ekf_params), "the EKF estimates").verdict == "reproduced"
+    # on the attitude study, where the gyro has no bias, better on these seeds and axes; but the claim is
+    # the EKF study's (a gyro without bias or drift can beat the EKF on some seeds): not judged there
     for r in by(runs, "iasmc").values():
         assert np.all(np.array(r["ekf"]["rmse_deg"]) < np.array(r["gyro_only"]["rmse_deg"])), r["seed"]
-    assert claim(claims.check(runs, paper), "the EKF estimates").verdict == "reproduced"
+    row = claim(claims.check(runs, paper), "the EKF estimates")
+    assert row.verdict == "n/a" and "paper-ekf" in row.why
 
 
 @pytest.mark.filterwarnings("error")

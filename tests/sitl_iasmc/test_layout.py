@@ -82,8 +82,8 @@ def test_a_sent_array_comes_back_as_the_record_row_within_float32():
     sides = []
     for ctl, veh in _flight("smc", steps=300):
         for lay, sources, msg in (
-            (layout.CONTROLLER, ctl, telemetry.controller_msg(*ctl)),
-            (layout.VEHICLE, veh, telemetry.vehicle_msg(*veh)),
+            (layout.CONTROLLER, ctl, telemetry.message(layout.CONTROLLER, *ctl)),
+            (layout.VEHICLE, veh, telemetry.message(layout.VEHICLE, *veh)),
         ):
             got = mav.decode(bytearray(msg.pack(mav)))
             assert (got.name, got.array_id, got.time_usec) == (lay.name, lay.array_id, sources[0].time_usec)
