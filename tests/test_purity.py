@@ -1,8 +1,7 @@
-"""DESIGN.md section 2: math never does I/O. The cores import no socket, pymavlink, matplotlib or clock."""
+"""DESIGN.md section 2: math never does I/O. The cores import no socket, pymavlink, matplotlib or clock.
+(What a fresh interpreter loads with them: tests/integration/test_core_imports.py.)"""
 
 import ast
-import subprocess
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,12 +45,3 @@ def test_core_sources_import_nothing_forbidden():
     for path in PURE:
         bad = imported_modules(path) & FORBIDDEN
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
-
-
-def test_loading_the_cores_pulls_in_no_mavlink_or_plotting():
-    code = (
-        "import sys; import sitl_iasmc.sim, sitl_iasmc.metrics, vehicle.model;"
-        "bad = [m for m in ('pymavlink', 'matplotlib') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stdout + proc.stderr

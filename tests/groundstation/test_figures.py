@@ -21,7 +21,7 @@ def drawn(tmp_path_factory):
         def keep(fig, path):
             into[path.name] = fig
             fig.set_dpi(100)
-            fig.canvas.draw()  # laid out as savefig lays it out (the PNGs themselves: test_cli, test_station)
+            fig.canvas.draw()  # laid out as savefig lays it out (the PNGs: integration/test_cli_sim, test_station)
             return path
 
         return keep

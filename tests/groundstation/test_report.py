@@ -66,7 +66,7 @@ def test_the_tlog_rebuilds_the_record_within_float32(tmp_path):
 
 def test_report_writes_the_metrics(tmp_path):
     _record(tmp_path / "f.tlog", controller="smc")
-    doc = report(tmp_path / "f.tlog", tmp_path / "rep", figures=False)  # (its figures: test_station)
+    doc = report(tmp_path / "f.tlog", tmp_path / "rep", figures=False)  # (its figures: integration/test_station)
     run = doc["runs"][0]
     assert run["controller"] == "smc" and run["mode"] == "tlog"
     assert json.loads((tmp_path / "rep" / "metrics.json").read_text()) == json.loads(json.dumps(doc))

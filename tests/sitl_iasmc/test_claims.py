@@ -3,8 +3,6 @@
 import copy
 import io
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -149,19 +147,3 @@ def test_tables_keep_the_units_and_brackets_rich_would_read_as_markup(runs, pape
     text = _text(claims_table(claims.check(never, paper)), width=400)
     assert "stays within from t = [" in text and "seeds never)" in text
     assert "reproduced" in text and "contradicted" in text
-
-
-def test_sim_on_four_seeds_prints_both_tables_with_warnings_as_errors(tmp_path):
-    # seed 2 never settles within 0.5 deg on roll: the case that warned
-    proc = subprocess.run(
-        [sys.executable, "-W", "error", "-m", "sitl_iasmc", "sim", "--controller", "iasmc", "--seeds", "4"]
-        + ["--out", str(tmp_path), "--no-figures"],
-        capture_output=True,
-        text=True,
-        timeout=240,
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert "Warning" not in proc.stderr, proc.stderr
-    assert "within 0.5 deg from [s], - never" in proc.stdout and "rate RMSE [deg/s]" in proc.stdout
-    assert "The paper's claims" in proc.stdout and "mean of 4 seeds" in proc.stdout
-    assert "(1 of 4 seeds" in proc.stdout  # the never-settling seed, counted (the cell wraps after it)

@@ -1,6 +1,3 @@
-import subprocess
-import sys
-
 import pytest
 
 from sitl_iasmc.params import ParamError, load_params, scenario_names
@@ -111,15 +108,3 @@ def test_config_file_layers_over_the_scenario(tmp_path):
 def test_unknown_scenario():
     with pytest.raises(ParamError, match="unknown scenario 'nope'.*paper-attitude"):
         load_params("nope")
-
-
-def test_cli_exits_2_with_a_one_line_error():
-    proc = subprocess.run(
-        [sys.executable, "-m", "sitl_iasmc", "sim", "--set", "airframe.mass_kg=-1", "--no-figures"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "airframe.mass_kg" in lines[0] and "--set" in lines[0]

@@ -1,4 +1,5 @@
-"""The command line as a user runs it: real subprocesses, real files."""
+"""The command line as a user runs it: real subprocesses, real files. (In-process `main([...])` tests of
+the command line: tests/sitl_iasmc/test_cli_*.py.)"""
 
 import json
 import signal
@@ -199,3 +200,31 @@ def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
     proc = run("sim", "--set", "scenario.duration_s=0.5", "--records", "--no-figures", "--out", str(tmp_path))
     assert proc.returncode == 0 and f"removed the previous run's {kept} entr" in proc.stderr, proc.stderr
     assert [p.name for p in tmp_path.glob("records/*.npz")] == ["iasmc_seed1.npz"]
+
+
+def test_sim_on_four_seeds_prints_both_tables_with_warnings_as_errors(tmp_path):
+    # seed 2 never settles within 0.5 deg on roll: the case that warned
+    proc = subprocess.run(
+        [sys.executable, "-W", "error", "-m", "sitl_iasmc", "sim", "--controller", "iasmc", "--seeds", "4"]
+        + ["--out", str(tmp_path), "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "Warning" not in proc.stderr, proc.stderr
+    assert "within 0.5 deg from [s], - never" in proc.stdout and "rate RMSE [deg/s]" in proc.stdout
+    assert "The paper's claims" in proc.stdout and "mean of 4 seeds" in proc.stdout
+    assert "(1 of 4 seeds" in proc.stdout  # the never-settling seed, counted (the cell wraps after it)
+
+
+def test_cli_exits_2_with_a_one_line_error():
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl_iasmc", "sim", "--set", "airframe.mass_kg=-1", "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "airframe.mass_kg" in lines[0] and "--set" in lines[0]
