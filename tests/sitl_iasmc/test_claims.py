@@ -11,20 +11,15 @@ from rich.console import Console
 from sitl_iasmc import claims
 from sitl_iasmc.metrics import run_metrics
 from sitl_iasmc.params import load_params
-from sitl_iasmc.sim import simulate
 from sitl_iasmc.tables import claims_table, results_table
+from tests.flights import flown
 
 SEEDS = (1, 2, 3, 4)
 
 
 def fly(controller, seed, scenario="paper-attitude", overrides=()):
-    p = load_params(scenario, overrides=list(overrides), seed=seed)
-    return run_metrics(simulate(p, controller, seed)[0])
-
-
-@pytest.fixture(scope="module")
-def paper():
-    return load_params("paper-attitude")
+    """A flight's metrics; the flight is flown once per pytest run (tests/flights.py)."""
+    return run_metrics(flown(controller, seed, scenario, tuple(overrides))[0])
 
 
 @pytest.fixture(scope="module")

@@ -8,11 +8,18 @@ import pytest
 from sitl_iasmc.metrics import document, run_metrics, without_timing
 from sitl_iasmc.params import load_params
 from sitl_iasmc.sim import simulate
+from tests.flights import flown
 
 
-def fly(controller="iasmc", scenario="paper-attitude", overrides=(), seed=None):
-    p = load_params(scenario, overrides=list(overrides), seed=seed)
-    record, wall = simulate(p, controller)
+def fly(controller="iasmc", scenario="paper-attitude", overrides=(), seed=1):
+    """A flight and its metrics; the flight is flown once per pytest run (tests/flights.py)."""
+    record, wall = flown(controller, seed, scenario, tuple(overrides))
+    return record, run_metrics(record, wall)
+
+
+def fly_again(controller="iasmc", seed=1):
+    """A fresh flight, not the shared one: for what flying again must give."""
+    record, wall = simulate(load_params("paper-attitude", seed=seed), controller)
     return record, run_metrics(record, wall)
 
 
@@ -57,7 +64,7 @@ def test_controllers_see_identical_noise(paper_runs):
 
 
 def test_same_seed_same_metrics_bit_for_bit(paper_runs):
-    _, again = fly("iasmc")
+    _, again = fly_again("iasmc")  # flown anew, not the shared flight
     first = json.dumps(without_timing(document([paper_runs["iasmc"][1]])), sort_keys=True)
     assert json.dumps(without_timing(document([again])), sort_keys=True) == first
     _, other = fly("iasmc", seed=2)
