@@ -232,10 +232,13 @@ class ControllerProcess:
             q = euler_to_quat(*st.setpoint.eta)
             out.append(msg.AttitudeTarget(st.time_usec // 1000, q, st.rate_sp, st.thrust_n / self.full_thrust_n))
         if self.steps == 1:
-            out.append(
-                msg.StatusText(telemetry.scenario_text(controller=self.opts.controller, output=self.opts.output))
-            )
+            out.append(self._scenario_text())
         self.gcs.send(*out)
+
+    def _scenario_text(self) -> msg.StatusText:
+        """What flies, for `report`: at the first step, then once a second (a ground station that started
+        late, or lost the first datagram, still learns it)."""
+        return msg.StatusText(telemetry.scenario_text(controller=self.opts.controller, output=self.opts.output))
 
     # --- parameters and the ground station ----------------------------------------------------------
 
@@ -277,7 +280,7 @@ class ControllerProcess:
         self.gate.check_silence(now)
         self.ep.send(HEARTBEAT)
         if self.gcs:
-            self.gcs.send(HEARTBEAT, self._sys_status())
+            self.gcs.send(HEARTBEAT, self._sys_status(), *([self._scenario_text()] if self.steps else []))
         self._announce_signing_rejects()
         if self.handshake.target is not None:  # TIMESYNC: clock offset and round trip, once a second
             self.ep.send(self.timesync.request(time.monotonic_ns()))

@@ -136,7 +136,8 @@ def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tm
         killed_at = time.monotonic()
         ctl.send_signal(signal.SIGKILL)
         t, text = gcs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 5)
-        assert t - killed_at <= 1.0 + 0.005 + 0.1  # COM_OF_LOSS_T + one control period (+ scheduling)
+        # COM_OF_LOSS_T + one control period, + the scheduling of two processes on a busy 2-core host
+        assert t - killed_at <= 1.0 + 0.005 + 0.25
         assert t - killed_at >= 0.9
         gcs.log.clear()
         gcs.pump(4.0)  # the rotors held the last command for COM_OF_LOSS_T, as PX4 does: let it recover

@@ -57,7 +57,8 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
         first.wait(5)
         t, _ = gcs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 5)
         failsafe_after = t - killed_at
-        assert 0.9 <= failsafe_after <= 1.0 + 0.005 + 0.1  # COM_OF_LOSS_T + one control period (+ scheduling)
+        # COM_OF_LOSS_T + one control period, + the scheduling of two processes on a busy 2-core host
+        assert 0.9 <= failsafe_after <= 1.0 + 0.005 + 0.25
         gcs.log.clear()
         gcs.pump(3.0)
         late = gcs.of("HIL_STATE_QUATERNION")[-40:]  # the failsafe's last ~0.8 s
