@@ -1,0 +1,130 @@
+"""The Dask side of a sweep: a cluster to fly on, and the tasks' results as they finish.
+
+By default a LocalCluster of one single-threaded worker process per core on loopback, started and
+stopped here; with an address, any running Dask scheduler (`dask scheduler`, `dask worker ADDR`, or a
+cluster manager such as dask-jobqueue): the same sweep scales out unchanged. Tasks carry explicit keys
+(identical arguments would otherwise be computed once) and return only metric rows. A worker lost
+mid-task has its task rerun elsewhere by the scheduler.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import re
+import signal
+from collections.abc import Callable, Iterator
+
+from sitl_iasmc.sweep.task import Chunk, fly_chunk
+
+CONNECT_TIMEOUT_S = 10
+DASHBOARD = "127.0.0.1:8787"  # dask moves to a free port if another cluster holds this one
+_ADDRESS = re.compile(r"^[a-z]+://[^\s/:]+:\d+$")
+
+
+class SweepError(RuntimeError):
+    """A one-line reason the sweep cannot go on (a scheduler that does not answer, a failed task)."""
+
+
+def _quiet() -> None:
+    for name in ("distributed", "bokeh", "tornado"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+
+
+@contextlib.contextmanager
+def connect(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+    """A distributed.Client: on a new LocalCluster of `workers` processes (default: one per core), or
+    on the scheduler at `scheduler`. Closed (and the LocalCluster stopped) on the way out."""
+    _quiet()
+    from distributed import Client, LocalCluster
+
+    cluster = None
+    if scheduler:
+        if not _ADDRESS.match(scheduler):
+            raise SweepError(f"--scheduler {scheduler}: expected an address such as tcp://HOST:8786")
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(
+                f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s ({_first_line(exc)})"
+            ) from None
+    else:
+        # The worker processes inherit an ignored SIGINT: Ctrl-C in a terminal reaches the whole process
+        # group, and the sweep (not each worker) decides what stops.
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                scheduler_port=0,
+                dashboard_address=DASHBOARD,
+                silence_logs=logging.ERROR,
+            )
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        client = Client(cluster, set_as_default=False)
+    try:
+        yield client
+    finally:
+        close(client, cluster)
+
+
+def close(client, cluster) -> None:
+    """Stop quickly (a Ctrl-C must end the sweep within seconds)."""
+    with contextlib.suppress(Exception):
+        client.close(timeout=3)
+    if cluster is not None:
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=5)
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+def worker_count(client) -> int:
+    return len(client.scheduler_info(n_workers=-1).get("workers", {}))
+
+
+def versions(client) -> dict[str, str]:
+    """sitl-iasmc's version on each worker now connected."""
+    from sitl_iasmc.sweep.task import version
+
+    return client.run(version)
+
+
+def fly(
+    client,
+    chunks: list[Chunk],
+    token: str,
+    done: Callable[[Chunk, list[dict]], None],
+) -> None:
+    """Submit every chunk, call done(chunk, rows) as each finishes (in whatever order). `token` names
+    this sweep's tasks on a shared scheduler."""
+    from distributed import as_completed
+
+    futures = {}
+    for ch in chunks:
+        fl = ch.flights
+        fut = client.submit(fly_chunk, ch, key=f"sitl-iasmc-sweep-{token}-{fl[0]}-{len(fl)}", pure=False)
+        futures[fut.key] = (fut, ch)
+    try:
+        for fut in as_completed([f for f, _ in futures.values()], loop=client.loop):
+            ch = futures[fut.key][1]
+            if fut.status != "finished":
+                exc = fut.exception()
+                fl = ch.flights
+                raise SweepError(
+                    f"the task flying flights {fl[0]}-{fl[-1]} failed: {type(exc).__name__}: {_first_line(exc)}"
+                )
+            rows = fut.result()
+            fut.release()
+            done(ch, rows)
+    finally:
+        pending = [f for f, _ in futures.values() if f.status == "pending"]
+        if pending:
+            with contextlib.suppress(Exception):
+                client.cancel(pending, force=True)
