@@ -41,8 +41,7 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
 
     cluster = None
     if scheduler:
-        if not _ADDRESS.match(scheduler):
-            raise SweepError(f"--scheduler {scheduler}: expected an address such as tcp://HOST:8786")
+        check_address(scheduler)
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
         except (OSError, TimeoutError) as exc:
@@ -70,6 +69,11 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
         yield client
     finally:
         close(client, cluster)
+
+
+def check_address(scheduler: str) -> None:
+    if not _ADDRESS.match(scheduler):
+        raise SweepError(f"--scheduler {scheduler}: expected an address such as tcp://HOST:8786")
 
 
 def close(client, cluster) -> None:

@@ -277,10 +277,15 @@ def resolve(
             raise ParamError(f"{a.source}: no values (an empty grid)")
         seen[a.key] = a.source
     base = load_params(scenario, config, list(overrides))
-    for a in axes:  # each value alone first, so an error names the value, not a combination
+    for a in axes:  # each value alone first, so a bad key or value is named as such, not as a combination
         for text in a.texts:
             item = f"{a.key}={text}"
-            _load(scenario, config, [*overrides, item], {item: a.source})
+            try:
+                load_params(scenario, config, [*overrides, item])
+            except ParamError as exc:
+                if f"--set {item}" in str(exc):
+                    raise ParamError(str(exc).replace(f"--set {item}", a.source)) from None
+                # a rule between keys (k_init <= k_max): the grid point that breaks it is named below
     points = []
     for n, combo in enumerate(itertools.product(*(a.texts for a in axes))):
         sets = tuple(f"{a.key}={t}" for a, t in zip(axes, combo))

@@ -52,7 +52,7 @@ def wilson(k: int, n: int) -> tuple[float, float, float]:
     denom = 1 + Z95**2 / n
     center = (p + Z95**2 / (2 * n)) / denom
     half = Z95 * math.sqrt(p * (1 - p) / n + Z95**2 / (4 * n * n)) / denom
-    return p, max(0.0, center - half), min(1.0, center + half)
+    return p, 0.0 if k == 0 else max(0.0, center - half), 1.0 if k == n else min(1.0, center + half)
 
 
 def _claim_columns(names: list[str]) -> list[str]:

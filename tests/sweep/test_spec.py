@@ -1,0 +1,163 @@
+"""What a sweep flies: --grid and --spec resolved into grid points whose parameters are `sim --set`'s."""
+
+import pytest
+
+from sitl_iasmc.params import ParamError, load_params
+from sitl_iasmc.sweep import spec as S
+
+SHORT = ["scenario.duration_s=2"]
+
+
+def resolve(*grid, overrides=SHORT, controllers=("iasmc",), seed=None, seeds=2):
+    return S.resolve("paper-attitude", None, list(overrides), [S.cli_axis(g) for g in grid], controllers, seed, seeds)
+
+
+def test_grid_values_scalars_words_and_per_axis_lists():
+    assert S.parse_grid("iasmc.gamma=1,2,4") == ("iasmc.gamma", ["1", "2", "4"])
+    assert S.parse_grid("disturbance.model=white, none") == ("disturbance.model", ["white", "none"])
+    assert S.parse_grid("iasmc.k_max=[1,1,2];[2,2,3]") == ("iasmc.k_max", ["[1,1,2]", "[2,2,3]"])
+    assert S.parse_grid("iasmc.k_max=[1,1,2]") == ("iasmc.k_max", ["[1,1,2]"])
+    axis = S.cli_axis("iasmc.k_max=[1,1,2];3")
+    assert axis.values == ([1, 1, 2], 3) and axis.per_axis
+    assert axis.columns() == ["iasmc.k_max.roll", "iasmc.k_max.pitch", "iasmc.k_max.yaw"]
+    assert S.cli_axis("iasmc.gamma=1,2").columns() == ["iasmc.gamma"]
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("iasmc.gamma", "--grid 'iasmc.gamma': expected section.key=V1,V2,..."),
+        ("iasmc.gamma=", "--grid iasmc.gamma=: no values (give iasmc.gamma=V1,V2,...)"),
+        ("iasmc.gamma=1,,2", "--grid iasmc.gamma=1,,2: an empty value"),
+    ],
+)
+def test_malformed_grids_get_one_line(item, message):
+    with pytest.raises(ParamError) as err:
+        S.cli_axis(item)
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def test_points_are_the_full_product_in_order_each_loaded_as_sim_set_loads_it():
+    spec = resolve("iasmc.gamma=1,2", "iasmc.k_max=[1,1,2];[3,3,4]", controllers=("iasmc", "smc"), seeds=3)
+    assert [p.sets for p in spec.points] == [
+        ("iasmc.gamma=1", "iasmc.k_max=[1,1,2]"),
+        ("iasmc.gamma=1", "iasmc.k_max=[3,3,4]"),
+        ("iasmc.gamma=2", "iasmc.k_max=[1,1,2]"),
+        ("iasmc.gamma=2", "iasmc.k_max=[3,3,4]"),
+    ]
+    for p in spec.points:
+        assert p.params == load_params("paper-attitude", None, [*SHORT, *p.sets])
+    assert spec.points[3].columns == {
+        "iasmc.gamma": 2.0,
+        "iasmc.k_max.roll": 3.0,
+        "iasmc.k_max.pitch": 3.0,
+        "iasmc.k_max.yaw": 4.0,
+    }
+    assert spec.n_flights == 4 * 2 * 3
+    assert spec.flight(0) == (0, "iasmc", 1)
+    assert spec.flight(5) == (0, "smc", 3)
+    assert spec.flight(6) == (1, "iasmc", 1)
+    assert spec.flight(23) == (3, "smc", 3)
+
+
+def test_the_first_seed_is_the_scenarios_unless_given():
+    assert list(resolve(seeds=3).seeds) == [1, 2, 3]
+    assert list(resolve(seed=40, seeds=2).seeds) == [40, 41]
+
+
+@pytest.mark.parametrize(
+    ("grid", "set_item", "flag"),
+    [
+        ("iasmc.gama=1,2", "iasmc.gama=1", "--grid iasmc.gama=1,2"),
+        ("airframe.mass_kg=1,-1", "airframe.mass_kg=-1", "--grid airframe.mass_kg=1,-1"),
+        ("disturbance.model=white,pink", "disturbance.model=pink", "--grid disturbance.model=white,pink"),
+    ],
+)
+def test_a_bad_grid_key_or_value_gets_the_set_error_naming_the_grid_flag(grid, set_item, flag):
+    with pytest.raises(ParamError) as set_err:
+        load_params("paper-attitude", None, [set_item])
+    with pytest.raises(ParamError) as grid_err:
+        resolve(grid)
+    assert str(grid_err.value) == str(set_err.value).replace(f"--set {set_item}", flag)
+
+
+def test_a_combination_that_breaks_a_rule_names_its_grid_point():
+    ok = resolve("iasmc.k_init=3", "iasmc.k_max=4")  # k_init 3 alone exceeds the default k_max 2: fine here
+    assert ok.points[0].params.iasmc.k_init == (3.0, 3.0, 3.0)
+    with pytest.raises(ParamError) as err:
+        resolve("iasmc.k_init=0.5,3", "iasmc.k_max=2,4")
+    assert str(err.value) == (
+        "iasmc.k_init[0] (3.0) must not exceed iasmc.k_max[0] (2.0) in scenarios/paper-attitude.toml + --set + --set "
+        "+ --set (at the grid point iasmc.k_init=3, iasmc.k_max=2)"
+    )
+
+
+def test_seeds_below_one_duplicate_keys_and_unknown_controllers_get_one_line():
+    with pytest.raises(ParamError, match=r"^--seeds must be >= 1 \(got 0\)$"):
+        resolve(seeds=0)
+    with pytest.raises(ParamError, match="swept twice"):
+        resolve("iasmc.gamma=1", "iasmc.gamma=2")
+    with pytest.raises(ParamError, match=r"--controller: unknown controller 'lqr' \(known: iasmc, smc, pid"):
+        S.controllers_of("lqr", "--controller")
+    from sitl_iasmc.control.pipeline import CONTROLLERS
+
+    assert S.controllers_of("all", "--controller") == tuple(CONTROLLERS)
+
+
+def test_a_spec_file_means_what_the_flags_mean(tmp_path):
+    f = tmp_path / "sweep.toml"
+    f.write_text(
+        'scenario = "paper-attitude"\ncontrollers = ["iasmc", "smc"]\nseed = 5\nseeds = 3\n'
+        "[set]\nscenario.duration_s = 2\n"
+        '[grid]\niasmc.gamma = [1, 2.5]\niasmc.k_max = [[1, 1, 2], [3, 3, 4]]\n"disturbance.model" = ["white"]\n'
+    )
+    doc = S.read_spec_file(f)
+    from_file = S.resolve(
+        doc["scenario"], None, doc["set"], doc["grid"], S.controllers_of(doc["controllers"], "x"), 5, 3
+    )
+    from_flags = S.resolve(
+        "paper-attitude",
+        None,
+        SHORT,
+        [S.cli_axis(g) for g in ("iasmc.gamma=1,2.5", "iasmc.k_max=[1,1,2];[3,3,4]", "disturbance.model=white")],
+        ("iasmc", "smc"),
+        5,
+        3,
+    )
+    assert from_file.identity() == from_flags.identity()
+    assert [p.params for p in from_file.points] == [p.params for p in from_flags.points]
+    assert [p.columns for p in from_file.points] == [p.columns for p in from_flags.points]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("seeds = 2\nnope = 1\n", "unknown entry 'nope'"),
+        ("[grid]\niasmc.gamma = 2\n", "expected a list of values"),
+        ("[grid]\niasmc.gamma = []\n", "no values (an empty grid)"),
+        ("seeds = 'many'\n", "seeds must be int"),
+        ("seeds = [\n", "not valid TOML"),
+    ],
+)
+def test_a_bad_spec_file_gets_one_line_naming_it(tmp_path, text, message):
+    f = tmp_path / "sweep.toml"
+    f.write_text(text)
+    with pytest.raises(ParamError) as err:
+        S.read_spec_file(f)
+    assert message in str(err.value) and str(f) in str(err.value)
+
+
+def test_a_different_sweep_is_named_by_its_first_difference():
+    base = resolve("iasmc.gamma=1,2", seeds=3).identity()
+    assert S.difference(base, resolve("iasmc.gamma=1,2", seeds=3).identity()) is None
+    assert S.difference(base, resolve("iasmc.gamma=1,2", seeds=4).identity()) == (
+        "seeds 1-3 (3 seeds) there, 1-4 (4 seeds) here"
+    )
+    assert S.difference(base, resolve("iasmc.gamma=1,3", seeds=3).identity()) == (
+        "grid iasmc.gamma: [1, 2] there, [1, 3] here"
+    )
+    assert S.difference(base, resolve("iasmc.gamma=1,2", seeds=3, controllers=("smc",)).identity()) == (
+        "controllers iasmc there, smc here"
+    )
+    changed = resolve("iasmc.gamma=1,2", seeds=3, overrides=[*SHORT, "iasmc.rho=2"]).identity()
+    assert S.difference(base, changed) == "iasmc.rho: [1.0, 1.0, 1.0] there, [2.0, 2.0, 2.0] here"
