@@ -1,0 +1,246 @@
+"""`sitl-iasmc sweep` as a user runs it: real Dask clusters on loopback (a LocalCluster, or a `dask
+scheduler` with `dask worker` processes), a worker SIGKILLed mid-sweep, Ctrl-C and SIGTERM, --resume.
+
+Every sweep here flies the same spec (the paper's flight cut to 4 s, two gains, two controllers, 300
+seeds: 1,200 flights), so each result can be compared with one undisturbed reference, byte for byte."""
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from sitl_iasmc import metrics
+from sitl_iasmc.params import load_params
+from sitl_iasmc.sim import simulate
+from sitl_iasmc.sweep.task import flatten
+
+BIN = Path(sys.executable).parent
+SPEC = 'controllers = ["iasmc", "smc"]\nseeds = 300\n[set]\nscenario.duration_s = 4\n[grid]\niasmc.gamma = [4, 8]\n'
+N_FLIGHTS = 1200
+
+
+def sweep_cmd(spec: Path, out: Path, *argv: str) -> list[str]:
+    return [sys.executable, "-m", "sitl_iasmc", "sweep", "--spec", str(spec), "--out", str(out), "--no-figures", *argv]
+
+
+def start(cmd: list[str], log: Path) -> subprocess.Popen:
+    # a session of its own (so a test can end the whole group), and SIGINT at its default even when the
+    # test runner was started with it ignored (a background job)
+    return subprocess.Popen(
+        cmd,
+        stdout=open(log, "w"),
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
+def wait_for(condition, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def group_gone(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def parts(out: Path) -> list[Path]:
+    return sorted(out.glob("parts/part-*.parquet"))
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "sweep.toml"
+    path.write_text(SPEC)
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(spec, tmp_path_factory) -> Path:
+    """The undisturbed sweep: one local worker, tasks of 400 flights."""
+    out = tmp_path_factory.mktemp("reference")
+    proc = subprocess.run(
+        sweep_cmd(spec, out, "--workers", "1", "--chunk", "400"), capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "dask: 1 workers (a local cluster on 127.0.0.1); dashboard http://127.0.0.1:" in proc.stdout
+    assert f"{N_FLIGHTS:,}/{N_FLIGHTS:,} flights" in proc.stdout
+    return out / "results.parquet"
+
+
+def test_rows_equal_their_own_sim_flights(reference):
+    table = pq.read_table(reference)
+    assert len(table) == N_FLIGHTS and table.column_names[:3] == ["controller", "seed", "iasmc.gamma"]
+    for i in (0, 599, 1100):
+        row = {k: v[0] for k, v in table.slice(i, 1).to_pydict().items()}
+        params = load_params("paper-attitude", None, ["scenario.duration_s=4", f"iasmc.gamma={row['iasmc.gamma']}"])
+        record, _ = simulate(params, row["controller"], row["seed"])
+        for k, want in flatten(metrics.run_metrics(record)).items():
+            got = row[k]
+            assert (got is None and want is None) or math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-12), (
+                i,
+                k,
+                got,
+                want,
+            )
+    assert [table["controller"][i].as_py() for i in (0, 599, 1100)] == ["iasmc", "smc", "smc"]
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real `dask scheduler` and two `dask worker` processes (one thread each) on 127.0.0.1."""
+    from distributed import Client
+
+    file = tmp_path / "scheduler.json"
+    procs = [
+        start(
+            [
+                str(BIN / "dask"),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(file),
+            ],
+            tmp_path / "scheduler.log",
+        )
+    ]
+    wait_for(lambda: file.exists() and file.stat().st_size > 0, 60, "the scheduler file")
+    for name in ("wA", "wB"):
+        cmd = [str(BIN / "dask"), "worker", "--scheduler-file", str(file), "--nthreads", "1", "--nworkers", "1"]
+        cmd += ["--host", "127.0.0.1", "--no-dashboard", "--name", name]
+        procs.append(start(cmd, tmp_path / f"{name}.log"))
+    client = Client(scheduler_file=str(file), timeout="30s")
+    try:
+        client.wait_for_workers(2, timeout=60)
+        yield client, {n: p for n, p in zip(("wA", "wB"), procs[1:])}
+    finally:
+        client.close()
+        for p in reversed(procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+def test_a_worker_killed_mid_sweep_has_its_tasks_flown_elsewhere_each_flight_once(
+    spec, reference, dask_cluster, tmp_path
+):
+    client, workers = dask_cluster
+    address = client.scheduler.address
+    out = tmp_path / "killed"
+    proc = start(sweep_cmd(spec, out, "--scheduler", address, "--chunk", "160"), tmp_path / "sweep.log")
+    try:
+
+        def busy_victim():  # wA is flying a task, and some task has finished
+            names = {a: w["name"] for a, w in client.scheduler_info(n_workers=-1)["workers"].items()}
+            flying = client.processing()
+            busy = {
+                names.get(a) for a, keys in flying.items() if any(str(k).startswith("sitl-iasmc-sweep-") for k in keys)
+            }
+            return parts(out) and "wA" in busy
+
+        wait_for(busy_victim, 120, "a finished task and worker wA flying one")
+        os.killpg(workers["wA"].pid, signal.SIGKILL)  # the nanny and its worker: a machine gone
+        workers["wA"].wait(timeout=10)
+        assert proc.wait(timeout=240) == 0, (tmp_path / "sweep.log").read_text()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    log = (tmp_path / "sweep.log").read_text()
+    assert f"dask: 2 workers ({address})" in log
+    assert len(client.scheduler_info(n_workers=-1)["workers"]) == 1  # wA did not come back
+    results = pq.read_table(out / "results.parquet")
+    assert results.equals(pq.read_table(reference))  # every flight once, the same numbers, the same order
+    assert (out / "results.parquet").read_bytes() == reference.read_bytes()
+
+
+def test_ctrl_c_keeps_finished_tasks_and_resume_flies_only_the_rest(spec, reference, tmp_path):
+    out = tmp_path / "interrupted"
+    proc = start(sweep_cmd(spec, out, "--workers", "2", "--chunk", "96"), tmp_path / "sweep.log")
+    try:
+        wait_for(lambda: parts(out), 120, "a finished task")
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+        wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    log = (tmp_path / "sweep.log").read_text()
+    kept = parts(out)
+    done = sum(pq.read_metadata(p).num_rows for p in kept)
+    assert 0 < done < N_FLIGHTS, log
+    assert f"sitl-iasmc sweep: interrupted; after {done} of {N_FLIGHTS} flights; kept in {out}:" in log
+    assert not (out / "results.parquet").exists()
+
+    changed = subprocess.run(
+        sweep_cmd(spec, out, "--resume", "--seeds", "301"), capture_output=True, text=True, timeout=60
+    )
+    assert changed.returncode == 2
+    errors = [line for line in changed.stderr.splitlines() if "warning:" not in line]
+    assert errors == [
+        f"sitl-iasmc: error: --resume: {out} holds a different sweep: seeds 1-300 (300 seeds) there, 1-301 (301 seeds) here"
+    ]
+    assert parts(out) == kept  # nothing touched
+
+    resumed = subprocess.run(
+        sweep_cmd(spec, out, "--resume", "--workers", "2"), capture_output=True, text=True, timeout=300
+    )
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert f"resume: {done} of {N_FLIGHTS} flights already in {out}; {N_FLIGHTS - done} to fly" in resumed.stdout
+    assert all(p in parts(out) for p in kept)
+    assert sum(pq.read_metadata(p).num_rows for p in parts(out)) == N_FLIGHTS  # nothing flown twice
+    assert (out / "results.parquet").read_bytes() == reference.read_bytes()
+
+
+def test_sigterm_stops_the_sweep_and_its_workers_within_seconds(spec, tmp_path):
+    out = tmp_path / "terminated"
+    proc = start(sweep_cmd(spec, out, "--workers", "1", "--chunk", "96"), tmp_path / "sweep.log")
+    try:
+        wait_for(lambda: parts(out), 120, "a finished task")
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 130
+        wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert "interrupted; after" in (tmp_path / "sweep.log").read_text()
+    assert parts(out) and not list(out.glob("parts/*.tmp"))
+
+
+def test_a_scheduler_that_does_not_answer_gets_one_line_naming_it(spec, tmp_path):
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    proc = subprocess.run(
+        sweep_cmd(spec, tmp_path / "s", "--scheduler", address), capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 2
+    errors = [line for line in proc.stderr.splitlines() if "warning:" not in line]
+    assert len(errors) == 1
+    assert errors[0].startswith(f"sitl-iasmc: error: --scheduler {address}: no Dask scheduler answered within 10 s")
