@@ -64,19 +64,31 @@ def figures(spec: Spec, results: pa.Table, flights: np.ndarray, summaries, out: 
 
 
 def distributions(spec, results, groups, tag: str, column: str, label: str, out: Path) -> Path | None:
+    """Box plots per axis: one box per grid point and controller, grouped by controller, one colour each."""
     if f"{column}.roll" not in results.column_names:
         return None
-    keys = list(groups)[:MAX_BOXES]
-    fig, axes = plt.subplots(3, 1, figsize=(max(8, 0.9 * len(keys) + 2), 9), sharex=True)
-    more = f" (first {len(keys)} of {len(groups)} groups)" if len(groups) > len(keys) else ""
+    keys = sorted(groups, key=lambda k: (spec.controllers.index(k[1]), k[0]))[:MAX_BOXES]
+    colors = {c: f"C{i}" for i, c in enumerate(spec.controllers)}
+    fig, axes = plt.subplots(3, 1, figsize=(max(8, 0.6 * len(keys) + 3), 9 + (2 if spec.axes else 0)), sharex=True)
+    more = f" (the first {len(keys)} of {len(groups)} groups)" if len(groups) > len(keys) else ""
     fig.suptitle(f"{spec.scenario}: {label}, per flight{more}")
     for ax, a in zip(axes, AXES):
         v = _col(results, f"{column}.{a}")
         data = [v[groups[k]][np.isfinite(v[groups[k]])] for k in keys]
-        ax.boxplot(data, showfliers=True, flierprops={"markersize": 2})
+        boxes = ax.boxplot(data, patch_artist=True, showfliers=True, flierprops={"markersize": 2})
+        for box, (_, c) in zip(boxes["boxes"], keys):
+            box.set_facecolor(colors[c])
+            box.set_alpha(0.6)
         ax.set_ylabel(a)
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xticks(range(1, len(keys) + 1), [_label(spec, p, c) for p, c in keys], fontsize=8)
+    if spec.axes:
+        axes[-1].set_xticks(
+            range(1, len(keys) + 1), [spec.points[p].label() for p, _ in keys], rotation=60, ha="right", fontsize=7
+        )
+    else:
+        axes[-1].set_xticks(range(1, len(keys) + 1), [c.upper() for _, c in keys])
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colors[c], alpha=0.6) for c in spec.controllers]
+    axes[0].legend(handles, [c.upper() for c in spec.controllers], fontsize=8, loc="upper right")
     return _save(fig, out / f"sweep_dist_{tag}.png")
 
 
@@ -107,8 +119,12 @@ def rmse_vs_tv(spec, results, groups, out: Path) -> Path | None:
     ax.scatter(mx, my, s=40, marker="D", facecolors="none", edgecolors="k", label="grid point x controller, mean")
     front = pareto(means)
     ax.plot(mx[front], my[front], "k-", lw=1.2, label="Pareto front of the means")
+    seen: set[tuple[float, float]] = set()
     for i in front:
         p, c = labels[i]
+        if means[i] in seen:  # (a gain of another controller's sweeps these flights not at all)
+            continue
+        seen.add(means[i])
         ax.annotate(
             _label(spec, p, c).replace("\n", " "), (mx[i], my[i]), fontsize=7, xytext=(4, 4), textcoords="offset points"
         )

@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-BENCHES = ("sim", "link")
+BENCHES = ("sim", "link", "sweep")
 
 
 def bench(name: str) -> ModuleType:

@@ -14,6 +14,7 @@ import logging
 import os
 import re
 import signal
+import warnings
 from collections.abc import Callable, Iterator
 
 from sitl_iasmc.sweep.task import Chunk, fly_chunk
@@ -53,15 +54,17 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
         # group, and the sweep (not each worker) decides what stops.
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
-            cluster = LocalCluster(
-                n_workers=workers or os.cpu_count() or 1,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                scheduler_port=0,
-                dashboard_address=DASHBOARD,
-                silence_logs=logging.ERROR,
-            )
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="Port .* is already in use")  # the printed link says where
+                cluster = LocalCluster(
+                    n_workers=workers or os.cpu_count() or 1,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    scheduler_port=0,
+                    dashboard_address=DASHBOARD,
+                    silence_logs=logging.ERROR,
+                )
         finally:
             signal.signal(signal.SIGINT, previous)
         client = Client(cluster, set_as_default=False)
