@@ -23,7 +23,20 @@ from sitl_iasmc.params import ParamError
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer whose reader left
 
 # In the order `sitl-iasmc --help` lists them.
-COMMANDS = ("sim", "sweep", "vehicle", "controller", "gcs", "param", "params", "report", "run", "faults", "probe", "bench")
+COMMANDS = (
+    "sim",
+    "sweep",
+    "vehicle",
+    "controller",
+    "gcs",
+    "param",
+    "params",
+    "report",
+    "run",
+    "faults",
+    "probe",
+    "bench",
+)
 
 
 class Parser(argparse.ArgumentParser):
