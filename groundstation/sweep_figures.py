@@ -42,6 +42,10 @@ def _axis_mean(results: pa.Table, column: str) -> np.ndarray:
     return np.mean([_col(results, f"{column}.{a}") for a in AXES], axis=0)
 
 
+def _nanmean(v: np.ndarray) -> float:
+    return float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else float("nan")
+
+
 def _groups(spec: Spec, flights: np.ndarray) -> dict[tuple[int, str], np.ndarray]:
     keys = [spec.flight(int(f))[:2] for f in flights]
     out: dict[tuple[int, str], list[int]] = {}
@@ -108,12 +112,14 @@ def rmse_vs_tv(spec, results, groups, out: Path) -> Path | None:
     if f"{RMSE}.roll" not in results.column_names or f"{TV}.roll" not in results.column_names:
         return None
     x, y = _axis_mean(results, TV), _axis_mean(results, RMSE)
+    if not np.any(np.isfinite(x) & np.isfinite(y)):
+        return None  # (flights too short for either metric)
     fig, ax = plt.subplots(figsize=(9, 6.5))
     colors = {c: f"C{i}" for i, c in enumerate(spec.controllers)}
     means, labels = [], []
     for (p, c), idx in groups.items():
         ax.scatter(x[idx], y[idx], s=6, alpha=0.35, color=colors[c], label=c.upper() if p == 0 else None)
-        means.append((float(np.nanmean(x[idx])), float(np.nanmean(y[idx]))))
+        means.append((_nanmean(x[idx]), _nanmean(y[idx])))
         labels.append((p, c))
     mx, my = np.array(means).T
     ax.scatter(mx, my, s=40, marker="D", facecolors="none", edgecolors="k", label="grid point x controller, mean")
@@ -128,7 +134,8 @@ def rmse_vs_tv(spec, results, groups, out: Path) -> Path | None:
         ax.annotate(
             _label(spec, p, c).replace("\n", " "), (mx[i], my[i]), fontsize=7, xytext=(4, 4), textcoords="offset points"
         )
-    ax.set_xscale("log")
+    if np.all(x[np.isfinite(x)] > 0):
+        ax.set_xscale("log")  # the SMC's total variation is tens of times the others
     ax.set_xlabel("torque total variation after 3 s, mean of the 3 axes [N m/s]")
     ax.set_ylabel("angle RMSE after 2 s, mean of the 3 axes [deg]")
     ax.set_title(f"{spec.scenario}: tracking against chattering, one dot per flight")
@@ -150,7 +157,7 @@ def heat_map(spec, results, groups, controller: str, out: Path) -> Path | None:
         for p in spec.points:
             idx = groups.get((p.index, controller))
             if idx is not None:
-                grid[np.unravel_index(p.index, shape)] = np.nanmean(v[idx]) if np.isfinite(v[idx]).any() else np.nan
+                grid[np.unravel_index(p.index, shape)] = _nanmean(v[idx])
         im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
         fig.colorbar(im, ax=ax, label=f"{label}, mean of the 3 axes")
         ax.set_xticks(range(shape[1]), a1.texts, rotation=45, fontsize=8)

@@ -101,3 +101,43 @@ def test_a_sweep_on_disk_results_and_summary(spec, tmp_path):
     claims = {r["quantity"] for r in csv_rows if r["controller"] == "iasmc" and r["point"] == "0"}
     assert {"claim:settle", "claim:angle_rms", "claim:gains", "claim:chatter"} <= claims
     assert not any(r["quantity"] == "claim:gains" for r in csv_rows if r["controller"] == "pid")
+
+
+def test_figures_of_a_two_key_grid_and_of_flights_too_short_for_some_metrics(spec, tmp_path):
+    from groundstation import sweep_figures
+
+    sweep = Sweep(spec, tmp_path)
+    for ch in sweep.chunks(sweep.todo(), 1000):
+        sweep.save(fly_chunk(ch))
+    results, flights, summaries = sweep.finish()
+    paths = sweep_figures.figures(spec, results, flights, summaries, tmp_path)
+    assert sorted(p.name for p in paths) == [
+        "sweep_dist_angle_max.png",
+        "sweep_dist_angle_rmse.png",
+        "sweep_dist_torque_tv.png",
+        "sweep_heatmap_iasmc.png",
+        "sweep_heatmap_pid.png",
+        "sweep_heatmap_smc.png",
+        "sweep_rmse_vs_tv.png",
+    ]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+
+    short = S.resolve(
+        "paper-attitude", None, ["scenario.duration_s=2.5"], [], ("iasmc",), None, 3
+    )  # no torque after 3 s
+    out = tmp_path / "short"
+    out.mkdir()
+    sweep = Sweep(short, out)
+    for ch in sweep.chunks(sweep.todo(), 1000):
+        sweep.save(fly_chunk(ch))
+    results, flights, summaries = sweep.finish()
+    assert results["torque.tv_nm_s.roll"].null_count == 3
+    names = [p.name for p in sweep_figures.figures(short, results, flights, summaries, out)]
+    assert "sweep_rmse_vs_tv.png" not in names and "sweep_dist_angle_rmse.png" in names
+
+
+def test_pareto_front_keeps_the_points_nothing_beats_on_both():
+    from groundstation.sweep_figures import pareto
+
+    pts = [(1.0, 5.0), (2.0, 3.0), (2.5, 3.5), (4.0, 1.0), (4.0, 2.0), (float("nan"), 0.0)]
+    assert pareto(pts) == [0, 1, 3]
