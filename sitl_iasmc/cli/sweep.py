@@ -167,9 +167,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         if todo:
             _fly(args, sweep, todo, doc, this_run, console)
+        else:
+            this_run["status"] = "done"
     finally:
         this_run["wall_s"] = round(time.perf_counter() - start, 3)
         doc["wall_s"] = round(sum(r.get("wall_s", 0.0) for r in doc["runs"]), 3)
+        doc["status"] = "flown" if this_run["status"] == "done" else this_run["status"]
         write_json(out / SWEEP_JSON, doc)
     _finish(args, sweep, doc, this_run, console, start)
     return 0
@@ -182,9 +185,9 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
 
     spec, out = sweep.spec, sweep.out
     total, left = spec.n_flights, sum(len(b) for b in todo)
-    _warm(console)
     flown = diverged = 0
     this_run["status"] = "interrupted"  # until it is not
+    _warm(console)
     try:
         with cluster.connect(args.workers, args.scheduler) as client:
             workers = cluster.worker_count(client)
@@ -222,9 +225,9 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         this_run["status"] = f"failed: {exc}"
         raise common.LinkSetupError(str(exc)) from None
     except KeyboardInterrupt:
-        kept = total - left + flown
+        kept, n = total - left + flown, len(_parts(out))
         raise common.Interrupted(
-            f"after {kept} of {total} flights; kept in {out}: {len(_parts(out))} parts in parts/ "
+            f"after {kept} of {total} flights; kept in {out}: {n} part{'s' if n != 1 else ''} in parts/ "
             f"({kept} flights); `--resume --out {out}` flies the rest"
         ) from None
     finally:
@@ -277,6 +280,7 @@ def _finish(args, sweep, doc, this_run, console, start) -> None:
         paths = sweep_figures.figures(spec, results, flights, summaries, out)
         _claim(out, sorted({p.name for p in paths} - before))
     this_run["wall_s"] = round(time.perf_counter() - start, 3)
+    this_run["status"] = "done"
     doc["wall_s"] = round(sum(r.get("wall_s", 0.0) for r in doc["runs"]), 3)
     doc["status"] = "done"
     write_json(out / SWEEP_JSON, doc)
