@@ -76,9 +76,11 @@ def bench_sweep(n_flights: int, repeat: int, end_to_end: int) -> dict[str, Any]:
     from sitl_iasmc.sweep.task import fly_chunk, warm_up
 
     cores = os.cpu_count() or 1
+    where = machine()  # (its load before this bench adds its own)
     spec = _spec(n_flights)
     warm_up()
     times: dict[str, list[float]] = {"fleet": [], "1": [], str(cores): []}
+    cpu: dict[str, list[float]] = {k: [] for k in times}  # CPU seconds the flying took, all processes
     with tempfile.TemporaryDirectory() as tmp, cluster.connect(1) as one, cluster.connect(cores) as all_:
         clients = {"1": one, str(cores): all_}
         for c in clients.values():
@@ -86,23 +88,26 @@ def bench_sweep(n_flights: int, repeat: int, end_to_end: int) -> dict[str, Any]:
         for r in range(repeat):
             sweep = Sweep(spec, Path(tmp) / f"fleet{r}")
             chunks = sweep.chunks(sweep.todo(), plan.default_chunk(n_flights, sweep.steps_per_flight(), 1))
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             for ch in chunks:
                 fly_chunk(ch)
             times["fleet"].append(time.perf_counter() - t)
+            cpu["fleet"].append(time.process_time() - c)
             for name, client in clients.items():
                 out = Path(tmp) / f"w{name}-{r}"
                 out.mkdir()
                 sweep = Sweep(spec, out)
                 workers = cluster.worker_count(client)
                 chunks = sweep.chunks(sweep.todo(), plan.default_chunk(n_flights, sweep.steps_per_flight(), workers))
+                c = _cpu_s(client)
                 t = time.perf_counter()
                 cluster.fly(client, chunks, f"bench{r}", lambda _c, rows, s=sweep: s.save(rows))
                 times[name].append(time.perf_counter() - t)
+                cpu[name].append(_cpu_s(client) - c)
     med = {k: statistics.median(v) for k, v in times.items()}
     rate = {k: n_flights / v for k, v in med.items()}
     result: dict[str, Any] = {
-        "machine": machine(),
+        "machine": where,
         "scenario": "paper-attitude",
         "controller": "iasmc",
         "flights": n_flights,
@@ -113,11 +118,27 @@ def bench_sweep(n_flights: int, repeat: int, end_to_end: int) -> dict[str, Any]:
         "workers_all_cores": cores,
         "scaling_efficiency": rate[str(cores)] / (cores * rate["1"]),
         "overhead_1_worker": med["1"] / med["fleet"] - 1.0,
+        # flights per CPU-second at all cores over that at 1 worker: what parallel flying costs in work,
+        # whatever other jobs on the machine take from the wall clock
+        "cpu_efficiency": (n_flights / statistics.median(cpu[str(cores)])) / (n_flights / statistics.median(cpu["1"])),
+        "cpu_s": {k: [round(x, 3) for x in v] for k, v in cpu.items()},
         "wall_s": {k: [round(x, 3) for x in v] for k, v in times.items()},
     }
     if end_to_end > 0:
         result["end_to_end"] = _end_to_end(end_to_end)
     return result
+
+
+def _worker_cpu_s() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _cpu_s(client) -> float:
+    """CPU seconds used so far by every worker process of the cluster."""
+    return sum(client.run(_worker_cpu_s).values())
 
 
 def _end_to_end(n: int) -> dict[str, Any]:
@@ -146,7 +167,7 @@ def describe(s: dict[str, Any]) -> str:
         f"  sweep, 1 worker:                    {s['sweep_1_worker_flights_per_s']:8.1f} flights/s "
         f"(Dask overhead {100 * s['overhead_1_worker']:+.1f} %)",
         f"  sweep, {s['workers_all_cores']} workers:                   {s['sweep_all_cores_flights_per_s']:8.1f} flights/s "
-        f"(scaling efficiency {s['scaling_efficiency']:.2f})",
+        f"(scaling efficiency {s['scaling_efficiency']:.2f}; per CPU-second {s['cpu_efficiency']:.2f})",
     ]
     e = s.get("end_to_end")
     if e:
