@@ -192,7 +192,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         with cluster.connect(args.workers, args.scheduler) as client:
             workers = cluster.worker_count(client)
             where = args.scheduler or "a local cluster on 127.0.0.1"
-            console.print(f"dask: {workers} workers ({where}); dashboard {client.dashboard_link}")
+            console.print(f"dask: {workers} workers ({where}); dashboard {cluster.dashboard(client)}")
             _check_versions(client)
             chunk = args.chunk or plan.default_chunk(left, sweep.steps_per_flight(), max(1, workers))
             chunks = sweep.chunks(todo, chunk)

@@ -96,6 +96,21 @@ def worker_count(client) -> int:
     return len(client.scheduler_info(n_workers=-1).get("workers", {}))
 
 
+def dashboard(client) -> str:
+    """The scheduler's dashboard address, or why there is none (a scheduler started without it)."""
+    import urllib.error
+    import urllib.request
+
+    link = client.dashboard_link
+    try:
+        with urllib.request.urlopen(link, timeout=2) as reply:
+            if reply.status == 200:
+                return link
+    except (OSError, ValueError, urllib.error.URLError):
+        pass
+    return f"none (nothing served at {link})"
+
+
 def versions(client) -> dict[str, str]:
     """sitl-iasmc's version on each worker now connected."""
     from sitl_iasmc.sweep.task import version

@@ -109,26 +109,15 @@ def dask_cluster(tmp_path):
     from distributed import Client
 
     file = tmp_path / "scheduler.json"
-    procs = [
-        start(
-            [
-                str(BIN / "dask"),
-                "scheduler",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                "0",
-                "--no-dashboard",
-                "--scheduler-file",
-                str(file),
-            ],
-            tmp_path / "scheduler.log",
-        )
-    ]
+    # --dashboard-address too: without the dashboard the scheduler still serves HTTP (health, metrics),
+    # on every interface unless told
+    cmd = [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"]
+    cmd += ["--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(file)]
+    procs = [start(cmd, tmp_path / "scheduler.log")]
     wait_for(lambda: file.exists() and file.stat().st_size > 0, 60, "the scheduler file")
     for name in ("wA", "wB"):
         cmd = [str(BIN / "dask"), "worker", "--scheduler-file", str(file), "--nthreads", "1", "--nworkers", "1"]
-        cmd += ["--host", "127.0.0.1", "--no-dashboard", "--name", name]
+        cmd += ["--host", "127.0.0.1", "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--name", name]
         procs.append(start(cmd, tmp_path / f"{name}.log"))
     client = Client(scheduler_file=str(file), timeout="30s")
     try:
@@ -172,7 +161,7 @@ def test_a_worker_killed_mid_sweep_has_its_tasks_flown_elsewhere_each_flight_onc
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     log = (tmp_path / "sweep.log").read_text()
-    assert f"dask: 2 workers ({address})" in log
+    assert f"dask: 2 workers ({address}); dashboard none (nothing served at http://127.0.0.1:" in log
     assert len(client.scheduler_info(n_workers=-1)["workers"]) == 1  # wA did not come back
     results = pq.read_table(out / "results.parquet")
     assert results.equals(pq.read_table(reference))  # every flight once, the same numbers, the same order
