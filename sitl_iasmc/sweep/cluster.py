@@ -136,13 +136,15 @@ def fly(
     try:
         for fut in as_completed([f for f, _ in futures.values()], loop=client.loop):
             ch = futures[fut.key][1]
-            if fut.status != "finished":
-                exc = fut.exception()
+            try:
+                rows = fut.result()
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except BaseException as exc:  # noqa: BLE001 - a task's error, or its cancellation, ends the sweep in one line
                 fl = ch.flights
                 raise SweepError(
                     f"the task flying flights {fl[0]}-{fl[-1]} failed: {type(exc).__name__}: {_first_line(exc)}"
-                )
-            rows = fut.result()
+                ) from None
             fut.release()
             done(ch, rows)
     finally:
