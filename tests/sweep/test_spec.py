@@ -161,3 +161,13 @@ def test_a_different_sweep_is_named_by_its_first_difference():
     )
     changed = resolve("iasmc.gamma=1,2", seeds=3, overrides=[*SHORT, "iasmc.rho=2"]).identity()
     assert S.difference(base, changed) == "iasmc.rho: [1.0, 1.0, 1.0] there, [2.0, 2.0, 2.0] here"
+
+
+def test_a_spec_files_config_is_found_beside_it(tmp_path):
+    (tmp_path / "air.toml").write_text("[airframe]\nmass_kg = 1.5\n")
+    f = tmp_path / "sweep.toml"
+    f.write_text('config = "air.toml"\nseeds = 1\n')
+    doc = S.read_spec_file(f)
+    assert doc["config"] == str(tmp_path / "air.toml")
+    spec = S.resolve("paper-attitude", doc["config"], [], [], ("iasmc",), None, 1)
+    assert spec.base.airframe.mass_kg == 1.5 and spec.points[0].params.airframe.mass_kg == 1.5
