@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-BENCHES = ("sim", "fleet", "link")
+BENCHES = ("sim", "fleet", "sweep", "link")
 
 
 def bench(name: str) -> ModuleType:
