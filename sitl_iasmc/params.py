@@ -113,6 +113,14 @@ class EkfParams:
     initial_bias_sigma_rad_s: float = _spec(0.02, check="positive")
     # Process noise of the bias random walk the filter assumes (it may differ from the simulated one).
     bias_walk_rad_s_sqrt_s: Vec3 = _spec((1.0e-4, 1.0e-4, 1.0e-4), check="positive")
+    # Ours (not the paper's): the gyro was calibrated at rest for this long before the flight, as PX4 and
+    # ArduPilot do at boot; 0 = not calibrated, the paper's prior initial_bias_sigma_rad_s.
+    gyro_calibration_s: float = _spec(
+        0.0,
+        check="nonneg",
+        doc="pre-flight gyro calibration at rest (s): the bias prior becomes gyro noise / sqrt(samples averaged); "
+        "0: initial_bias_sigma_rad_s (the paper's)",
+    )
 
 
 @dataclass(frozen=True)
@@ -162,6 +170,28 @@ class PidParams:
     d_cutoff_hz: float = _spec(30.0, check="positive")
 
 
+@dataclass(frozen=True)
+class EsmcParams:
+    """Sliding mode with an extended state observer and a delay predictor (ours, sitl_iasmc/control/esmc.py):
+    the IASMC's integral surface and adaptive switching on the rate predicted for when the command acts,
+    with the observer's estimate of the total disturbance fed forward. Defaults: tuned on seeds 1-50."""
+
+    lambda_per_s: Vec3 = _spec((19.0, 19.0, 19.0), check="positive", doc="sliding surface lambda (1/s)")
+    boundary_rad_s: Vec3 = _spec((0.03, 0.03, 0.03), check="positive", doc="boundary layer phi (rad/s)")
+    gamma: Vec3 = _spec(
+        (0.0, 0.0, 0.0), check="nonneg", doc="adaptation rate of k (rad/s^2 per rad/s per s); 0: k fixed"
+    )
+    rho: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg", doc="decay of k (1/s)")
+    k_max: Vec3 = _spec((0.5, 0.5, 0.5), check="nonneg", doc="bound of the switching gain k (rad/s^2)")
+    k_init: Vec3 = _spec((0.5, 0.5, 0.5), check="nonneg", doc="switching gain k at the start (rad/s^2)")
+    observer_bandwidth_rad_s: Vec3 = _spec(
+        (75.0, 75.0, 75.0), check="positive", doc="extended state observer bandwidth (rad/s): both poles at exp(-w dt)"
+    )
+    model_delay_s: float = _spec(
+        0.008, check="nonneg", doc="actuator delay the observer and predictor assume (s); the paper's is 0.008"
+    )
+
+
 SECTIONS: dict[str, type] = {
     "scenario": ScenarioParams,
     "reference": ReferenceParams,
@@ -176,6 +206,7 @@ SECTIONS: dict[str, type] = {
     "iasmc": IasmcParams,
     "smc": SmcParams,
     "pid": PidParams,
+    "esmc": EsmcParams,
 }
 
 
@@ -194,6 +225,7 @@ class Params:
     iasmc: IasmcParams = IasmcParams()
     smc: SmcParams = SmcParams()
     pid: PidParams = PidParams()
+    esmc: EsmcParams = EsmcParams()
     # What loading had to say (deprecated keys, torque limits beyond the rotors' authority): printed
     # once by the command line, one line each. Not a parameter: never compared, never saved.
     notes: tuple[str, ...] = field(default=(), compare=False)
@@ -275,10 +307,12 @@ def _apply_section(base: Any, section: str, values: dict[str, Any], source: str)
 
 def _check_section(section: str, obj: Any, source: str) -> None:
     """Rules between the keys of one section."""
-    if section == "iasmc":
+    if section in ("iasmc", "esmc"):
         for i, (k0, kmax) in enumerate(zip(obj.k_init, obj.k_max)):
             if k0 > kmax:
-                raise ParamError(f"iasmc.k_init[{i}] ({k0}) must not exceed iasmc.k_max[{i}] ({kmax}) in {source}")
+                raise ParamError(
+                    f"{section}.k_init[{i}] ({k0}) must not exceed {section}.k_max[{i}] ({kmax}) in {source}"
+                )
 
 
 def update_section(obj: Any, section: str, changes: dict[str, Any], source: str) -> Any:

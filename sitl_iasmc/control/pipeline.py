@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from sitl_iasmc.allocation import Mixer
+from sitl_iasmc.control.esmc import ESMC
 from sitl_iasmc.control.iasmc import IASMC
 from sitl_iasmc.control.outer import AttitudePD
 from sitl_iasmc.control.pid import RatePID
@@ -28,12 +29,13 @@ from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.reference import AttitudeSetpoint, HarmonicReference
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample
 
-CONTROLLERS = ("iasmc", "smc", "pid")
-RATE_LOOPS = {"iasmc": IASMC, "smc": ClassicalSMC, "pid": RatePID}
+# The paper's three, then ours (esmc: sliding mode with an extended state observer and a delay predictor).
+CONTROLLERS = ("iasmc", "smc", "pid", "esmc")
+RATE_LOOPS = {"iasmc": IASMC, "smc": ClassicalSMC, "pid": RatePID, "esmc": ESMC}
 
 
 def make_rate_loop(name: str, params: Params):
-    """The inner loop `name` with its own section's gains ([iasmc], [smc], [pid])."""
+    """The inner loop `name` with its own section's gains ([iasmc], [smc], [pid], [esmc])."""
     cls = RATE_LOOPS.get(name)
     if cls is None:
         raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
@@ -77,7 +79,7 @@ class FlightController:
         self.name = controller
         self.output = output
         self.reference = HarmonicReference(params.reference)
-        self.ekf = AttitudeEKF(params.ekf, params.sensors)
+        self.ekf = AttitudeEKF(params.ekf, params.sensors, params.scenario.control_dt_s)  # one IMU sample a step
         self.gyro_only = GyroIntegrator()
         self.outer = AttitudePD(params.outer_loop)
         self.rate_loop = make_rate_loop(controller, params)

@@ -8,6 +8,13 @@ covariance update is filterpy's Joseph form.
 Resolved open choice (initial state): the filter starts from the first attitude measurement with that
 measurement's covariance and zero bias with `initial_bias_sigma_rad_s`; with no measurement yet, from
 level with `initial_angle_sigma_deg`.
+
+Estimator option (ours, `ekf.gyro_calibration_s` > 0): the gyro was calibrated at rest before the flight,
+averaging T / dt_imu samples, as PX4 and ArduPilot do at boot. The calibration leaves a bias error of the
+gyro noise over the root of the samples averaged, so that is the bias prior, per axis, in place of
+`initial_bias_sigma_rad_s` (0.02 rad/s, an uncalibrated gyro). The vehicle's `sensors.gyro_bias_rad_s`
+is then the bias the calibration left (the paper's gyro has none). The rest phase itself is not flown:
+its only product the EKF could use is this prior (its attitude averages are not kept through take-off).
 """
 
 from __future__ import annotations
@@ -29,11 +36,24 @@ class _EulerEKF(ExtendedKalmanFilter):
         self.x = self.x_predicted
 
 
+def bias_prior_variance(ekf: EkfParams, sensors: SensorParams, imu_dt_s: float | None) -> Vec3:
+    """The initial bias variance per axis: the paper's prior, or what a pre-flight calibration leaves."""
+    if ekf.gyro_calibration_s <= 0.0:
+        v = ekf.initial_bias_sigma_rad_s**2
+        return (v, v, v)
+    if imu_dt_s is None or imu_dt_s <= 0.0:
+        raise ValueError("ekf.gyro_calibration_s needs the IMU sample period (imu_dt_s)")
+    samples = max(1.0, ekf.gyro_calibration_s / imu_dt_s)
+    g = sensors.gyro_noise_rad_s
+    return (g[0] * g[0] / samples, g[1] * g[1] / samples, g[2] * g[2] / samples)
+
+
 class AttitudeEKF:
-    def __init__(self, ekf: EkfParams, sensors: SensorParams):
+    def __init__(self, ekf: EkfParams, sensors: SensorParams, imu_dt_s: float | None = None):
         self.params = ekf
         self.gyro_sigma = sensors.gyro_noise_rad_s
         self.bias_walk = ekf.bias_walk_rad_s_sqrt_s
+        self.bias_var0 = bias_prior_variance(ekf, sensors, imu_dt_s)
         self.R = np.diag(np.square(np.radians(sensors.attitude_noise_deg)))
         self.kf = _EulerEKF(dim_x=6, dim_z=3)
         self.kf.R = self.R.copy()
@@ -47,7 +67,7 @@ class AttitudeEKF:
         if euler is not None:
             x0, angle_var = euler, np.diag(self.R)
         kf.x = np.array([[x0[0]], [x0[1]], [x0[2]], [0.0], [0.0], [0.0]])
-        kf.P = np.diag(np.concatenate([angle_var, [p.initial_bias_sigma_rad_s**2] * 3]))
+        kf.P = np.diag(np.concatenate([angle_var, self.bias_var0]))
         self.initialised = euler is not None
 
     def predict(self, gyro: Vec3, dt: float) -> None:

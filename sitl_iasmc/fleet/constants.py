@@ -16,7 +16,7 @@ from sitl_iasmc.control.pipeline import RATE_LOOPS, FlightController
 from sitl_iasmc.params import Params
 from vehicle.model import VehicleModel
 
-CONTROLLER_KINDS = {"iasmc": 0, "smc": 1, "pid": 2}
+CONTROLLER_KINDS = {"iasmc": 0, "smc": 1, "pid": 2, "esmc": 3}
 DISTURBANCE_KINDS = {"gauss-markov": 0, "white": 1, "none": 2}
 
 
@@ -60,6 +60,11 @@ C_LIMIT, C_LAMBDA, C_BOUNDARY = _c.take("torque_limit", 3), _c.take("lambda", 3)
 C_GAMMA, C_RHO, C_K_MAX, C_K0, C_K_SCALE = (_c.take(n, 3) for n in ("gamma", "rho", "k_max", "k0", "k_scale"))
 C_PID_KP, C_PID_KI, C_PID_KD, C_PID_ILIM = (_c.take(n, 3) for n in ("pid_kp", "pid_ki", "pid_kd", "pid_ilim"))
 C_PID_CUTOFF = _c.take("pid_cutoff")
+# esmc (besides lambda, boundary, gamma, rho, k_max, k0): observer bandwidth, model delay
+C_ESO_BANDWIDTH, C_ESO_DELAY = _c.take("eso_bandwidth", 3), _c.take("eso_delay")
+# the EKF's initial bias variance per axis (ekf.gyro_calibration_s); the engine starts P with the scalar
+# C_EKF_BIAS_VAR0, but the first attitude measurement (at t = 0, always) resets the filter with these
+C_EKF_BIAS_VAR0_AXES = _c.take("ekf_bias_var0_axes", 3)
 N_FLOATS = _c.width
 
 I_CONTROLLER, I_INTEGRAL_SURFACE, I_FEEDFORWARD, I_NUMERIC_RATE_SP_DOT = (
@@ -116,6 +121,7 @@ def constants_row(params: Params, controller: str) -> tuple[np.ndarray, np.ndarr
     p = ekf.params
     c[C_EKF_ANGLE_VAR0 : C_EKF_ANGLE_VAR0 + 3] = np.square(np.radians([p.initial_angle_sigma_deg] * 3))
     c[C_EKF_BIAS_VAR0] = p.initial_bias_sigma_rad_s**2
+    c[C_EKF_BIAS_VAR0_AXES : C_EKF_BIAS_VAR0_AXES + 3] = ekf.bias_var0
     c[C_EKF_GYRO_SIGMA : C_EKF_GYRO_SIGMA + 3] = ekf.gyro_sigma
     c[C_EKF_WALK : C_EKF_WALK + 3] = ekf.bias_walk
     outer = fc.outer
@@ -133,6 +139,13 @@ def constants_row(params: Params, controller: str) -> tuple[np.ndarray, np.ndarr
         c[C_K_MAX : C_K_MAX + 3], c[C_K0 : C_K0 + 3] = g.k_max, g.k_init
     elif controller == "smc":
         c[C_K0 : C_K0 + 3] = loop.k
+    elif controller == "esmc":
+        c[C_LAMBDA : C_LAMBDA + 3] = g.lambda_per_s
+        c[C_BOUNDARY : C_BOUNDARY + 3] = g.boundary_rad_s
+        c[C_GAMMA : C_GAMMA + 3], c[C_RHO : C_RHO + 3] = g.gamma, g.rho
+        c[C_K_MAX : C_K_MAX + 3], c[C_K0 : C_K0 + 3] = g.k_max, g.k_init
+        c[C_ESO_BANDWIDTH : C_ESO_BANDWIDTH + 3] = g.observer_bandwidth_rad_s
+        c[C_ESO_DELAY] = g.model_delay_s
     else:
         c[C_PID_KP : C_PID_KP + 3], c[C_PID_KI : C_PID_KI + 3] = g.kp_per_s, g.ki_per_s2
         c[C_PID_KD : C_PID_KD + 3], c[C_PID_ILIM : C_PID_ILIM + 3] = g.kd, g.integrator_limit_rad_s2

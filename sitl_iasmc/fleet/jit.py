@@ -31,6 +31,7 @@ LAW_MODULES = (
     "sitl_iasmc.control.rate",
     "sitl_iasmc.control.outer",
     "sitl_iasmc.control.iasmc",
+    "sitl_iasmc.control.esmc",
     "sitl_iasmc.control.pid",
     "sitl_iasmc.control.pipeline",
     "sitl_iasmc.divergence",

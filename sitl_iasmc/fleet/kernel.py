@@ -22,6 +22,7 @@ import numba
 import numpy as np
 
 from sitl_iasmc.allocation import allocate, apply4, saturation_direction
+from sitl_iasmc.control.esmc import esmc_channel, observer_gains
 from sitl_iasmc.control.iasmc import adapt_gain, sliding_mode_channel
 from sitl_iasmc.control.outer import attitude_pd, rate_sp_difference
 from sitl_iasmc.control.pid import low_pass, pid_channel, rate_filter_alpha
@@ -36,10 +37,12 @@ from sitl_iasmc.fleet.constants import (
     C_BOUNDARY,
     C_DIST_SIGMA,
     C_DRAG,
-    C_EKF_BIAS_VAR0,
+    C_EKF_BIAS_VAR0_AXES,
     C_EKF_GYRO_SIGMA,
     C_EKF_R,
     C_EKF_WALK,
+    C_ESO_BANDWIDTH,
+    C_ESO_DELAY,
     C_FORWARD,
     C_GAMMA,
     C_GM_A,
@@ -95,10 +98,12 @@ VS_X, VS_WRENCH, VS_TARGET, VS_SPEEDS, VS_DIST, VS_DRIFT, N_VS = 0, 13, 17, 21, 
 # vehicle ints: next attitude sample (us), rotor queue head and length, diverged at step (-1: never)
 VI_ATT_NEXT, VI_Q_HEAD, VI_Q_LEN, VI_DIVERGED, N_VI = 0, 1, 2, 3, 4
 # controller floats: EKF state, gyro-only attitude, integral, gain, saturation, filtered rate, last w_d
-CS_EKF_X, CS_GYRO, CS_INTEGRAL, CS_K, CS_SAT, CS_RATE_F, CS_LAST_SP, N_CS = 0, 6, 9, 12, 15, 18, 21, 24
+CS_EKF_X, CS_GYRO, CS_INTEGRAL, CS_K, CS_SAT, CS_RATE_F, CS_LAST_SP = 0, 6, 9, 12, 15, 18, 21
+# esmc: observer rate and disturbance, 8 past commands per axis (axis-major)
+CS_W_HAT, CS_A_HAT, CS_HISTORY, N_CS = 24, 27, 30, 54
 # controller ints: EKF initialised, gyro-only initialised, last sample time (-1: none), filtered rate
-# started, last w_d present
-CI_EKF_INIT, CI_GYRO_INIT, CI_LAST_US, CI_RATE_F, CI_LAST_SP, N_CI = 0, 1, 2, 3, 4, 5
+# started, last w_d present, esmc observer started
+CI_EKF_INIT, CI_GYRO_INIT, CI_LAST_US, CI_RATE_F, CI_LAST_SP, CI_ESO, N_CI = 0, 1, 2, 3, 4, 5, 6
 # noise streams drawn by the kernel (each vehicle's read position per stream)
 NZ_DIST, NZ_GYRO, NZ_WALK, NZ_ATT, N_NZ = 0, 1, 2, 3, 4
 
@@ -191,7 +196,7 @@ def put3(a, j, v):
 
 @numba.njit(**jit_options)
 def ekf_reset(x, P, euler, angle_var, bias_var):
-    """filterpy state from the first measurement (its variances angle_var), zero bias."""
+    """filterpy state from the first measurement (its variances angle_var), zero bias (variances bias_var)."""
     for r in range(6):
         x[r] = 0.0
         for c in range(6):
@@ -199,7 +204,7 @@ def ekf_reset(x, P, euler, angle_var, bias_var):
     for j in range(3):
         x[j] = euler[j]
         P[j, j] = angle_var[j]
-        P[3 + j, 3 + j] = bias_var
+        P[3 + j, 3 + j] = bias_var[j]
 
 
 @numba.njit(**jit_options)
@@ -335,7 +340,7 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
                 if CI[i, CI_EKF_INIT] == 1:
                     ekf_update(ekf_x, ekf_P, att, r_ekf, K, IKH, T, P2)
                 else:
-                    ekf_reset(ekf_x, ekf_P, att, r_ekf, c[C_EKF_BIAS_VAR0])
+                    ekf_reset(ekf_x, ekf_P, att, r_ekf, v3(c, C_EKF_BIAS_VAR0_AXES))
                     CI[i, CI_EKF_INIT] = 1
                 if CI[i, CI_GYRO_INIT] == 0:
                     put3(cs, CS_GYRO, att)
@@ -391,6 +396,11 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
                 if CI[i, CI_RATE_F] == 0:
                     put3(cs, CS_RATE_F, rate_meas)
                     CI[i, CI_RATE_F] = 1
+            elif kind == 3:  # esmc: the observer starts at the measured rate
+                alpha = 0.0
+                if CI[i, CI_ESO] == 0:
+                    put3(cs, CS_W_HAT, rate_meas)
+                    CI[i, CI_ESO] = 1
             else:
                 alpha = 0.0
                 gyro_terms = gyroscopic(inertia, rate_meas)
@@ -416,6 +426,34 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
                     )
                     cs[CS_INTEGRAL + j] = integral
                     sl[j] = e
+                elif kind == 3:
+                    l1, l2 = observer_gains(c[C_ESO_BANDWIDTH + j], dt)
+                    h = CS_HISTORY + 8 * j
+                    history = (cs[h], cs[h + 1], cs[h + 2], cs[h + 3], cs[h + 4], cs[h + 5], cs[h + 6], cs[h + 7])
+                    tau, s, w_hat, a_hat, integral, saturated, held, history = esmc_channel(
+                        rate_meas[j],
+                        rate_sp[j],
+                        rate_sp_dot[j],
+                        cs[CS_W_HAT + j],
+                        cs[CS_A_HAT + j],
+                        cs[CS_INTEGRAL + j],
+                        cs[CS_K + j],
+                        history,
+                        c[C_LAMBDA + j],
+                        c[C_BOUNDARY + j],
+                        inertia[j],
+                        c[C_LIMIT + j],
+                        dt,
+                        c[C_ESO_DELAY],
+                        l1,
+                        l2,
+                        cs[CS_SAT + j],
+                    )
+                    cs[CS_W_HAT + j], cs[CS_A_HAT + j], cs[CS_INTEGRAL + j] = w_hat, a_hat, integral
+                    for m in range(8):
+                        cs[h + m] = history[m]
+                    cs[CS_K + j] = adapt_gain(cs[CS_K + j], s, c[C_GAMMA + j], c[C_RHO + j], c[C_K_MAX + j], dt, held)
+                    sl[j] = s
                 else:
                     tau, s, integral, saturated, held = sliding_mode_channel(
                         e,

@@ -1,0 +1,210 @@
+"""ESMC: sliding mode on the predicted rate, with an extended state observer of the total disturbance.
+Ours, beyond the paper; selected by measurement among the issue's families (the notes' results file has
+the numbers: an implicit super-twisting term in place of the boundary layer tracked no better for more
+torque variation).
+
+Per channel i, at each control step k (dt), with J the inertia and u the torque commanded:
+
+    observer (current form, predict then correct with the gyro sample w_m):
+        w^- = w^ + (1/J) int_{t-dt}^{t} u_applied + dt a^,     y = w_m - w^-
+        w^ = w^- + l1 y,   a^ = a^ + l2 y,   l1 = 1 - p^2, l2 = (1 - p)^2 / dt,   p = exp(-w_o dt)
+    predictor (the rate when this step's command starts to act, D = model_delay_s later):
+        w_p = w^ + (1/J) int_{t}^{t+D} u_applied + D a^
+    the IASMC's law on the predicted error, with the disturbance fed forward:
+        e = w_d + D w_dot_d - w_p,   s = e + lambda int(e)
+        u = J (w_dot_d + lambda e - a^ + k sat(s / phi)),   k_dot = gamma |s| - rho k in [0, k_max]
+        u limited to +-torque_limit
+
+`a^` is the total disturbance as an angular acceleration: the disturbance torque, the gyroscopic terms
+and any model error (so no separate gyroscopic cancellation). `u_applied` comes from the loop's own
+history of commands: a command acts from its time + D until the next one's time + D (the plant's
+transport delay); the history reaches back 7 steps, so a D beyond 7 dt is taken as 7 dt. The two poles
+at p give the observer's error dynamics a double pole: its bandwidth w_o sets how much of the
+disturbance it follows (and how much gyro noise passes into the torque).
+
+Anti-windup: while an axis winds up against a limit (the loop's own clamp or the allocator's cut, as
+in the IASMC), the integral and k are held; while the allocator cuts an axis, a^ is held too (the
+observer's model of the applied torque is wrong then, and it would wind the estimate up).
+
+Telemetry (RateStatus): `sliding` is s on the predicted error (rad/s), `gain` is the switching gain k
+(rad/s^2), as the IASMC's. The disturbance estimate J a^ (N m) is `disturbance_nm`.
+
+Sources:
+- Extended state observer: J. Han, "From PID to active disturbance rejection control", IEEE Trans.
+  Industrial Electronics 56(3), 2009; bandwidth parametrisation: Z. Gao, "Scaling and bandwidth-
+  parameterization based controller tuning", American Control Conference 2003; the discrete current
+  form with poles at exp(-w_o dt): R. Miklosovic, A. Radke, Z. Gao, "Discrete implementation and
+  generalization of the extended state observer", American Control Conference 2006.
+- Sliding mode with a disturbance observer feeding the estimate forward: J. Yang, S. Li, X. Yu,
+  "Sliding-mode control for systems with mismatched uncertainties via a disturbance observer", IEEE
+  Trans. Industrial Electronics 60(1), 2013; W.-H. Chen, J. Yang, L. Guo, S. Li, "Disturbance-observer-
+  based control and related methods - an overview", IEEE Trans. Industrial Electronics 63(2), 2016.
+- Prediction over a known input delay from the commands in flight: A. Manitius, A. Olbrot, "Finite
+  spectrum assignment problem for systems with delays", IEEE Trans. Automatic Control 24(4), 1979
+  (after O. J. M. Smith's predictor, Chemical Engineering Progress 53, 1957).
+- Surface, boundary layer and adaptive gain: the paper's IASMC (sitl_iasmc/control/iasmc.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+from sitl_iasmc.control.iasmc import adapt_gain, sliding_mode_channel
+from sitl_iasmc.control.rate import RateLoop, RateStatus, Vec3
+from sitl_iasmc.laws import law
+
+HISTORY = 8  # commands kept per axis: the predictor reaches back HISTORY - 1 steps
+History = tuple[float, float, float, float, float, float, float, float]
+EMPTY_HISTORY: History = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@law
+def model_horizon(delay: float, dt: float) -> float:
+    """The delay the model uses: at most what the history of commands covers."""
+    top = (HISTORY - 1) * dt
+    return delay if delay < top else top
+
+
+@law
+def applied_torque_integral(history: History, dt: float, delay: float, a: float, b: float) -> float:
+    """The integral over [t + a, t + b] of the torque the rotors apply (N m s), from the commands
+    history[j - 1] given j steps before t, each acting from its time + delay to the next one's time +
+    delay; the oldest stands for every earlier one. `delay` must be within `model_horizon`."""
+    total = 0.0
+    for j in range(1, HISTORY + 1):
+        hi = delay - (j - 1) * dt
+        lo = delay - j * dt if j < HISTORY else a
+        overlap = (b if b < hi else hi) - (a if a > lo else lo)
+        if overlap > 0.0:
+            total += overlap * history[j - 1]
+    return total
+
+
+@law
+def observer_gains(bandwidth: float, dt: float) -> tuple[float, float]:
+    """(l1, l2) placing both poles of the discrete observer's error dynamics at exp(-bandwidth dt)."""
+    p = math.exp(-bandwidth * dt)
+    return 1.0 - p * p, (1.0 - p) * (1.0 - p) / dt
+
+
+@law
+def observer_step(
+    w_hat: float,
+    a_hat: float,
+    rate: float,
+    history: History,
+    inertia: float,
+    dt: float,
+    delay: float,
+    l1: float,
+    l2: float,
+    hold: bool,
+) -> tuple[float, float]:
+    """(w^, a^) at this sample: predicted over the last step with the torque then applied, corrected by
+    the gyro; with `hold` the disturbance estimate keeps its value."""
+    w_pred = w_hat + applied_torque_integral(history, dt, delay, -dt, 0.0) / inertia + dt * a_hat
+    y = rate - w_pred
+    return w_pred + l1 * y, a_hat if hold else a_hat + l2 * y
+
+
+@law
+def predicted_rate(w_hat: float, a_hat: float, history: History, inertia: float, dt: float, delay: float) -> float:
+    """The rate expected when a command given now starts to act (delay later)."""
+    return w_hat + applied_torque_integral(history, dt, delay, 0.0, delay) / inertia + delay * a_hat
+
+
+@law
+def pushed(history: History, torque: float) -> History:
+    """The history with this step's command in front."""
+    h = history
+    return (torque, h[0], h[1], h[2], h[3], h[4], h[5], h[6])
+
+
+@law
+def esmc_channel(
+    rate: float,
+    rate_sp: float,
+    rate_sp_dot: float,
+    w_hat: float,
+    a_hat: float,
+    integral: float,
+    k: float,
+    history: History,
+    lam: float,
+    boundary: float,
+    inertia: float,
+    limit: float,
+    dt: float,
+    delay: float,
+    l1: float,
+    l2: float,
+    saturation: float,
+) -> tuple[float, float, float, float, float, bool, bool, History]:
+    """One channel: (torque, s, w^, a^, integral, saturated, held, history). `held`: the axis winds up
+    against a limit, so its integral was kept and its gain must be (adapt_gain)."""
+    d = model_horizon(delay, dt)
+    w_hat, a_hat = observer_step(w_hat, a_hat, rate, history, inertia, dt, d, l1, l2, saturation != 0.0)
+    w_p = predicted_rate(w_hat, a_hat, history, inertia, dt, d)
+    e = rate_sp + d * rate_sp_dot - w_p
+    # the IASMC's channel with a^ taken off the feed-forward and no gyroscopic term (a^ holds it)
+    torque, s, integral, saturated, held = sliding_mode_channel(
+        e, rate_sp_dot - a_hat, 0.0, integral, k, lam, inertia, inertia, boundary, limit, dt, True, saturation
+    )
+    return torque, s, w_hat, a_hat, integral, saturated, held, pushed(history, torque)
+
+
+class ESMC(RateLoop):
+    section = "esmc"
+
+    def _derive(self) -> None:
+        if hasattr(self, "k"):  # a lowered k_max takes effect at once
+            self.k = [min(k, km) for k, km in zip(self.k, self.gains.k_max)]
+
+    def reset(self) -> None:
+        super().reset()
+        self.started = False
+        self.w_hat = [0.0, 0.0, 0.0]
+        self.a_hat = [0.0, 0.0, 0.0]
+        self.error_integral = [0.0, 0.0, 0.0]
+        self.history: list[History] = [EMPTY_HISTORY, EMPTY_HISTORY, EMPTY_HISTORY]
+        self.k = list(self.gains.k_init)
+        self._status = RateStatus((0.0, 0.0, 0.0), tuple(self.k), (0.0, 0.0, 0.0), (False, False, False))  # type: ignore[arg-type]
+
+    @property
+    def disturbance_nm(self) -> Vec3:
+        """The observer's total disturbance, as a torque (N m)."""
+        return tuple(j * a for j, a in zip(self.inertia, self.a_hat))  # type: ignore[return-value]
+
+    def update(self, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, dt: float) -> Vec3:
+        g = self.gains
+        if not self.started:  # the observer starts at the measured rate, no disturbance
+            self.w_hat = list(rate)
+            self.started = True
+        torque, sliding, saturated = [0.0] * 3, [0.0] * 3, [False] * 3
+        for i in range(3):
+            l1, l2 = observer_gains(g.observer_bandwidth_rad_s[i], dt)
+            tau, s, self.w_hat[i], self.a_hat[i], self.error_integral[i], saturated[i], held, self.history[i] = (
+                esmc_channel(
+                    rate[i],
+                    rate_sp[i],
+                    rate_sp_dot[i],
+                    self.w_hat[i],
+                    self.a_hat[i],
+                    self.error_integral[i],
+                    self.k[i],
+                    self.history[i],
+                    g.lambda_per_s[i],
+                    g.boundary_rad_s[i],
+                    self.inertia[i],
+                    self.limit[i],
+                    dt,
+                    g.model_delay_s,
+                    l1,
+                    l2,
+                    self.saturation[i],
+                )
+            )
+            self.k[i] = adapt_gain(self.k[i], s, g.gamma[i], g.rho[i], g.k_max[i], dt, held)
+            torque[i], sliding[i] = tau, s
+        self._status = RateStatus(tuple(sliding), tuple(self.k), tuple(torque), tuple(saturated))  # type: ignore[arg-type]
+        return tuple(torque)  # type: ignore[return-value]
