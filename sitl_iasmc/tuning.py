@@ -1,6 +1,7 @@
 """The parameters each process exposes over MAVLink (names of at most 16 characters, all REAL32).
 
-Controller (component 191): the outer loop, the IASMC (or PID) inner loop and the torque limits.
+Controller (component 191): the outer loop, the inner loop of `--controller` (IASMC, SMC, PID or ESMC) and
+the torque limits.
 Vehicle (component 1): COM_OF_LOSS_T and the ground-station stream rates. A PARAM_SET takes effect at
 the next control step.
 """
@@ -49,6 +50,15 @@ RATE_LOOP_PARAMS = {
         ("PID_P", "kp_per_s", 0.0, 1000.0, "rate P (1/s)"),
         ("PID_I", "ki_per_s2", 0.0, 10000.0, "rate I (1/s^2)"),
         ("PID_D", "kd", 0.0, 10.0, "rate D"),
+    ],
+    "esmc": [  # the IASMC's surface and adaptive gain, and the extended state observer
+        ("ES_LAM", "lambda_per_s", 0.01, 200.0, "sliding surface lambda (1/s)"),
+        ("ES_PHI", "boundary_rad_s", 1e-4, 10.0, "boundary layer phi (rad/s)"),
+        ("ES_GAM", "gamma", 0.0, 1000.0, "adaptation rate gamma"),
+        ("ES_RHO", "rho", 0.0, 1000.0, "gain decay rho (1/s)"),
+        ("ES_KMAX", "k_max", 0.0, 1000.0, "gain bound k_max (rad/s^2)"),
+        ("ES_K0", "k_init", 0.0, 1000.0, "gain at start k_init (rad/s^2); the fixed k if gamma = rho = 0"),
+        ("ES_WO", "observer_bandwidth_rad_s", 0.1, 2000.0, "observer bandwidth (rad/s)"),
     ],
 }
 

@@ -1,10 +1,11 @@
-"""`sitl-iasmc controller`: the companion computer (EKF + PD + IASMC/SMC/PID) over MAVLink."""
+"""`sitl-iasmc controller`: the companion computer (EKF + PD + a rate loop of CONTROLLERS) over MAVLink."""
 
 from __future__ import annotations
 
 import argparse
 
 from sitl_iasmc.cli import common
+from sitl_iasmc.control.names import CONTROLLERS
 
 
 def register(sub) -> None:
@@ -26,9 +27,7 @@ def register(sub) -> None:
         metavar="URL|none",
         help=f"ground station (default: {common.GCS_SEND_URL})",
     )
-    p.add_argument(
-        "--controller", default="iasmc", choices=("iasmc", "smc", "pid"), help="inner rate loop (default: iasmc)"
-    )
+    p.add_argument("--controller", default="iasmc", choices=CONTROLLERS, help="inner rate loop (default: iasmc)")
     p.add_argument(
         "--output",
         default="motors",

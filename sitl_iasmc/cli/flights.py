@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 
 from sitl_iasmc.cli.outputs import OutputFolder, figures, run_info, write_json
+from sitl_iasmc.control.names import CONTROLLERS
 from sitl_iasmc.params import ParamError, Params
 
 
@@ -14,8 +15,8 @@ def add_flight_args(p: argparse.ArgumentParser, all_flies: str) -> None:
     p.add_argument(
         "--controller",
         default="iasmc",
-        choices=("iasmc", "smc", "pid", "all"),
-        help=f"inner rate loop; `all` flies {all_flies} on identical noise (default: iasmc)",
+        choices=(*CONTROLLERS, "all"),
+        help=f"inner rate loop; `all` flies {all_flies} ({', '.join(CONTROLLERS)}) on identical noise (default: iasmc)",
     )
     p.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed (default: 1)")
 
@@ -30,9 +31,7 @@ def add_out_args(p: argparse.ArgumentParser, out_default: str) -> None:
 
 
 def plan(args: argparse.Namespace, params: Params) -> list[tuple[str, int]]:
-    """(controller, seed) of each flight, seed by seed: `all` flies the three on each seed in turn."""
-    from sitl_iasmc.control.pipeline import CONTROLLERS
-
+    """(controller, seed) of each flight, seed by seed: `all` flies every controller on each seed in turn."""
     if args.seeds < 1:
         raise ParamError(f"--seeds must be >= 1 (got {args.seeds})")
     controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller]

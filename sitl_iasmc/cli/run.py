@@ -16,7 +16,7 @@ def register(sub) -> None:
         description="Fly vehicle and controller as separate processes over UDP loopback (lockstep by default).",
     )
     common.add_param_args(p)
-    flights.add_flight_args(p, "the three in turn")
+    flights.add_flight_args(p, "every controller in turn")
     p.add_argument("--realtime", action="store_true", help="real time instead of lockstep")
     p.add_argument(
         "--output", default="motors", choices=("motors", "torques", "attitude-target"), help="controller output format"

@@ -14,7 +14,7 @@ def register(sub) -> None:
         description="Fly a scenario in-process and write metrics.json, params.json, records/, figures and a table.",
     )
     common.add_param_args(p)
-    flights.add_flight_args(p, "the three")
+    flights.add_flight_args(p, "every controller")
     flights.add_out_args(p, "out/sim-SCENARIO")
     p.set_defaults(func=run, stop_on_sigterm=True)
 

@@ -157,8 +157,12 @@ class ESMC(RateLoop):
     section = "esmc"
 
     def _derive(self) -> None:
-        if hasattr(self, "k"):  # a lowered k_max takes effect at once
-            self.k = [min(k, km) for k, km in zip(self.k, self.gains.k_max)]
+        g = self.gains
+        if hasattr(self, "k"):  # a lowered k_max takes effect at once; so does k_init where k does not adapt
+            self.k = [
+                k0 if gam == 0.0 and rho == 0.0 else min(k, km)
+                for k, k0, km, gam, rho in zip(self.k, g.k_init, g.k_max, g.gamma, g.rho)
+            ]
 
     def reset(self) -> None:
         super().reset()

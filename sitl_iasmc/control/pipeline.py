@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from sitl_iasmc.allocation import Mixer
 from sitl_iasmc.control.esmc import ESMC
 from sitl_iasmc.control.iasmc import IASMC
+from sitl_iasmc.control.names import CONTROLLERS
 from sitl_iasmc.control.outer import AttitudePD
 from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.rate import RateStatus
@@ -29,9 +30,9 @@ from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.reference import AttitudeSetpoint, HarmonicReference
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample
 
-# The paper's three, then ours (esmc: sliding mode with an extended state observer and a delay predictor).
-CONTROLLERS = ("iasmc", "smc", "pid", "esmc")
 RATE_LOOPS = {"iasmc": IASMC, "smc": ClassicalSMC, "pid": RatePID, "esmc": ESMC}
+assert tuple(RATE_LOOPS) == CONTROLLERS, "every controller name has its rate loop"
+__all__ = ["CONTROLLERS", "RATE_LOOPS", "FlightController", "make_rate_loop"]
 
 
 def make_rate_loop(name: str, params: Params):

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from sitl_iasmc import __version__
+from sitl_iasmc.control.names import CONTROLLERS
 from sitl_iasmc.metrics import SCHEMA
 
 
@@ -39,7 +40,7 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["schema"] == SCHEMA
-    assert [r["controller"] for r in doc["runs"]] == ["iasmc", "smc", "pid"]
+    assert [r["controller"] for r in doc["runs"]] == list(CONTROLLERS)
     run0 = doc["runs"][0]
     for group in ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only", "timing"):
         assert group in run0
@@ -56,7 +57,7 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
         "fig8_effort",
         "fig9_sliding",
     ):
-        assert all(f"{n}_{c}.png" in names for c in ("iasmc", "smc", "pid")), n
+        assert all(f"{n}_{c}.png" in names for c in CONTROLLERS), n
     assert "fig10_gains_iasmc.png" in names and "fig10_gains_smc.png" in names
     assert "fig10_gains_pid.png" not in names  # a PID has no adaptive gain
     assert {
@@ -68,7 +69,7 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
         "compare_sliding.png",
     } <= names
     assert all((out / n).stat().st_size > 10_000 for n in names)
-    assert len(list((out / "records").glob("*.npz"))) == 3
+    assert len(list((out / "records").glob("*.npz"))) == len(CONTROLLERS)
     assert "claims" in proc.stdout and "reproduced" in proc.stdout and "IASMC" in proc.stdout
     info = json.loads((out / "params.json").read_text())
     assert info["params"]["scenario"]["name"] == "paper-attitude"

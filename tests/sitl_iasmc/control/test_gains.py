@@ -13,6 +13,7 @@ CHANGES = {
     "iasmc": ("iasmc", "gamma", (7.0, 3.0, 5.0)),
     "smc": ("smc", "k", (1.5, 2.5, 2.0)),
     "pid": ("pid", "kp_per_s", (25.0, 35.0, 15.0)),
+    "esmc": ("esmc", "observer_bandwidth_rad_s", (50.0, 60.0, 40.0)),
 }
 
 
