@@ -174,18 +174,25 @@ class PidParams:
 class EsmcParams:
     """Sliding mode with an extended state observer and a delay predictor (ours, sitl_iasmc/control/esmc.py):
     the IASMC's integral surface and adaptive switching on the rate predicted for when the command acts,
-    with the observer's estimate of the total disturbance fed forward. Defaults: tuned on seeds 1-50."""
+    with the observer's estimate of the total disturbance fed forward. Defaults: tuned by CMA-ES on seeds 1-50
+    of paper-attitude (its outer loop; a calibrated gyro), k fixed (gamma = rho = 0), rounded."""
 
-    lambda_per_s: Vec3 = _spec((19.0, 19.0, 19.0), check="positive", doc="sliding surface lambda (1/s)")
-    boundary_rad_s: Vec3 = _spec((0.03, 0.03, 0.03), check="positive", doc="boundary layer phi (rad/s)")
+    lambda_per_s: Vec3 = _spec((17.0, 17.0, 18.0), check="positive", doc="sliding surface lambda (1/s)")
+    boundary_rad_s: Vec3 = _spec((0.064, 0.064, 0.071), check="positive", doc="boundary layer phi (rad/s)")
     gamma: Vec3 = _spec(
-        (0.0, 0.0, 0.0), check="nonneg", doc="adaptation rate of k (rad/s^2 per rad/s per s); 0: k fixed"
+        (0.0, 0.0, 0.0), check="nonneg", doc="adaptation rate gamma in k_dot = gamma |s| - rho k (1/s^2); 0: k fixed"
     )
     rho: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg", doc="decay of k (1/s)")
-    k_max: Vec3 = _spec((0.5, 0.5, 0.5), check="nonneg", doc="bound of the switching gain k (rad/s^2)")
-    k_init: Vec3 = _spec((0.5, 0.5, 0.5), check="nonneg", doc="switching gain k at the start (rad/s^2)")
+    k_max: Vec3 = _spec((0.58, 0.58, 0.63), check="nonneg", doc="bound of the switching gain k (rad/s^2)")
+    k_init: Vec3 = _spec(
+        (0.58, 0.58, 0.63),
+        check="nonneg",
+        doc="switching gain k at the start (rad/s^2); the fixed k while gamma = rho = 0",
+    )
     observer_bandwidth_rad_s: Vec3 = _spec(
-        (75.0, 75.0, 75.0), check="positive", doc="extended state observer bandwidth (rad/s): both poles at exp(-w dt)"
+        (140.0, 140.0, 72.0),
+        check="positive",
+        doc="extended state observer bandwidth (rad/s): both poles at exp(-w dt)",
     )
     model_delay_s: float = _spec(
         0.008, check="nonneg", doc="actuator delay the observer and predictor assume (s); the paper's is 0.008"

@@ -1,7 +1,10 @@
 """ESMC: sliding mode on the predicted rate, with an extended state observer of the total disturbance.
-Ours, beyond the paper; selected by measurement among the issue's families (the notes' results file has
-the numbers: an implicit super-twisting term in place of the boundary layer tracked no better for more
-torque variation).
+Ours, beyond the paper. Chosen by measurement among prototypes on paper-attitude (truth feedback, seeds
+101-120, each family's best of a 40-candidate search): with the same observer and predictor, an implicit
+super-twisting term (B. Brogliato, A. Polyakov, D. Efimov, "The implicit discretization of the super-
+twisting sliding-mode control algorithm", IEEE Trans. Automatic Control 65(8), 2020) in place of the
+boundary layer tracked no better (0.042 0.045 0.062 deg against 0.040 0.043 0.060) for more torque
+variation (0.50 against 0.47 N m/s on roll); without the observer's feed-forward the error was 3-6x.
 
 Per channel i, at each control step k (dt), with J the inertia and u the torque commanded:
 
@@ -25,6 +28,9 @@ disturbance it follows (and how much gyro noise passes into the torque).
 Anti-windup: while an axis winds up against a limit (the loop's own clamp or the allocator's cut, as
 in the IASMC), the integral and k are held; while the allocator cuts an axis, a^ is held too (the
 observer's model of the applied torque is wrong then, and it would wind the estimate up).
+
+Defaults ([esmc]): k fixed (gamma = rho = 0; then set_gains applies a new k_init at once), tuned with the
+paper's outer loop.
 
 Telemetry (RateStatus): `sliding` is s on the predicted error (rad/s), `gain` is the switching gain k
 (rad/s^2), as the IASMC's. The disturbance estimate J a^ (N m) is `disturbance_nm`.

@@ -13,8 +13,9 @@ Estimator option (ours, `ekf.gyro_calibration_s` > 0): the gyro was calibrated a
 averaging T / dt_imu samples, as PX4 and ArduPilot do at boot. The calibration leaves a bias error of the
 gyro noise over the root of the samples averaged, so that is the bias prior, per axis, in place of
 `initial_bias_sigma_rad_s` (0.02 rad/s, an uncalibrated gyro). The vehicle's `sensors.gyro_bias_rad_s`
-is then the bias the calibration left (the paper's gyro has none). The rest phase itself is not flown:
-its only product the EKF could use is this prior (its attitude averages are not kept through take-off).
+is then the bias the calibration left (the paper's gyro has none). The rest phase itself is not flown (it
+would be the vehicle's: samples at rest before t = 0); the EKF takes from it its bias prior only, not the
+attitude it would also have averaged.
 """
 
 from __future__ import annotations
