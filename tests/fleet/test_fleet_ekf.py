@@ -10,16 +10,19 @@ from sitl_iasmc.params import load_params
 kernel = pytest.importorskip("sitl_iasmc.fleet.kernel")
 
 
-@pytest.mark.parametrize("scenario", ["paper-attitude", "paper-ekf"])
-def test_predict_and_update_equal_filterpys_to_1e12(scenario):
-    p = load_params(scenario)
-    ekf = AttitudeEKF(p.ekf, p.sensors)
+@pytest.mark.parametrize(
+    ("scenario", "overrides"),
+    [("paper-attitude", []), ("paper-ekf", []), ("paper-attitude", ["ekf.gyro_calibration_s=1"])],
+)
+def test_predict_and_update_equal_filterpys_to_1e12(scenario, overrides):
+    p = load_params(scenario, overrides=overrides)
+    ekf = AttitudeEKF(p.ekf, p.sensors, p.scenario.control_dt_s)
     rng = np.random.default_rng(7)
     first = tuple(rng.normal(0.0, 0.2, 3).tolist())
     ekf.update(first)  # initialise from a measurement
     x, P = np.zeros(6), np.zeros((6, 6))
     R = tuple(np.diag(ekf.R).tolist())
-    kernel.ekf_reset(x, P, first, R, p.ekf.initial_bias_sigma_rad_s**2)
+    kernel.ekf_reset(x, P, first, R, ekf.bias_var0)
     scratch = [np.empty((6, 6)), np.empty((6, 3)), np.empty((6, 6)), np.empty((6, 6))]
     worst = 0.0
     truth = np.array(first)
