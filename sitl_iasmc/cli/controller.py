@@ -1,11 +1,11 @@
-"""`sitl-iasmc controller`: the companion computer (EKF + PD + IASMC/SMC/PID) over MAVLink."""
+"""`sitl-iasmc controller`: the companion computer (EKF + PD + a rate loop of CONTROLLERS) over MAVLink."""
 
 from __future__ import annotations
 
 import argparse
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.control.pipeline import CONTROLLERS
+from sitl_iasmc.control.names import CONTROLLERS
 
 
 def register(sub) -> None:

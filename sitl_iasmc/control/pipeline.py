@@ -15,7 +15,9 @@ import math
 from dataclasses import dataclass
 
 from sitl_iasmc.allocation import Mixer
+from sitl_iasmc.control.esmc import ESMC
 from sitl_iasmc.control.iasmc import IASMC
+from sitl_iasmc.control.names import CONTROLLERS
 from sitl_iasmc.control.outer import AttitudePD
 from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.rate import RateStatus
@@ -28,12 +30,13 @@ from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.reference import AttitudeSetpoint, HarmonicReference
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample
 
-CONTROLLERS = ("iasmc", "smc", "pid")
-RATE_LOOPS = {"iasmc": IASMC, "smc": ClassicalSMC, "pid": RatePID}
+RATE_LOOPS = {"iasmc": IASMC, "smc": ClassicalSMC, "pid": RatePID, "esmc": ESMC}
+assert tuple(RATE_LOOPS) == CONTROLLERS, "every controller name has its rate loop"
+__all__ = ["CONTROLLERS", "RATE_LOOPS", "FlightController", "make_rate_loop"]
 
 
 def make_rate_loop(name: str, params: Params):
-    """The inner loop `name` with its own section's gains ([iasmc], [smc], [pid])."""
+    """The inner loop `name` with its own section's gains ([iasmc], [smc], [pid], [esmc])."""
     cls = RATE_LOOPS.get(name)
     if cls is None:
         raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
@@ -77,7 +80,7 @@ class FlightController:
         self.name = controller
         self.output = output
         self.reference = HarmonicReference(params.reference)
-        self.ekf = AttitudeEKF(params.ekf, params.sensors)
+        self.ekf = AttitudeEKF(params.ekf, params.sensors, params.scenario.control_dt_s)  # one IMU sample a step
         self.gyro_only = GyroIntegrator()
         self.outer = AttitudePD(params.outer_loop)
         self.rate_loop = make_rate_loop(controller, params)
