@@ -5,6 +5,7 @@ import math
 import subprocess
 import sys
 
+from sitl_iasmc.control.names import CONTROLLERS
 from tests.fleet.test_fleet_equals_scalar import GROUPS
 
 
@@ -21,7 +22,8 @@ def test_the_fleet_writes_the_scalar_engines_metrics(tmp_path):
     assert fleet.returncode == 0 and scalar.returncode == 0, fleet.stderr + scalar.stderr
     f = json.loads((tmp_path / "f" / "metrics.json").read_text())
     s = json.loads((tmp_path / "s" / "metrics.json").read_text())
-    assert f["timing"]["engine"] == "fleet" and s["timing"]["engine"] == "scalar" and f["timing"]["flights"] == 9
+    assert f["timing"]["engine"] == "fleet" and s["timing"]["engine"] == "scalar"
+    assert f["timing"]["flights"] == 3 * len(CONTROLLERS)
     assert [(r["controller"], r["seed"]) for r in f["runs"]] == [(r["controller"], r["seed"]) for r in s["runs"]]
     for a, b in zip(s["runs"], f["runs"]):
         assert "timing" not in b  # the fleet times the fleet, not a flight

@@ -25,6 +25,9 @@ def run(controller, settle, rms, rate, peak, late, effort, kseen, tv):
     return {
         "controller": controller,
         "seed": 1,
+        "duration_s": 12.0,
+        "ekf": {"rmse_deg": [0.1] * 3},
+        "gyro_only": {"rmse_deg": [1.0] * 3},
         "angles": {
             "rmse_deg": [0.5] * 3,
             "rmse_after_2s_deg": rms,
@@ -57,7 +60,9 @@ def test_per_flight_verdicts_are_claims_check_on_that_one_flight(paper, case):
     settle, rms, rate, peak, late, effort, kseen, tv_i, tv_s = case
     ias = run("iasmc", settle, rms, rate, peak, late, effort, kseen, tv_i)
     smc = run("smc", settle, rms, rate, peak, late, effort, kseen, tv_s)
-    expected = {CLAIM_OF[c.claim]: c.verdict == "reproduced" for c in claims.check([ias, smc], paper)}
+    # (the EKF row is the EKF study's, not judged on paper-attitude's unbiased gyro: n/a there)
+    checked = [c for c in claims.check([ias, smc], paper) if c.verdict != "n/a"]
+    expected = {CLAIM_OF[c.claim]: c.verdict == "reproduced" for c in checked}
     got = verdicts.judge(flatten(ias), "iasmc", paper.iasmc.k_max)
     got["chatter"] = verdicts.chatter(flatten(ias), flatten(smc))
     assert got == expected
