@@ -33,25 +33,36 @@ def _list(v: np.ndarray) -> list[float | None]:
     return [_num(x) for x in np.atleast_1d(v)]
 
 
+def total(x: np.ndarray) -> np.ndarray:
+    """The sum over axis 0, added in order (a cumulative sum): numpy's own `sum` adds pairwise along a
+    contiguous axis, so its last bits would depend on how many flights share the array. With this, a
+    flight's metrics are the same bits whichever fleet, batch or record it is summed in."""
+    return np.cumsum(x, axis=0)[-1] if len(x) else np.zeros(x.shape[1:])
+
+
 def hf_share(signal: np.ndarray, dt: float, cutoff_hz: float) -> list[float]:
     """Share of the detrended, Hann-windowed power above cutoff_hz, per column (any number of columns).
 
     The signal is taken as float32, as telemetry carries it: a report from a tlog and the fleet engine,
-    which keeps its torque series in float32, then give the very same number as the live run."""
+    which keeps its torque series in float32, then give the very same number as the live run. Each column
+    is transformed on its own (a batched FFT or matrix product takes other code paths for some columns)."""
     x = np.asarray(signal, dtype=np.float32).astype(float)
     n = len(x)
     if n < 8:
         return [math.nan] * x.shape[1]
     t = np.arange(n, dtype=float)
     tc = t - t.mean()  # least-squares line per column, in closed form
-    slope = (tc @ (x - x.mean(axis=0))) / (tc @ tc)
-    intercept = x.mean(axis=0) - slope * t.mean()
-    spec = np.abs(np.fft.rfft((x - (t[:, None] * slope + intercept)) * np.hanning(n)[:, None], axis=0)) ** 2
-    freq = np.fft.rfftfreq(n, dt)
-    total = spec.sum(axis=0)
-    high = spec[freq > cutoff_hz].sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return [float(v) for v in np.where(total > 0, high / np.where(total > 0, total, 1.0), 0.0)]
+    window = np.hanning(n)
+    high_band = np.fft.rfftfreq(n, dt) > cutoff_hz
+    shares = []
+    for j in range(x.shape[1]):
+        col = x[:, j]
+        slope = float(np.dot(tc, col - col.mean())) / float(np.dot(tc, tc))
+        intercept = col.mean() - slope * t.mean()
+        spec = np.abs(np.fft.rfft((col - (t * slope + intercept)) * window)) ** 2
+        whole = spec.sum()
+        shares.append(float(spec[high_band].sum() / whole) if whole > 0 else 0.0)
+    return shares
 
 
 def angle_metrics(t: np.ndarray, eta_d: np.ndarray, eta_true: np.ndarray) -> dict[str, Any]:
@@ -118,8 +129,8 @@ class _Moments:
         k = len(x)
         if k == 0:
             return
-        mean = x.mean(axis=0)
-        m2 = np.square(x - mean).sum(axis=0)
+        mean = total(x) / k
+        m2 = total(np.square(x - mean))
         n = self.n + k
         delta = mean - self.mean
         self.mean = self.mean + delta * (k / n)
@@ -176,9 +187,9 @@ class FlightMetrics:
         after2, after3 = t >= 2.0, t >= 3.0
         if "eta_d" in chunk:
             err = np.degrees(wrap(chunk["eta_d"] - chunk["eta_true"]))
-            self.ang_sq += np.square(err).sum(axis=0)
+            self.ang_sq += total(np.square(err))
             e2 = err[after2]
-            self.ang_sq2 += np.square(e2).sum(axis=0)
+            self.ang_sq2 += total(np.square(e2))
             self.n2 += len(e2)
             if len(e2):
                 self.ang_max2 = np.maximum(self.ang_max2, np.abs(e2).max(axis=0))
@@ -188,30 +199,30 @@ class FlightMetrics:
             self.last_out = np.where(anywhere, self.steps + last, self.last_out)
         if "rate_d" in chunk:
             rate_err = np.degrees(chunk["rate_d"] - chunk["rate_true"])
-            self.rate_sq += np.square(rate_err).sum(axis=0)
-            self.rate_sq2 += np.square(rate_err[after2]).sum(axis=0)
+            self.rate_sq += total(np.square(rate_err))
+            self.rate_sq2 += total(np.square(rate_err[after2]))
         if "torque_cmd" in chunk:
             tau = chunk["torque_cmd"][after3]
             if len(tau):
                 if self.last_tau is not None:
                     self.tv += np.abs(tau[0] - self.last_tau)
-                self.tv += np.abs(np.diff(tau, axis=0)).sum(axis=0)
+                self.tv += total(np.abs(np.diff(tau, axis=0)))
                 self.last_tau = tau[-1]
                 self.tau_parts.append(tau.astype(np.float32))
-                self.effort += np.linalg.norm(chunk["torque_applied"][after3], axis=-1).sum(axis=0)
+                self.effort += total(np.linalg.norm(chunk["torque_applied"][after3], axis=-1))
             self.n3 += len(tau)
-            self.sat += chunk["saturated"].sum(axis=0)
+            self.sat += total(chunk["saturated"])
             s_norm = np.linalg.norm(chunk["sliding"], axis=-1)
             self.s_peak = np.maximum(self.s_peak, s_norm.max(axis=0))
-            self.s_late += s_norm[after3].sum(axis=0)
+            self.s_late += total(s_norm[after3])
             self.k_last = chunk["gain"][-1]
             self.k_max = np.maximum(self.k_max, chunk["gain"].max(axis=0))
         for name, column in (("ekf", "eta_ekf"), ("gyro_only", "eta_gyro")):
             if column in chunk:
                 e = np.degrees(wrap(chunk[column] - chunk["eta_true"]))
                 sq, ab, mom = self.est[name]
-                sq += np.square(e).sum(axis=0)
-                ab += np.abs(e).sum(axis=0)
+                sq += total(np.square(e))
+                ab += total(np.abs(e))
                 mom.add(e)
         self.t_parts.append(np.asarray(t, dtype=float))
         self.steps += k
