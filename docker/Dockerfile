@@ -33,8 +33,10 @@ RUN useradd --uid 1000 --user-group --create-home --shell /usr/sbin/nologin sitl
 USER 1000:1000
 # /data: the ground station's tlog and report (a named volume in compose.yaml takes this owner).
 WORKDIR /data
-# matplotlib's font cache, built once here rather than by the first report
-RUN python -c "import matplotlib.pyplot"
+# matplotlib's font cache, and the fleet engine's compiled kernel (~/.cache/sitl-iasmc), built once here
+# rather than by the first report or the first `sim --engine fleet` / `sweep` in a container
+RUN python -c "import matplotlib.pyplot" \
+    && python -c "from sitl_iasmc.sweep.task import warm_up; warm_up()"
 # 14540: offboard link (controller listens, as PX4's companion computer); 14550: ground station
 EXPOSE 14540/udp 14550/udp
 # Healthy: the process's main loop answers a heartbeat within 3 s and is not CRITICAL/EMERGENCY (the

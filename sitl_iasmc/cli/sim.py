@@ -13,7 +13,7 @@ ENGINES = ("auto", "scalar", "fleet")
 # `auto` flies the fleet once a command asks for more simulated time than this (vehicle-seconds), and
 # the scalar engine below it (measured: see the README's fleet section). The first fleet run on a
 # machine compiles the kernel first, which moves the break-even point up.
-FLEET_FROM_VEHICLE_S = {"compiled": 40.0, "cold": 400.0}
+FLEET_FROM_VEHICLE_S = {"compiled": 60.0, "cold": 400.0}
 
 
 def register(sub) -> None:

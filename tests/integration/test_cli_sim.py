@@ -75,8 +75,10 @@ def test_sim_all_writes_metrics_figures_records_and_prints_the_claims(tmp_path):
     info = json.loads((out / "params.json").read_text())
     assert info["params"]["scenario"]["name"] == "paper-attitude"
     assert info["command"] == f"sitl-iasmc sim --controller all --records --out {out}"
-    assert doc["timing"]["engine"] == "scalar" and doc["timing"]["flights"] == 3  # 36 s of flight: below auto's mark
-    assert [r["flight"]["diverged"] for r in doc["runs"]] == [False] * 3
+    assert doc["timing"]["engine"] == "scalar" and doc["timing"]["flights"] == len(
+        CONTROLLERS
+    )  # 48 s of flight: below auto's mark
+    assert [r["flight"]["diverged"] for r in doc["runs"]] == [False] * len(CONTROLLERS)
 
 
 def test_multi_seed_runs_one_record_per_controller_and_seed(tmp_path):
