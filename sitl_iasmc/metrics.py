@@ -1,4 +1,4 @@
-"""Every metric of DESIGN.md section 8, from a flight record. Pure numpy: no I/O, no clock.
+"""Every metric of metrics.json (docs/architecture.md, section 7), from flight records. Pure numpy: no I/O, no clock.
 
 `run_metrics(record, wall_s)` gives one RUN of `metrics.json`; `document(runs)` wraps them. Angles and
 rates are reported in degrees, each group a 3-list [roll, pitch, yaw] or [p, q, r] unless scalar.

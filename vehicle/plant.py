@@ -1,4 +1,4 @@
-"""Rigid-body quadrotor dynamics in NED/FRD (DESIGN.md section 4), fixed-step RK4.
+"""Rigid-body quadrotor dynamics in NED/FRD (docs/architecture.md, section 4), fixed-step RK4.
 
     m v_dot = m g e3 - R [0, 0, U1]^T - c v          (translation, world NED)
     J w_dot + w x (J w) = M + tau_dist                (rotation, body FRD, J diagonal)

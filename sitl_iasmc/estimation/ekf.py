@@ -1,9 +1,13 @@
-"""The attitude EKF of the paper (DESIGN.md section 5) on filterpy's ExtendedKalmanFilter.
+"""The attitude EKF of the paper (docs/architecture.md, section 5) on filterpy's ExtendedKalmanFilter.
 
 filterpy's pitfalls, handled here: its `predict()` is linear, so `predict_x` is overridden with the
 nonlinear kinematics and `F` is set to their Jacobian before each prediction; `update()` wants z as a
 column and `Hx` to return one; its default residual does not wrap angles, so yaw's is wrapped. The
 covariance update is filterpy's Joseph form.
+
+Deviation from the paper (which does not say): the gyro sample taken at t(k) is applied over the interval
+[t(k-1), t(k)] that ends at it (a backward step: the prediction to t(k) uses the rate measured at t(k)),
+because that is the sample the controller holds when it must answer t(k); there is no later one to wait for.
 
 Resolved open choice (initial state): the filter starts from the first attitude measurement with that
 measurement's covariance and zero bias with `initial_bias_sigma_rad_s`; with no measurement yet, from

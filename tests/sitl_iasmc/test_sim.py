@@ -1,4 +1,4 @@
-"""The paper's scenarios in-process, and what the open choices of DESIGN.md section 5 do."""
+"""The paper's scenarios in-process, and what the open choices (docs/architecture.md, section 5) do."""
 
 import json
 
