@@ -23,6 +23,7 @@ from sitl_iasmc import metrics
 from sitl_iasmc.link.health import HEALTH_ENV
 from sitl_iasmc.procutil import die_with_parent
 from sitl_iasmc.record import FlightRecord
+from sitl_iasmc.samples import GYRO_RANGE_RAD_S
 
 
 class RunError(RuntimeError):
@@ -230,6 +231,11 @@ def merged_metrics(
     if (out / "faults.json").exists():
         link["faults"] = json.loads((out / "faults.json").read_text())
     run["link"] = link
+    # how the flight went, as the vehicle flew it (the joined record may lack the last steps whose answers
+    # were still on the wire when the vehicle stopped)
+    rates = rec.rate_true
+    lost = bool(len(rates)) and not (np.isfinite(rates).all() and np.abs(rates).max() <= GYRO_RANGE_RAD_S)
+    run["flight"] = {**vmetrics.get("flight", {}), "diverged": lost}
     run["processes"] = {"vehicle": vmetrics.get("process")}
     if ctl_process is not None:
         cpu_s, rss_mb, wall_s = (float(v) for v in ctl_process)

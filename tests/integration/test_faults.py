@@ -157,7 +157,11 @@ def test_real_time_stays_stable_under_loss_and_delay(tmp_path):
         assert r.returncode == 0, (name, r.stderr + r.stdout)
         runs[name] = _metrics(tmp_path / name)
         assert _all_finite(runs[name]), name
-        assert runs[name]["timing"]["steps"] == 1600, name
+        flight = runs[name]["flight"]
+        assert flight["completed"] and flight["steps"] == 1600 and not flight["diverged"], (name, flight)
+        # the joined record ends at the controller's last answer: with 10 +- 5 ms each way the answers to
+        # the last few samples may still be on the wire when the vehicle stops
+        assert 1600 - 6 <= runs[name]["timing"]["steps"] <= 1600, name
     clean = runs["clean"]["angles"]["rmse_after_2s_deg"]
     assert all(a <= 2 * c for a, c in zip(runs["loss5"]["angles"]["rmse_after_2s_deg"], clean)), runs["loss5"]["angles"]
     for name in ("loss20", "delay"):
