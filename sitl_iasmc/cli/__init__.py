@@ -26,6 +26,7 @@ EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer whose
 COMMANDS = (
     "sim",
     "sweep",
+    "tune",
     "vehicle",
     "controller",
     "gcs",

@@ -249,11 +249,11 @@ def spec_token(doc: dict[str, Any]) -> str:
 
 def _warm(console) -> None:
     """Compile the fleet engine here, once, before any worker starts (else each would compile it)."""
-    from sitl_iasmc.fleet import jit
+    from sitl_iasmc.fleet.cache import cache_dir, compiled_before
     from sitl_iasmc.sweep.task import warm_up
 
-    if not jit.compiled_before():
-        console.print(f"compiling the fleet engine (once per install, about 20 s; cached in {jit.CACHE_DIR}) ...")
+    if not compiled_before():
+        console.print(f"compiling the fleet engine (once per install, about 20 s; cached in {cache_dir()}) ...")
         warm_up()
 
 

@@ -1,0 +1,82 @@
+"""How `tune` scores a candidate from its flights' metric rows (pure: rows in, numbers out).
+
+Objective: the mean over the three axes of the angle RMSE after 2 s, each averaged over the seeds (deg):
+equal weights, so a gain that helps roll and pitch counts even where yaw sits at the estimator's floor
+(with the paper's EKF the yaw error hardly moves whatever flies; the worst axis would see only yaw).
+Constraint: the mean over the seeds of the torque total variation after 3 s, per axis, at most
+--max-tv. The optimisers minimise one score:
+
+    feasible                  score = objective
+    over the TV limit         score = INFEASIBLE + objective + INFEASIBLE x sum_i max(0, tv_i / limit_i - 1)
+    any seed diverged         score = DIVERGED (and the candidate is counted as diverged)
+
+so every feasible candidate ranks before every infeasible one, the infeasible by how far over they are,
+and a diverged one last. The best is the feasible candidate of lowest score (the lowest-scored one, marked
+infeasible, if none is feasible).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+AXES = ("roll", "pitch", "yaw")
+INFEASIBLE = 100.0
+DIVERGED = 1.0e4
+RMSE, MAX, TV, EFFORT = (
+    "angles.rmse_after_2s_deg",
+    "angles.max_abs_after_2s_deg",
+    "torque.tv_nm_s",
+    "torque.effort_mean_after_3s_nm",
+)
+
+
+@dataclass(frozen=True)
+class Score:
+    """A candidate's numbers on a set of seeds (means over the seeds; NaN where every flight diverged)."""
+
+    score: float
+    objective: float
+    feasible: bool
+    diverged: int  # flights
+    flights: int
+    rmse: tuple[float, float, float]
+    max_err: tuple[float, float, float]
+    tv: tuple[float, float, float]
+    effort: float
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+def _axis_means(rows: list[dict[str, Any]], column: str) -> tuple[float, float, float]:
+    return tuple(float(np.mean([r[f"{column}.{a}"] for r in rows])) for a in AXES)  # type: ignore[return-value]
+
+
+def score(rows: list[dict[str, Any]], max_tv: tuple[float, float, float]) -> Score:
+    """The score of one candidate from its flights' rows (sweep.task.flatten columns)."""
+    n = len(rows)
+    diverged = sum(bool(r.get("flight.diverged")) for r in rows)
+    if diverged or n == 0:
+        nan3 = (math.nan,) * 3
+        return Score(DIVERGED, math.nan, False, diverged, n, nan3, nan3, nan3, math.nan)  # type: ignore[arg-type]
+    rmse, mx, tv = (_axis_means(rows, c) for c in (RMSE, MAX, TV))
+    effort = float(np.mean([r[EFFORT] for r in rows]))
+    objective = float(np.mean(rmse))
+    excess = sum(max(0.0, t / lim - 1.0) for t, lim in zip(tv, max_tv))
+    feasible = excess == 0.0
+    s = objective if feasible else INFEASIBLE + objective + INFEASIBLE * excess
+    return Score(s, objective, feasible, 0, n, rmse, mx, tv, effort)
+
+
+def best_index(scores: list[Score]) -> int | None:
+    """The best candidate: lowest score among the feasible, else the lowest score; first on ties."""
+    if not scores:
+        return None
+    feasible = [i for i, s in enumerate(scores) if s.feasible]
+    pool = feasible or list(range(len(scores)))
+    return min(pool, key=lambda i: (scores[i].score, i))
