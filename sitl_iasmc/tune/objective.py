@@ -25,7 +25,7 @@ import numpy as np
 
 AXES = ("roll", "pitch", "yaw")
 INFEASIBLE = 100.0
-DIVERGED = 1.0e4
+DIVERGED = 1.0e9  # above any over-limit score: TV is at most 2 x limit / dt (8,000 N m/s at 20 N m, 5 ms)
 RMSE, MAX, TV, EFFORT = (
     "angles.rmse_after_2s_deg",
     "angles.max_abs_after_2s_deg",

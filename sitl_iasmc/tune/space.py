@@ -53,7 +53,9 @@ class Gain:
         return (v - self.lo) / (self.hi - self.lo)
 
     def from_unit(self, u: float) -> float:
-        u = min(1.0, max(0.0, float(u)))
+        u = float(u)
+        if u <= 0.0 or u >= 1.0:
+            return self.lo if u <= 0.0 else self.hi
         if self.scale == "log":
             v = self.lo * (self.hi / self.lo) ** u
         elif self.scale == "log0":
