@@ -1,0 +1,112 @@
+"""`sitl-iasmc tune` as a user runs it, on real local Dask clusters (worker processes on loopback): the
+same results on one worker or two, Ctrl-C then --resume ends as an uninterrupted run, a changed spec is
+refused, and the outputs (best.toml usable as --config, tune.json, history.parquet, figures)."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from sitl_iasmc.fleet import Flight, fly
+from sitl_iasmc.params import load_params
+
+BAD = "[outer_loop]\nkp = [1.0, 1.0, 1.0]\nkd = [0.5, 0.5, 0.5]\n[iasmc]\nlambda_per_s = 2.0\n"
+ARGS = ["--controller", "iasmc", "--gains", "lambda,kp,kd", "--set", "scenario.duration_s=4", "--seeds", "3"]
+ARGS += ["--validate-seeds", "3", "--population", "6"]
+
+
+def tune(out: Path, config: Path, *argv: str) -> list[str]:
+    return [sys.executable, "-m", "sitl_iasmc", "tune", *ARGS, "--config", str(config), "--out", str(out), *argv]
+
+
+@pytest.fixture(scope="module")
+def bad(tmp_path_factory):
+    p = tmp_path_factory.mktemp("cfg") / "bad.toml"
+    p.write_text(BAD)
+    return p
+
+
+def run(cmd, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=240, **kw)
+
+
+def same_history(a: Path, b: Path) -> bool:
+    return pq.read_table(a / "history.parquet").equals(pq.read_table(b / "history.parquet"))
+
+
+def best_lines(out: Path) -> list[str]:
+    return [line for line in (out / "best.toml").read_text().splitlines() if not line.startswith("# sitl-iasmc tune ")][
+        1:
+    ]
+
+
+def test_one_worker_or_two_same_results_and_the_outputs(tmp_path, bad):
+    a, b = tmp_path / "a", tmp_path / "b"
+    ra = run(tune(a, bad, "--budget", "72", "--workers", "1"))
+    assert ra.returncode == 0, ra.stderr
+    rb = run(tune(b, bad, "--budget", "72", "--workers", "2", "--no-figures"))
+    assert rb.returncode == 0, rb.stderr
+    assert same_history(a, b) and best_lines(a) == best_lines(b)
+    ja, jb = (json.loads((d / "tune.json").read_text()) for d in (a, b))
+    assert ja["result"] == jb["result"] and ja["runs"][0]["workers"] == 1 and jb["runs"][0]["workers"] == 2
+    # progress, then training beside validation
+    assert "gen   4/4  flights 72/72  best " in ra.stdout and "flights/s" in ra.stdout
+    assert "validation" in ra.stdout and "training" in ra.stdout
+    assert (a / "tune_convergence.png").stat().st_size > 10_000 and (a / "tune_front.png").stat().st_size > 10_000
+    # tune.json: gains, training and validation numbers, budget, the optimiser's record
+    best = ja["result"]["best"]
+    assert set(best["gains"]) == {"iasmc.lambda_per_s", "outer_loop.kp", "outer_loop.kd"}
+    assert best["validation"]["flights"] == 3 and best["training"]["flights"] == 3
+    assert best["training"]["objective"] < 0.5 * ja["result"]["start"]["training"]["objective"]
+    assert ja["budget"]["search_flights"] == 72 and ja["optimiser"]["name"] == "cma"
+    # best.toml is a --config: with the scenario it flies what the tuner flew (validation seed 1001)
+    p = load_params("paper-attitude", a / "best.toml")
+    assert p.iasmc.lambda_per_s == tuple(best["gains"]["iasmc.lambda_per_s"])
+    assert p.scenario.duration_s == 4.0 and p.outer_loop.kd == tuple(best["gains"]["outer_loop.kd"])
+    runs = [r.run for r in fly([Flight(p, "iasmc", s) for s in (1001, 1002, 1003)])]
+    rmse = sum(sum(r["angles"]["rmse_after_2s_deg"]) for r in runs) / 9
+    assert rmse == pytest.approx(best["validation"]["objective"], rel=1e-12)
+
+
+def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_refused(tmp_path, bad):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    budget = ["--budget", str(18 * 40), "--no-figures", "--workers", "2"]
+    r = run(tune(whole, bad, *budget))
+    assert r.returncode == 0, r.stderr
+    log = open(tmp_path / "cut.log", "w")
+    p = subprocess.Popen(
+        tune(cut, bad, *budget),
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and "gen   3/40" not in (tmp_path / "cut.log").read_text():
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=60) == 130
+    text = (tmp_path / "cut.log").read_text()
+    assert "interrupted; after " in text and "`--resume --out" in text, text
+    done = pq.read_table(cut / "history.parquet")["generation"].to_pylist()
+    assert 3 <= max(done) < 40  # stopped part-way, whole generations kept
+    assert json.loads((cut / "tune.json").read_text())["status"] == "interrupted"
+
+    changed = run(tune(cut, bad, *budget, "--resume", "--set", "actuator.delay_s=0.01"))
+    assert changed.returncode == 2
+    err = [line for line in changed.stderr.splitlines() if "warning" not in line]
+    assert err == [
+        f"sitl-iasmc: error: --resume: {cut} holds a different tuning run: params.actuator.delay_s: 0.008 there, 0.01 here"
+    ]
+
+    resumed = run(tune(cut, bad, *budget, "--resume"))
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"resume: {max(done)} generations already in {cut}" in resumed.stdout
+    assert same_history(whole, cut) and best_lines(whole) == best_lines(cut)
+    doc = json.loads((cut / "tune.json").read_text())
+    assert [x["status"] for x in doc["runs"]] == ["interrupted", "done"] and doc["status"] == "done"
