@@ -64,9 +64,10 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--optimiser",
-        default="cma",
+        default="de",
         choices=optimisers.OPTIMISERS,
-        help="cma (CMA-ES, default), de (scipy differential evolution), optuna (TPE)",
+        help="de (scipy's differential evolution, default), cma (CMA-ES; pip install cma), optuna (TPE; pip "
+        "install optuna)",
     )
     p.add_argument("--population", type=int, metavar="N", help="candidates per generation (default: 4 + 3 ln D)")
     p.add_argument("--search-seed", type=int, default=1, metavar="N", help="the optimiser's seed (default: 1)")

@@ -1,15 +1,17 @@
 """The optimisers `tune` can drive, each on the unit cube, one generation (a population of candidates) at
 a time, each generation flown as one batch of flights:
 
-- `cma` (default): CMA-ES (N. Hansen, the `cma` package), started at the start point with step 0.2 of
+- `de` (default): scipy's differential_evolution (R. Storn, K. Price, 1997), vectorised (one call per
+  generation), deferred updating, the start as the first member of a Latin hypercube population.
+- `cma`: CMA-ES (N. Hansen, the `cma` package, optional), started at the start point with step 0.2 of
   the cube; bounds by its BoundTransform.
-- `de`: scipy's differential_evolution, vectorised (one call per generation), deferred updating, the
-  start as the first member of a Latin hypercube population of the same size.
-- `optuna`: Optuna's multivariate TPE sampler, the start enqueued first, a generation asked at once.
+- `optuna`: Optuna's multivariate TPE sampler (optional), the start enqueued first, a generation asked
+  at once.
 
 Each is deterministic for its seed and the scores it is told, so a run replayed with the scores of its
 history asks the same candidates again (how --resume continues a run, see engine.py). The choice of the
-default was measured (README, "Tuning").
+default was measured (README, "Tuning"): on the same budget and seeds DE was as good as the others on
+the IASMC's 16 dimensions and clearly better on the SMC's 6 (CMA-ES stayed in the basin of its start).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-OPTIMISERS = ("cma", "de", "optuna")
+OPTIMISERS = ("de", "cma", "optuna")
 SIGMA0 = 0.2  # CMA-ES's initial step, in units of the cube's side
 
 Evaluate = Callable[[np.ndarray], np.ndarray]  # (P, D) candidates in [0, 1] -> (P,) scores

@@ -130,7 +130,7 @@ def resolve(
     max_tv: str | None,
     budget: int | None,
     gains: str | None,
-    optimiser: str = "cma",
+    optimiser: str = "de",
     population: int | None = None,
     search_seed: int = 1,
 ) -> TuneSpec:

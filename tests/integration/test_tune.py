@@ -63,7 +63,7 @@ def test_one_worker_or_two_same_results_and_the_outputs(tmp_path, bad):
     assert set(best["gains"]) == {"iasmc.lambda_per_s", "outer_loop.kp", "outer_loop.kd"}
     assert best["validation"]["flights"] == 3 and best["training"]["flights"] == 3
     assert best["training"]["objective"] < 0.5 * ja["result"]["start"]["training"]["objective"]
-    assert ja["budget"]["search_flights"] == 72 and ja["optimiser"]["name"] == "cma"
+    assert ja["budget"]["search_flights"] == 72 and ja["optimiser"]["name"] == "de"
     # best.toml is a --config: with the scenario it flies what the tuner flew (validation seed 1001)
     p = load_params("paper-attitude", a / "best.toml")
     assert p.iasmc.lambda_per_s == tuple(best["gains"]["iasmc.lambda_per_s"])

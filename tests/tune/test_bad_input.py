@@ -43,7 +43,10 @@ SHORT = ["--set", "scenario.duration_s=4"]
             ["--controller", "smc", "--validate-seed", "15"],
             "the validation seeds 15-114 overlap the training seeds 1-20",
         ),
-        (["--controller", "smc", "--population", "1"], "--population must be >= 2 for cma (got 1)"),
+        (
+            ["--controller", "smc", "--optimiser", "cma", "--population", "1"],
+            "--population must be >= 2 for cma (got 1)",
+        ),
         (["--controller", "smc", "--optimiser", "de", "--population", "4"], "--population must be >= 5 for de (got 4)"),
         (["--controller", "nope"], "--controller 'nope': tune knows iasmc, smc, pid, esmc"),
         (["--controller", "smc", "--workers", "0"], "--workers must be >= 1 (got 0)"),

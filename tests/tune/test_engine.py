@@ -30,7 +30,7 @@ def bad_start(tmp_path):
     return str(bad)
 
 
-def spec(tmp_path, budget=96, optimiser="cma", gains="lambda,kp,kd", **kw):
+def spec(tmp_path, budget=96, optimiser="de", gains="lambda,kp,kd", **kw):
     return S.resolve(
         "iasmc", "paper-attitude", bad_start(tmp_path), SHORT, 1, 4, 101, 4, None, budget, gains, optimiser, 6, 1, **kw
     )
@@ -52,7 +52,7 @@ def test_a_small_budget_improves_on_a_bad_start_and_validates(tmp_path, flyer):
     v = result.validation
     assert set(v) == {"best", "start", "defaults"} and all(s.flights == 4 for s in v.values())
     assert v["best"].objective < 0.5 * v["start"].objective  # on seeds the search never saw
-    assert result.record["name"] == "cma" and result.record["iterations"] == 4
+    assert result.record["name"] == "de" and result.record["iterations"] == 4
     assert t.flown == 2 * 4 + 96 + 3 * 4
 
 
