@@ -137,7 +137,7 @@ def _de(evaluate: Evaluate, x0: np.ndarray, population: int, generations: int, s
     return {
         "stopped": "budget" if res.nit >= generations - 1 else f"de: {res.message}",
         "iterations": int(res.nit) + 1,
-        "evaluations": int(res.nfev),
+        "scipy_nfev": int(res.nfev),  # scipy counts each vectorised call once
         "message": str(res.message),
         "best_score": float(res.fun),
     }
