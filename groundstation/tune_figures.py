@@ -49,7 +49,8 @@ def convergence(spec, result, out: Path) -> Path:
         ys.append(best)
     if np.isfinite(ys).any():
         ax.step(xs, ys, where="post", color="tab:red", label="best feasible so far")
-    for cand, label, style in ((result.start, "start", "--"), (result.defaults, "scenario defaults", ":")):
+    start = "start" if result.defaults is not None else "start = the scenario's gains"
+    for cand, label, style in ((result.start, start, "--"), (result.defaults, "scenario defaults", ":")):
         if cand is not None and np.isfinite(cand.score.objective):
             ax.axhline(cand.score.objective, color="k", ls=style, lw=1, label=f"{label} {cand.score.objective:.3f}")
     finite = obj[np.isfinite(obj)]
@@ -70,7 +71,8 @@ def front(spec, result, out: Path) -> Path:
     tv = np.array([c.score.tv for c in cands], dtype=float)
     obj = np.array([c.score.objective for c in cands], dtype=float)
     ratio = np.max(tv / np.array(spec.max_tv), axis=1) if len(cands) else np.zeros(0)
-    marks = [(result.start, "start", "s", "k"), (result.best, "best", "*", "tab:red")]
+    start = "start" if result.defaults is not None else "start = the scenario's gains"
+    marks = [(result.start, start, "s", "k"), (result.best, "best", "*", "tab:red")]
     if result.defaults is not None:
         marks.insert(1, (result.defaults, "scenario defaults", "D", "tab:green"))
     panels = [(ratio, obj, "largest TV / limit", "objective [deg]", None)]
