@@ -65,7 +65,6 @@ class Result:
     history: list[Candidate]
     record: dict[str, Any]
     validation: dict[str, Score] = field(default_factory=dict)
-    flights: dict[str, int] = field(default_factory=dict)
 
 
 class Tuner:

@@ -1,6 +1,7 @@
-"""`sitl-iasmc tune` as a user runs it, on real local Dask clusters (worker processes on loopback): the
-same results on one worker or two, Ctrl-C then --resume ends as an uninterrupted run, a changed spec is
-refused, and the outputs (best.toml usable as --config, tune.json, history.parquet, figures)."""
+"""`sitl-iasmc tune` as a user runs it, on real Dask clusters on loopback (local worker processes, or a
+`dask scheduler` with `dask worker`s): the same results on one worker, two, or a running cluster,
+Ctrl-C then --resume ends as an uninterrupted run, a changed spec is refused, and the outputs (best.toml
+usable as --config, tune.json, history.parquet, figures)."""
 
 import json
 import signal
@@ -14,6 +15,7 @@ import pytest
 
 from sitl_iasmc.fleet import Flight, fly
 from sitl_iasmc.params import load_params
+from tests.integration.test_sweep import dask_cluster  # noqa: F401 - a fixture: a dask scheduler and two workers
 
 BAD = "[outer_loop]\nkp = [1.0, 1.0, 1.0]\nkd = [0.5, 0.5, 0.5]\n[iasmc]\nlambda_per_s = 2.0\n"
 ARGS = ["--controller", "iasmc", "--gains", "lambda,kp,kd", "--set", "scenario.duration_s=4", "--seeds", "3"]
@@ -45,10 +47,17 @@ def best_lines(out: Path) -> list[str]:
     ]
 
 
-def test_one_worker_or_two_same_results_and_the_outputs(tmp_path, bad):
-    a, b = tmp_path / "a", tmp_path / "b"
+@pytest.fixture(scope="module")
+def one_worker(tmp_path_factory, bad):
+    a = tmp_path_factory.mktemp("tune") / "a"
     ra = run(tune(a, bad, "--budget", "72", "--workers", "1"))
     assert ra.returncode == 0, ra.stderr
+    return a, ra
+
+
+def test_one_worker_or_two_same_results_and_the_outputs(tmp_path, bad, one_worker):
+    a, ra = one_worker
+    b = tmp_path / "b"
     rb = run(tune(b, bad, "--budget", "72", "--workers", "2", "--no-figures"))
     assert rb.returncode == 0, rb.stderr
     assert same_history(a, b) and best_lines(a) == best_lines(b)
@@ -110,3 +119,13 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_re
     assert same_history(whole, cut) and best_lines(whole) == best_lines(cut)
     doc = json.loads((cut / "tune.json").read_text())
     assert [x["status"] for x in doc["runs"]] == ["interrupted", "done"] and doc["status"] == "done"
+
+
+def test_on_a_running_dask_cluster_the_same_results(tmp_path, bad, one_worker, dask_cluster):  # noqa: F811
+    client, _workers = dask_cluster
+    address = client.scheduler.address
+    out = tmp_path / "remote"
+    r = run(tune(out, bad, "--budget", "72", "--scheduler", address, "--no-figures"))
+    assert r.returncode == 0, r.stderr
+    assert f"dask: 2 workers ({address})" in r.stdout
+    assert same_history(one_worker[0], out) and best_lines(one_worker[0]) == best_lines(out)
