@@ -273,8 +273,11 @@ def _chatter(ias: list[dict[str, Any]], smc: list[dict[str, Any]]) -> Claim:
     smc_by_seed = {r["seed"]: r for r in smc}
     paired = [r for r in ias if r["seed"] in smc_by_seed]
     tv_ias = stack(ias, "torque", "tv_nm_s")
-    ratio_of_means = stack(smc, "torque", "tv_nm_s").mean(axis=0) / tv_ias.mean(axis=0)
-    per_seed = stack([smc_by_seed[r["seed"]] for r in paired], "torque", "tv_nm_s") / stack(paired, "torque", "tv_nm_s")
+    with np.errstate(divide="ignore", invalid="ignore"):  # an IASMC that never switched: an infinite ratio
+        ratio_of_means = stack(smc, "torque", "tv_nm_s").mean(axis=0) / tv_ias.mean(axis=0)
+        per_seed = stack([smc_by_seed[r["seed"]] for r in paired], "torque", "tv_nm_s") / stack(
+            paired, "torque", "tv_nm_s"
+        )
     below = ~(per_seed >= 3.0)
     ok = bool(paired) and not below.any() and bool(np.all(ratio_of_means >= 3.0))
     n = len(paired)
