@@ -14,6 +14,8 @@ import sys
 import time
 from collections.abc import Callable
 
+import numpy as np
+
 from sitl_iasmc.link import ports
 from sitl_iasmc.link.endpoint import Endpoint, PortInUse
 from sitl_iasmc.mavconst import GCS_COMPID, GCS_SYSID, MAV_AUTOPILOT_INVALID, MAV_TYPE_GCS
@@ -122,29 +124,30 @@ class ParamClient:
             raise ParamClientError("no parameters answered PARAM_REQUEST_LIST")
         return out
 
-    def _read(self, comp: Address, name: str) -> float | None:
-        self.ep.send(ParamRequestRead(name, -1, comp))
+    def _read(self, comps: list[Address], name: str) -> tuple[Address, float] | None:
+        """The first of comps to answer a read of name (all asked at once), or None after ANSWER_S."""
+        for comp in comps:
+            self.ep.send(ParamRequestRead(name, -1, comp))
         end = time.monotonic() + ANSWER_S
-        while time.monotonic() < end:
+        while comps and time.monotonic() < end:
             for m in self._pump(0.05):
-                if isinstance(m, ParamValue) and m.name == name and m.source == comp:
-                    return m.value
+                if isinstance(m, ParamValue) and m.name == name and m.source in comps:
+                    return m.source, m.value
         return None
 
     def get(self, name: str) -> tuple[Address, float]:
-        for comp in self.components():
-            value = self._read(comp, name)
-            if value is not None:
-                return comp, value
-        raise ParamClientError(self._missing(name))
+        found = self._read(self.components(), name)
+        if found is None:
+            raise ParamClientError(self._missing(name))
+        return found
 
     def _missing(self, name: str) -> str:
         """Why nobody answered name: which component has it (outside --target), or the close names."""
         asked = self.components()
-        others = [c for c in self.discover() if c not in asked]
-        for comp in others:
-            if self._read(comp, name) is not None:
-                return f"{_name(asked[0])} has no parameter {name!r}; {_name(comp)} has it (--target {_name(comp)})"
+        elsewhere = self._read([c for c in self.discover() if c not in asked], name)
+        if elsewhere is not None:
+            comp = elsewhere[0]
+            return f"{_name(asked[0])} has no parameter {name!r}; {_name(comp)} has it (--target {_name(comp)})"
         names: dict[str, Address] = {}
         for comp in self.discover():
             for n in self._list(comp):
@@ -162,11 +165,15 @@ class ParamClient:
         comp, _ = self.get(name)
         self.ep.send(ParamSet(name, value, comp))
         now_value, reason = None, None
-        for m in self._pump(ANSWER_S):
-            if isinstance(m, ParamValue) and m.name == name and m.source == comp:
-                now_value = m.value
-            elif isinstance(m, StatusText) and name in m.text:
-                reason = m.text
+        wanted = float(np.float32(value))  # what PARAM_VALUE carries when the set was applied
+        end = time.monotonic() + ANSWER_S
+        # an applied set is done at its PARAM_VALUE; a refused one waits (up to ANSWER_S) for its reason
+        while time.monotonic() < end and reason is None and now_value != wanted:
+            for m in self._pump(0.05):
+                if isinstance(m, ParamValue) and m.name == name and m.source == comp:
+                    now_value = m.value
+                elif isinstance(m, StatusText) and name in m.text:
+                    reason = m.text
         if now_value is None:
             raise ParamClientError(f"no PARAM_VALUE answered PARAM_SET {name}")
         return comp, now_value, reason

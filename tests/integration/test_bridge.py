@@ -202,7 +202,12 @@ def test_ground_station_streams_follow_set_message_interval():
 
     gcs = Peer()
     port = free_udp_port()
-    rate = lambda kind, seconds: (gcs.log.clear(), gcs.pump(seconds), len(gcs.of(kind)) / seconds)[2]  # noqa: E731
+
+    def rates(seconds, *kinds):
+        """Messages per second of each kind over one window of `seconds`."""
+        gcs.log.clear()
+        gcs.pump(seconds)
+        return [len(gcs.of(kind)) / seconds for kind in kinds]
 
     def interval(msg_id, us):
         gcs.ep.send(
@@ -226,18 +231,19 @@ def test_ground_station_streams_follow_set_message_interval():
             f"udpout:127.0.0.1:{gcs.port}",
         )
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, 30)
-        assert 40 <= rate("HIL_STATE_QUATERNION", 2.0) <= 55  # 50 Hz by default
-        assert 25 <= rate("LOCAL_POSITION_NED", 2.0) <= 35
-        assert 40 <= rate("ATTITUDE_QUATERNION", 2.0) <= 55
-        assert rate("HIGHRES_IMU", 1.0) == 0  # off on the GCS link until asked for
+        hil, pos, att, imu = rates(
+            2.0, "HIL_STATE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "HIGHRES_IMU"
+        )
+        assert 40 <= hil <= 55 and 25 <= pos <= 35 and 40 <= att <= 55  # 50, 30, 50 Hz by default
+        assert imu == 0  # off on the GCS link until asked for
         assert interval(MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 100_000) == MAV.MAV_RESULT_ACCEPTED
-        assert 8 <= rate("HIL_STATE_QUATERNION", 2.0) <= 11
+        assert 8 <= rates(2.0, "HIL_STATE_QUATERNION")[0] <= 11
         assert interval(MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, -1) == MAV.MAV_RESULT_ACCEPTED
-        assert rate("HIL_STATE_QUATERNION", 1.0) == 0
+        assert rates(1.0, "HIL_STATE_QUATERNION") == [0]
         assert interval(MAV.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 0) == MAV.MAV_RESULT_ACCEPTED  # default again
-        assert 40 <= rate("HIL_STATE_QUATERNION", 2.0) <= 55
         assert interval(MAV.MAVLINK_MSG_ID_HIGHRES_IMU, 10_000) == MAV.MAV_RESULT_ACCEPTED
-        assert 80 <= rate("HIGHRES_IMU", 2.0) <= 110
+        hil, imu = rates(2.0, "HIL_STATE_QUATERNION", "HIGHRES_IMU")
+        assert 40 <= hil <= 55 and 80 <= imu <= 110
         assert interval(9999, 10_000) == MAV.MAV_RESULT_UNSUPPORTED
 
 

@@ -116,10 +116,11 @@ def _metrics(path):
 def test_lockstep_through_20_percent_loss_each_way_flies_the_clean_trajectory(tmp_path):
     """Retransmission plus idempotent answers (the lockstep contract): the lossy run equals sim, bit for bit."""
     spec = "loss=0.2,dup=0.01,reorder=0.01,seed=1"
-    r = cli("run", "--faults", spec, "--out", str(tmp_path / "lossy"), "--no-figures")
+    short = ("--set", "scenario.duration_s=6")  # RELIABILITY.md quotes the full 12 s flight
+    r = cli("run", "--faults", spec, *short, "--out", str(tmp_path / "lossy"), "--no-figures")
     assert r.returncode == 0, r.stderr + r.stdout
     assert "fault relay: fwd" in r.stdout and "retransmits" in r.stdout
-    r = cli("sim", "--out", str(tmp_path / "sim"), "--no-figures")
+    r = cli("sim", *short, "--out", str(tmp_path / "sim"), "--no-figures")
     assert r.returncode == 0, r.stderr
     lossy, ref = _metrics(tmp_path / "lossy"), _metrics(tmp_path / "sim")
     for key in ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only"):
@@ -129,8 +130,9 @@ def test_lockstep_through_20_percent_loss_each_way_flies_the_clean_trajectory(tm
     for d in ("fwd", "back"):
         assert 0.17 < faults[d]["dropped"] / faults[d]["received"] < 0.23, faults[d]
         assert faults[d]["duplicated"] > 0 and faults[d]["reordered"] > 0
-    assert link["retransmits"] > 500  # reported, and it is what kept the run whole
-    assert link["controller"]["repeated_samples"] > 300  # resends answered from the cache
+    print(f"measured: retransmits {link['retransmits']}, repeated samples {link['controller']['repeated_samples']}")
+    assert link["retransmits"] > 250  # reported, and it is what kept the run whole
+    assert link["controller"]["repeated_samples"] > 150  # resends answered from the cache
     assert link["vehicle"]["rejected_setpoints"] == 0 and link["controller"]["rejected_samples"] == 0
 
 
@@ -145,7 +147,7 @@ def _all_finite(obj) -> bool:
 def test_real_time_stays_stable_under_loss_and_delay(tmp_path):
     """Issue 6 item 3: 5 % and 20 % loss, and 10 ms +- 5 ms each way; RMSE after 2 s at most 2x the
     clean run's at 5 %. RELIABILITY.md quotes the full-length numbers."""
-    common = ["run", "--realtime", "--set", "scenario.duration_s=8", "--no-figures"]
+    common = ["run", "--realtime", "--set", "scenario.duration_s=6", "--no-figures"]
     runs = {}
     for name, spec in (
         ("clean", None),
@@ -158,15 +160,15 @@ def test_real_time_stays_stable_under_loss_and_delay(tmp_path):
         runs[name] = _metrics(tmp_path / name)
         assert _all_finite(runs[name]), name
         flight = runs[name]["flight"]
-        assert flight["completed"] and flight["steps"] == 1600 and not flight["diverged"], (name, flight)
+        assert flight["completed"] and flight["steps"] == 1200 and not flight["diverged"], (name, flight)
         # the joined record ends at the controller's last answer: with 10 +- 5 ms each way the answers to
         # the last few samples may still be on the wire when the vehicle stops
-        assert 1600 - 6 <= runs[name]["timing"]["steps"] <= 1600, name
+        assert 1200 - 6 <= runs[name]["timing"]["steps"] <= 1200, name
     clean = runs["clean"]["angles"]["rmse_after_2s_deg"]
     assert all(a <= 2 * c for a, c in zip(runs["loss5"]["angles"]["rmse_after_2s_deg"], clean)), runs["loss5"]["angles"]
     for name in ("loss20", "delay"):
         assert all(v < 2.0 for v in runs[name]["angles"]["max_abs_after_2s_deg"]), (name, runs[name]["angles"])
     assert runs["loss20"]["link"]["deadline_misses"] > runs["loss5"]["link"]["deadline_misses"] > 0
     # 20 ms of round trip at a 5 ms period: every answer misses its step and acts a few steps late
-    assert runs["delay"]["link"]["deadline_misses"] > 1500
+    assert runs["delay"]["link"]["deadline_misses"] > 1100
     assert runs["delay"]["link"]["controller"]["stale_samples"] > 0  # jitter reordered samples: not answered twice

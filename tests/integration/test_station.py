@@ -101,8 +101,9 @@ def test_a_sigkilled_ground_station_leaves_a_tlog_readable_to_its_last_record(tm
             f"udpout:127.0.0.1:{port}",
         )
         deadline = time.time() + 30
-        while time.time() < deadline and (not tlog.exists() or tlog.stat().st_size < 4000):
-            time.sleep(0.1)  # a few flushes on disk
+        # a held vehicle sends ~130 bytes/s to its ground station: 500 bytes is several flushes on disk
+        while time.time() < deadline and (not tlog.exists() or tlog.stat().st_size < 500):
+            time.sleep(0.1)
         gcs.send_signal(signal.SIGKILL)
         gcs.wait(5)
         killed_size = tlog.stat().st_size

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import shutil
 import signal
 import subprocess
@@ -28,12 +29,21 @@ def mavproxy(master: str, *args: str, log=None, stdin=None) -> subprocess.Popen:
     assert MAVPROXY, "mavproxy.py is not installed in this environment (make venv installs it)"
     return subprocess.Popen(
         [sys.executable, MAVPROXY, f"--master={master}", *args],
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},  # its console lines reach the log as printed
         stdout=log or subprocess.DEVNULL,
         stderr=subprocess.STDOUT,
         stdin=stdin or subprocess.DEVNULL,
         start_new_session=True,
         preexec_fn=die_with_parent,
     )
+
+
+def until(done, what: str, timeout: float = 30.0) -> None:
+    """Wait for done() (MAVProxy's output or our log saying so), or fail naming what did not happen."""
+    deadline = time.monotonic() + timeout
+    while not done():
+        assert time.monotonic() < deadline, f"{what}: not done within {timeout} s"
+        time.sleep(0.1)
 
 
 def stop(p: subprocess.Popen) -> None:
@@ -158,13 +168,25 @@ def test_mavproxy_lists_and_sets_the_controllers_parameters(tmp_path):
             log=out,
             stdin=subprocess.PIPE,
         )
+        mp_log = tmp_path / "mavproxy.log"
+        received = lambda: mp_log.read_text().count("Received 25 parameters")  # noqa: E731
+
+        def command(line: str, done, what: str) -> None:
+            mp.stdin.write((line + "\n").encode())
+            mp.stdin.flush()
+            until(done, what)
+
         try:
-            time.sleep(4.0)
-            # MAVProxy tries MAVFTP first; our NAK (link/ftp.py) makes it fall back to the parameter protocol
-            for line in ("param fetch", "param show SM_GAM_P", "param set SM_GAM_P 5.5"):
-                mp.stdin.write((line + "\n").encode())
-                mp.stdin.flush()
-                time.sleep(3.0)
+            # MAVProxy tries MAVFTP first; our NAK (link/ftp.py) makes it fall back to the parameter protocol,
+            # and it fetches every parameter by itself once it has seen the component
+            until(lambda: received() >= 1, "MAVProxy's own parameter fetch")
+            command("param fetch", lambda: received() >= 2, "param fetch")
+            command("param show SM_GAM_P", lambda: "SM_GAM_P         4.0" in mp_log.read_text(), "param show")
+            command(
+                "param set SM_GAM_P 5.5",
+                lambda: "parameter SM_GAM_P = 5.5" in (tmp_path / "controller.log").read_text(),
+                "param set",
+            )
         finally:
             stop(mp)
     controller_log = (tmp_path / "controller.log").read_text()
