@@ -1,7 +1,10 @@
 """MAVSDK 4.x (the native-library Python API) as a ground station connecting to our vehicle."""
 
+import json
 import math
-import time
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -12,39 +15,40 @@ pytestmark = pytest.mark.timeout(120)
 
 
 def test_mavsdk_finds_the_autopilot_and_reads_attitude_and_flight_mode():
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.telemetry import FlightMode, Telemetry
-
+    pytest.importorskip("mavsdk")
     gcs, port = free_udp_port(), free_udp_port()
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    sdk.add_any_connection(f"udpin://127.0.0.1:{gcs}")
     with processes() as spawn:
-        spawn(
-            "vehicle",
-            "--realtime",
-            "--duration",
-            "0",
-            "--offboard",
-            f"udpout:127.0.0.1:{port}",
-            "--gcs",
-            f"udpout:127.0.0.1:{gcs}",
+        sdk = subprocess.Popen(
+            [sys.executable, str(Path(__file__).with_name("mavsdk_gcs.py")), str(gcs)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
         )
-        system = sdk.first_autopilot(20.0)
-        assert system is not None and system.get_system_id() == 1 and 1 in system.component_ids()
-        telemetry = Telemetry(system)
-        deadline = time.time() + 10
-        while time.time() < deadline and math.isnan(telemetry.attitude_euler().roll_deg):
-            time.sleep(0.2)
-        assert telemetry.flight_mode() == FlightMode.MANUAL and not telemetry.armed()
-        spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none")
-        deadline = time.time() + 20
-        while time.time() < deadline and telemetry.flight_mode() != FlightMode.OFFBOARD:
-            time.sleep(0.2)
-        assert telemetry.flight_mode() == FlightMode.OFFBOARD and telemetry.armed()
-        time.sleep(2.0)
-        e = telemetry.attitude_euler()
-        assert all(math.isfinite(v) for v in (e.roll_deg, e.pitch_deg, e.yaw_deg))
-        assert (
-            abs(e.roll_deg) < 20 and abs(e.pitch_deg) < 20 and abs(e.yaw_deg) > 0.5
-        )  # it flies the paper's trajectory
-    sdk.destroy()
+        try:
+            spawn(
+                "vehicle",
+                "--realtime",
+                "--duration",
+                "0",
+                "--offboard",
+                f"udpout:127.0.0.1:{port}",
+                "--gcs",
+                f"udpout:127.0.0.1:{gcs}",
+            )
+            seen = []
+            for line in sdk.stdout:
+                seen.append(line.rstrip())
+                if line.startswith("manual"):  # MAVSDK saw it disarmed in MANUAL: now give it a controller
+                    spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none")
+            assert sdk.wait(30) == 0, "\n".join(seen)
+        finally:
+            if sdk.poll() is None:
+                sdk.kill()
+                sdk.wait()
+    stages = {line.split(" ", 1)[0]: line.split(" ", 1)[-1] for line in seen if not line.startswith("[")}
+    autopilot = json.loads(stages["autopilot"])
+    assert autopilot["sysid"] == 1 and 1 in autopilot["comps"], seen
+    assert "manual" in stages, seen
+    e = json.loads(stages["offboard"])
+    assert all(math.isfinite(v) for v in e.values())
+    assert abs(e["roll"]) < 20 and abs(e["pitch"]) < 20 and abs(e["yaw"]) > 0.5, e  # the paper's trajectory
