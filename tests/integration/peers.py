@@ -13,6 +13,12 @@ from sitl_iasmc.orchestra import free_udp_port
 from sitl_iasmc.procutil import die_with_parent
 
 
+def interruptible() -> None:
+    """preexec_fn: SIGINT at its default, as in a terminal. A shell's background job starts with SIGINT
+    ignored and a Python child inherits that: a Ctrl-C test would then see a clean exit, not 130."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @contextlib.contextmanager
 def processes():
     """Yields a spawn(args) function; every process it started is stopped on exit, pass or fail."""

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sitl_iasmc.link.mavlink import MAV, PX4_MAIN_MODE_OFFBOARD, px4_main_mode
-from tests.integration.peers import Peer, processes, wait_for_line
+from tests.integration.peers import Peer, interruptible, processes, wait_for_line
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -292,6 +292,7 @@ def test_ctrl_c_stops_run_and_all_its_children(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=interruptible,
     )
     try:
         deadline = time.time() + 60

@@ -7,6 +7,8 @@ import subprocess
 import sys
 import time
 
+from tests.integration.peers import interruptible
+
 SHORT = ["--set", "scenario.duration_s=1", "--no-figures"]
 
 
@@ -43,6 +45,7 @@ def test_an_interrupted_run_says_it_stopped_its_children_and_what_it_kept(tmp_pa
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=interruptible,
     )
     try:
         deadline = time.monotonic() + 60

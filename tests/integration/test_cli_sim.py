@@ -13,6 +13,7 @@ import pytest
 from sitl_iasmc import __version__
 from sitl_iasmc.control.names import CONTROLLERS
 from sitl_iasmc.metrics import SCHEMA
+from tests.integration.peers import interruptible
 
 
 def run(*args, timeout=300):
@@ -180,6 +181,7 @@ def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=interruptible,
     )
     try:
         deadline = time.monotonic() + 120  # two files: the first is then complete (the second may be half)

@@ -20,6 +20,7 @@ from sitl_iasmc import metrics
 from sitl_iasmc.params import load_params
 from sitl_iasmc.sim import simulate
 from sitl_iasmc.sweep.task import flatten
+from tests.integration.peers import interruptible
 
 BIN = Path(sys.executable).parent
 SPEC = 'controllers = ["iasmc", "smc"]\nseeds = 300\n[set]\nscenario.duration_s = 4\n[grid]\niasmc.gamma = [4, 8]\n'
@@ -39,7 +40,7 @@ def start(cmd: list[str], log: Path) -> subprocess.Popen:
         stderr=subprocess.STDOUT,
         text=True,
         start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=interruptible,
     )
 
 

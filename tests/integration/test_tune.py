@@ -15,6 +15,7 @@ import pytest
 
 from sitl_iasmc.fleet import Flight, fly
 from sitl_iasmc.params import load_params
+from tests.integration.peers import interruptible
 from tests.integration.test_sweep import dask_cluster  # noqa: F401 - a fixture: a dask scheduler and two workers
 
 BAD = "[outer_loop]\nkp = [1.0, 1.0, 1.0]\nkd = [0.5, 0.5, 0.5]\n[iasmc]\nlambda_per_s = 2.0\n"
@@ -93,7 +94,7 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_re
         stdout=log,
         stderr=subprocess.STDOUT,
         start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=interruptible,
     )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and "gen   3/40" not in (tmp_path / "cut.log").read_text():

@@ -14,7 +14,7 @@ import pytest
 
 from sitl_iasmc.orchestra import free_udp_port
 from sitl_iasmc.procutil import die_with_parent
-from tests.integration.peers import processes
+from tests.integration.peers import interruptible, processes
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -34,7 +34,7 @@ def mavproxy(master: str, *args: str, log=None, stdin=None) -> subprocess.Popen:
         stderr=subprocess.STDOUT,
         stdin=stdin or subprocess.DEVNULL,
         start_new_session=True,
-        preexec_fn=die_with_parent,
+        preexec_fn=lambda: (die_with_parent(), interruptible()),  # stop() sends SIGINT
     )
 
 

@@ -2,6 +2,7 @@
 
 import os
 import shutil
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from sitl_iasmc.orchestra import free_udp_port
-from tests.integration.peers import processes
+from tests.integration.peers import interruptible, processes
 
 ROOT = Path(__file__).resolve().parents[2]
 DISSECTOR = ROOT / "out" / "wireshark" / "mavlink_2_common.lua"
@@ -32,7 +33,7 @@ def test_tshark_decodes_the_bridge_traffic():
             "-f",
             f"udp port {port}",
             "-a",
-            "duration:12",
+            "duration:120",  # a bound; it is stopped once the flight is over
             "-X",
             f"lua_script:{DISSECTOR}",
             "-d",
@@ -49,8 +50,14 @@ def test_tshark_decodes_the_bridge_traffic():
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=interruptible,  # stopped with SIGINT
     )
-    time.sleep(3.0)  # tshark must be capturing before the flight starts
+    told = []  # tshark must be capturing before the flight starts: it says so on stderr
+    for line in cap.stderr:
+        told.append(line)
+        if "Capturing on" in line:
+            break
+    assert "Capturing on" in told[-1], "".join(told)
     with processes() as spawn:
         ctl = spawn(
             "controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", "none", "--set", "scenario.duration_s=2"
@@ -60,7 +67,10 @@ def test_tshark_decodes_the_bridge_traffic():
         )
         assert veh.wait(60) == 0
         ctl.wait(20)
+    time.sleep(0.5)  # the last datagrams through the capture
+    cap.send_signal(signal.SIGINT)  # tshark prints what it has and exits
     out, err = cap.communicate(timeout=60)
+    err = "".join(told) + err
     # one row per datagram; a datagram with several frames lists their fields comma-separated
     rows = [line.split("\t") for line in out.splitlines() if line.strip()]
     frames = [
