@@ -80,10 +80,14 @@ class ParamClient:
         if self._found is not None:
             return self._found
         found: set[Address] = set()
-        start = time.monotonic()
+        start = last_beat = time.monotonic()
+        self.ep.send(HEARTBEAT)
+        # components heartbeat at 1 Hz: a little over a second hears each of them once
         while time.monotonic() < start + DISCOVER_S:
-            self.ep.send(HEARTBEAT)
-            for m in self._pump(0.5):
+            if time.monotonic() - last_beat >= 0.5:
+                self.ep.send(HEARTBEAT)
+                last_beat = time.monotonic()
+            for m in self._pump(0.1):
                 if isinstance(m, Heartbeat) and m.mav_type != MAV_TYPE_GCS:
                     found.add(m.source)
             if self.target and self.target in found:
