@@ -20,7 +20,7 @@ from typing import Any
 
 from sitl_iasmc import __version__
 from sitl_iasmc.cli.common import OutputDirError
-from sitl_iasmc.params import Params
+from sitl_iasmc.params import ParamError, Params
 
 OUTPUT_LIST = ".sitl-iasmc-outputs"  # one path a line, relative to the folder; a folder ends in /
 
@@ -45,6 +45,21 @@ def out_file(path: str | Path, flag: str) -> Path:
         raise OutputDirError(f"{flag} {p}: is a folder; give a file name")
     out_dir(p.parent, flag)
     return p
+
+
+def resumed(path: str | Path, json_name: str, what: str, identity: dict[str, Any], difference) -> tuple[Path, dict]:
+    """--resume: the folder and its `json_name` document, which must describe the same `what` (a sweep, a
+    tuning run) as `identity`; else one line saying there is none, or naming the first difference."""
+    out = out_dir(path)
+    try:
+        doc = json.loads((out / json_name).read_text())
+        there = doc["spec"]["identity"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise ParamError(f"--resume: {out} holds no {what} to resume (no readable {json_name})") from None
+    diff = difference(there, identity)
+    if diff:
+        raise ParamError(f"--resume: {out} holds a different {what}: {diff}")
+    return out, doc
 
 
 class OutputFolder:

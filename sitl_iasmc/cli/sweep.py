@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, out_dir, write_json
+from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, resumed, write_json
 from sitl_iasmc.params import ParamError
 
 SWEEP_JSON = "sweep.json"
@@ -109,16 +109,7 @@ def _folder(args: argparse.Namespace, spec) -> tuple[Path, dict[str, Any] | None
     path = Path(args.out or Path("out") / f"sweep-{spec.scenario}")
     if not args.resume:
         return OutputFolder(path).path, None
-    out = out_dir(path)
-    try:
-        doc = json.loads((out / SWEEP_JSON).read_text())
-        there = doc["spec"]["identity"]
-    except (OSError, ValueError, KeyError, TypeError):
-        raise ParamError(f"--resume: {out} holds no sweep to resume (no readable {SWEEP_JSON})") from None
-    diff = difference(there, spec.identity())
-    if diff:
-        raise ParamError(f"--resume: {out} holds a different sweep: {diff}")
-    return out, doc
+    return resumed(path, SWEEP_JSON, "sweep", spec.identity(), difference)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, out_dir, write_json
+from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, resumed, write_json
 from sitl_iasmc.params import ParamError
 
 TUNE_JSON = "tune.json"
@@ -116,15 +116,7 @@ def _folder(args, spec) -> tuple[Path, dict[str, Any] | None, list[dict[str, Any
         folder = OutputFolder(path)
         folder.claim(TUNE_JSON, history.HISTORY, history.BEST)
         return folder.path, None, []
-    out = out_dir(path)
-    try:
-        doc = json.loads((out / TUNE_JSON).read_text())
-        there = doc["spec"]["identity"]
-    except (OSError, ValueError, KeyError, TypeError):
-        raise ParamError(f"--resume: {out} holds no tuning run to resume (no readable {TUNE_JSON})") from None
-    diff = difference(there, spec.identity())
-    if diff:
-        raise ParamError(f"--resume: {out} holds a different tuning run: {diff}")
+    out, doc = resumed(path, TUNE_JSON, "tuning run", spec.identity(), difference)
     rows = history.read(out)
     done = max((int(r["generation"]) for r in rows), default=0)
     if done > spec.generations:
