@@ -235,6 +235,8 @@ def distribution_figures(runs: list[dict], out: Path) -> list[Path]:
     flown = [r for r in runs if not (r.get("flight") or {}).get("diverged")]
     controllers = list(dict.fromkeys(r["controller"] for r in flown))
     paths = []
+    if not flown:  # every flight diverged: nothing to draw (the tables say so)
+        return paths
     for name, title, group, key, unit in DISTRIBUTED:
         fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), layout="constrained", sharey=False)
         n = len(flown) // max(1, len(controllers))

@@ -72,6 +72,22 @@ def summarise(runs: list[dict[str, Any]], headline=HEADLINE) -> list[dict[str, A
         mine = [r for r in runs if r["controller"] == controller]
         flown = [r for r in mine if not (r.get("flight") or {}).get("diverged")]
         seeds = [r["seed"] for r in flown]
+        if not flown:  # nothing to average, but the controller is not left out of the table
+            nan = math.nan
+            rows.append(
+                {
+                    "controller": controller,
+                    "metric": "",
+                    "label": "every flight diverged",
+                    "axis": "",
+                    "flights": len(mine),
+                    "diverged": len(mine),
+                    "n": 0,
+                    **dict.fromkeys(("mean", "std", "ci95", "worst"), nan),
+                    "worst_seed": None,
+                }
+            )
+            continue
         for label, group, key in headline:
             table = np.array([np.atleast_1d(np.asarray(value(r, group, key), dtype=float)) for r in flown])
             if table.size == 0:
@@ -112,6 +128,9 @@ def summary_table(rows: list[dict[str, Any]], title: str):
             who += f" ({r['diverged']} of {r['flights']} diverged)"
         last = r["controller"]
         digits = 4 if "effort" in r["metric"] or "hf_share" in r["metric"] else 3
+        if not r["n"]:
+            table.add_row(who, escape(r["label"]), "", "-", "-", "-")
+            continue
         table.add_row(
             who,
             escape(r["label"]) if r["axis"] in ("", "roll") else "",

@@ -87,6 +87,13 @@ class Flights:
         flown = [r for r in self.runs if not (r.get("flight") or {}).get("diverged")]
         if flown:
             console.print(results_table(flown, p.scenario.name))
+        for controller in dict.fromkeys(r["controller"] for r in self.runs):
+            mine = [r for r in self.runs if r["controller"] == controller]
+            if not any(r in flown for r in mine):
+                console.print(
+                    f"{controller.upper()}: every flight diverged ({len(mine)} of {len(mine)}; metrics.json has"
+                    " flight.diverged and no metrics for them)"
+                )
         if len({r["seed"] for r in self.runs}) > 1:
             from sitl_iasmc.summary import summarise, summary_table
 
