@@ -4,6 +4,7 @@ the parameters (the one place their warnings are printed)."""
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 
 from sitl_iasmc.link.ports import CONTROLLER_CONNECT_URL as CONTROLLER_CONNECT_URL
@@ -29,6 +30,14 @@ class OutputDirError(RuntimeError):
 
 class Interrupted(Exception):
     """Ctrl-C or SIGTERM, with what the command stopped and kept; main() prints it after "interrupted; "."""
+
+
+def resume_command(args: argparse.Namespace, out) -> str:
+    """The command line that continues this one: the same flags (a spec, seeds, ...), `--out`, `--resume`."""
+    argv = [a for a in getattr(args, "argv", []) if a != "--resume"]
+    if not any(a == "--out" or a.startswith("--out=") for a in argv):
+        argv += ["--out", str(out)]
+    return shlex.join(["sitl-iasmc", *argv, "--resume"])
 
 
 def add_param_args(p: argparse.ArgumentParser) -> None:

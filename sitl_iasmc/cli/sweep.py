@@ -219,7 +219,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         kept, n = total - left + flown, len(_parts(out))
         raise common.Interrupted(
             f"after {kept} of {total} flights; kept in {out}: {n} part{'s' if n != 1 else ''} in parts/ "
-            f"({kept} flights); `--resume --out {out}` flies the rest"
+            f"({kept} flights); `{common.resume_command(args, out)}` flies the rest"
         ) from None
     finally:
         this_run["flown"] = flown

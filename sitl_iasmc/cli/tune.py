@@ -233,7 +233,7 @@ def _tune(args, spec, out, rows, doc, this_run, console):
         g = tuner.generation if tuner else 0
         raise common.Interrupted(
             f"after {g} of {spec.generations} generations; kept in {out}: {history.HISTORY} "
-            f"(every whole generation); `--resume --out {out}` continues"
+            f"(every whole generation); `{common.resume_command(args, out)}` continues"
         ) from None
 
 

@@ -6,6 +6,8 @@ seeds: 1,200 flights), so each result can be compared with one undisturbed refer
 
 import math
 import os
+import re
+import shlex
 import signal
 import socket
 import subprocess
@@ -197,8 +199,11 @@ def test_ctrl_c_keeps_finished_tasks_and_resume_flies_only_the_rest(spec, refere
     ]
     assert parts(out) == kept  # nothing touched
 
+    # the command the interrupted sweep printed, as a user would paste it
+    hint = shlex.split(re.search(r"`(sitl-iasmc sweep [^`]*--resume)` flies the rest", log).group(1))
+    assert hint == ["sitl-iasmc", *sweep_cmd(spec, out, "--workers", "2", "--chunk", "96")[3:], "--resume"]
     resumed = subprocess.run(
-        sweep_cmd(spec, out, "--resume", "--workers", "2"), capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", "sitl_iasmc", *hint[1:]], capture_output=True, text=True, timeout=300
     )
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert f"resume: {done} of {N_FLIGHTS} flights already in {out}; {N_FLIGHTS - done} to fly" in resumed.stdout

@@ -102,7 +102,10 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_re
     p.send_signal(signal.SIGINT)
     assert p.wait(timeout=60) == 130
     text = (tmp_path / "cut.log").read_text()
-    assert "interrupted; after " in text and "`--resume --out" in text, text
+    assert (
+        "interrupted; after " in text
+        and f"--out {cut} --budget 720 --no-figures --workers 2 --resume` continues" in text
+    ), text
     done = pq.read_table(cut / "history.parquet")["generation"].to_pylist()
     assert 3 <= max(done) < 40  # stopped part-way, whole generations kept
     assert json.loads((cut / "tune.json").read_text())["status"] == "interrupted"
