@@ -251,7 +251,8 @@ def _estimator(ias: list[dict[str, Any]], params: Params) -> Claim:
             "EKF errors well below gyro-only",
             "this scenario's gyro has no bias and no drift",
             "n/a",
-            "the paper's EKF claim is for a biased, drifting gyro: see sitl-iasmc sim --scenario paper-ekf",
+            "the paper's EKF claim is for a biased, drifting gyro: compare the EKF and gyro-only RMSE rows of"
+            " sitl-iasmc sim --scenario paper-ekf",
         )
     ekf, gyro = stack(ias, "ekf", "rmse_deg"), stack(ias, "gyro_only", "rmse_deg")
     ratio = gyro / ekf

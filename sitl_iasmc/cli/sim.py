@@ -107,7 +107,9 @@ def _fly_fleet(args, batch, console) -> int:
     from sitl_iasmc.fleet.cache import compiled_before
 
     if not compiled_before():
-        print("sitl-iasmc sim: compiling the fleet engine (once per machine and version: ~20 s) ...", file=sys.stderr)
+        print(
+            "sitl-iasmc sim: compiling the fleet engine (once per install and version, about 10 s) ...", file=sys.stderr
+        )
     start = time.perf_counter()
     from sitl_iasmc.fleet import Flight, fly
 

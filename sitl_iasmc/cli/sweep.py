@@ -183,7 +183,9 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         with cluster.connect(args.workers, args.scheduler) as client:
             workers = cluster.worker_count(client)
             where = args.scheduler or "a local cluster on 127.0.0.1"
-            console.print(f"dask: {workers} workers ({where}); dashboard {cluster.dashboard(client)}")
+            console.print(
+                f"dask: {workers} worker{'s' if workers != 1 else ''} ({where}); dashboard {cluster.dashboard(client)}"
+            )
             _check_versions(client)
             chunk = args.chunk or plan.default_chunk(left, sweep.steps_per_flight(), max(1, workers))
             chunks = sweep.chunks(todo, chunk)
@@ -217,10 +219,13 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         raise common.LinkSetupError(str(exc)) from None
     except KeyboardInterrupt:
         kept, n = total - left + flown, len(_parts(out))
-        raise common.Interrupted(
-            f"after {kept} of {total} flights; kept in {out}: {n} part{'s' if n != 1 else ''} in parts/ "
-            f"({kept} flights); `{common.resume_command(args, out)}` flies the rest"
-        ) from None
+        again = common.resume_command(args, out)
+        where = f"kept in {out}: {n} part{'s' if n != 1 else ''} in parts/ ({kept} flights)"
+        if kept == total:
+            told = f"after all {total} flights, before the results; {where}; `{again}` writes them"
+        else:
+            told = f"after {kept} of {total} flights; {where}; `{again}` flies the rest"
+        raise common.Interrupted(told) from None
     finally:
         this_run["flown"] = flown
         this_run["diverged"] = diverged
@@ -244,7 +249,9 @@ def _warm(console) -> None:
     from sitl_iasmc.sweep.task import warm_up
 
     if not compiled_before():
-        console.print(f"compiling the fleet engine (once per install, about 20 s; cached in {cache_dir()}) ...")
+        console.print(
+            f"compiling the fleet engine (once per install and version, about 10 s; cached in {cache_dir()}) ..."
+        )
         warm_up()
 
 

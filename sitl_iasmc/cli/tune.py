@@ -198,7 +198,9 @@ def _tune(args, spec, out, rows, doc, this_run, console):
         with cluster.connect(args.workers, args.scheduler) as client:
             workers = cluster.worker_count(client)
             where = args.scheduler or "a local cluster on 127.0.0.1"
-            console.print(f"dask: {workers} workers ({where}); dashboard {cluster.dashboard(client)}")
+            console.print(
+                f"dask: {workers} worker{'s' if workers != 1 else ''} ({where}); dashboard {cluster.dashboard(client)}"
+            )
             _check_versions(client)
             from sitl_iasmc.sweep.task import warm_up
 

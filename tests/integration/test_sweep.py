@@ -83,7 +83,7 @@ def reference(spec, tmp_path_factory) -> Path:
         sweep_cmd(spec, out, "--workers", "1", "--chunk", "400"), capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "dask: 1 workers (a local cluster on 127.0.0.1); dashboard http://127.0.0.1:" in proc.stdout
+    assert "dask: 1 worker (a local cluster on 127.0.0.1); dashboard http://127.0.0.1:" in proc.stdout
     assert f"{N_FLIGHTS:,}/{N_FLIGHTS:,} flights" in proc.stdout
     return out / "results.parquet"
 
