@@ -4,6 +4,7 @@ written at the end (metrics.json, params.json, figures), the tables, and what an
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from sitl_iasmc.cli.outputs import OutputFolder, figures, run_info, write_json
@@ -39,12 +40,32 @@ def plan(args: argparse.Namespace, params: Params) -> list[tuple[str, int]]:
     return [(c, s) for s in range(first, first + args.seeds) for c in controllers]
 
 
+def _warn_unflown_sections(config: str | None, flown: set[str]) -> None:
+    """A --config with gains for a controller this command does not fly (a tune's best.toml for the SMC
+    flown with the default IASMC) flies as if those gains were not there: say so."""
+    if not config:
+        return
+    import tomllib
+
+    with open(config, "rb") as fh:  # already read and checked by the parameter loader
+        sections = tomllib.load(fh)
+    unflown = [c for c in CONTROLLERS if c in sections and c not in flown]
+    if unflown:
+        names = ", ".join(f"[{c}]" for c in unflown)
+        print(
+            f"sitl-iasmc: warning: --config {config} sets {names}, but this command flies"
+            f" {', '.join(sorted(flown))} (--controller {unflown[0]} or all flies them)",
+            file=sys.stderr,
+        )
+
+
 class Flights:
     """The flights of one sim or run: their folder, their metrics and records, and what is written."""
 
     def __init__(self, args: argparse.Namespace, params: Params, kind: str):
         self.args, self.params = args, params
         self.jobs = plan(args, params)
+        _warn_unflown_sections(getattr(args, "config", None), {c for c, _ in self.jobs})
         self.folder = OutputFolder(args.out or Path("out") / f"{kind}-{params.scenario.name}")
         self.out = self.folder.path
         self.runs: list[dict] = []

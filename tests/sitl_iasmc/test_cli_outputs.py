@@ -81,3 +81,16 @@ def test_a_folder_with_results_but_no_list_is_said_to_be_written_over(capsys, tm
     (tmp_path / "metrics.json").write_text("{}")  # e.g. from before the output list existed
     status, _, err = cli(capsys, "sim", *SHORT, "--no-figures", "--out", str(tmp_path))
     assert status == 0 and "holds results without the list of files" in err
+
+
+def test_a_config_with_gains_for_a_controller_not_flown_is_warned_of(tmp_path, capsys):
+    from sitl_iasmc.cli import main
+
+    config = tmp_path / "best.toml"
+    config.write_text("[smc]\nk = [1.0, 1.0, 2.0]\n")
+    common = ["sim", "--config", str(config), "--set", "scenario.duration_s=0.5", "--no-figures"]
+    assert main([*common, "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert f"warning: --config {config} sets [smc], but this command flies iasmc (--controller smc or all" in err
+    assert main([*common, "--controller", "smc", "--out", str(tmp_path / "b")]) == 0
+    assert "--config" not in capsys.readouterr().err
