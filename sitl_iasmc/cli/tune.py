@@ -220,7 +220,11 @@ def _tune(args, spec, out, rows, doc, this_run, console):
                 on_progress=lambda p: _progress_line(console, p),
             )
             result = tuner.run()
-            console.print(f"validation: the best, the start and the defaults on {spec.validate_seeds} seeds ...")
+            if spec.validate_seeds:
+                who = (
+                    "the best, the start and the scenario's own gains" if result.defaults else "the best and the start"
+                )
+                console.print(f"validation: {who} on {spec.validate_seeds} seeds ...")
             tuner.validate(result)
         this_run["status"] = "done"
         this_run["flown"] = tuner.flown
@@ -326,10 +330,11 @@ def _table(console, spec, named, result) -> None:
     from rich.table import Table
 
     t = Table(caption="deg, N m/s, N m; ok: within the TV limit; div: flights diverged")
+    v = spec.validation_seeds
+    beside = f"beside validation seeds {v.start}-{v.stop - 1}" if len(v) else "(no validation seeds)"
     t.title = (
-        f"{spec.controller}: training seeds {spec.seeds.start}-{spec.seeds.stop - 1} beside validation "
-        f"seeds {spec.validation_seeds.start}-{spec.validation_seeds.stop - 1}; TV limit "
-        f"{', '.join(f'{v:g}' for v in spec.max_tv)} N m/s"
+        f"{spec.controller}: training seeds {spec.seeds.start}-{spec.seeds.stop - 1} {beside}; TV limit "
+        f"{', '.join(f'{x:g}' for x in spec.max_tv)} N m/s"
     )
     for col in ("candidate", "seeds", "objective", "RMSE r p y", "max r p y", "TV r p y", "effort", "ok", "div"):
         t.add_column(col)
