@@ -67,6 +67,7 @@ class ParamClient:
         self.ep = open_link(url, signing_key, say)
         self.target = target
         self._found: list[Address] | None = None
+        self._everyone = False  # _found holds every component, not only up to --target's
 
     def _pump(self, seconds: float) -> list:
         end = time.monotonic() + seconds
@@ -75,11 +76,12 @@ class ParamClient:
             got += self.ep.receive_typed(min(0.05, max(0.0, end - time.monotonic())))
         return got
 
-    def discover(self) -> list[Address]:
-        """Every component heard heartbeating (not ground stations); an error if none."""
-        if self._found is not None:
+    def discover(self, everyone: bool = False) -> list[Address]:
+        """Every component heard heartbeating (not ground stations); an error if none. With --target it
+        stops at the target's heartbeat, unless `everyone` (to say which other component has a name)."""
+        if self._found is not None and (self._everyone or not everyone):
             return self._found
-        found: set[Address] = set()
+        found: set[Address] = set(self._found or ())
         start = last_beat = time.monotonic()
         self.ep.send(HEARTBEAT)
         # components heartbeat at 1 Hz: a little over a second hears each of them once
@@ -90,13 +92,13 @@ class ParamClient:
             for m in self._pump(0.1):
                 if isinstance(m, Heartbeat) and m.mav_type != MAV_TYPE_GCS:
                     found.add(m.source)
-            if self.target and self.target in found:
+            if self.target and self.target in found and not everyone:
                 break
             if found and time.monotonic() > start + 1.2:
                 break
         if not found:
             raise ParamClientError(f"no MAVLink component heard on {self.ep.url} within {DISCOVER_S} s")
-        self._found = sorted(found)
+        self._found, self._everyone = sorted(found), everyone or self.target is None
         return self._found
 
     def components(self) -> list[Address]:
@@ -148,7 +150,7 @@ class ParamClient:
     def _missing(self, name: str) -> str:
         """Why nobody answered name: which component has it (outside --target), or the close names."""
         asked = self.components()
-        elsewhere = self._read([c for c in self.discover() if c not in asked], name)
+        elsewhere = self._read([c for c in self.discover(everyone=True) if c not in asked], name)
         if elsewhere is not None:
             comp = elsewhere[0]
             return f"{_name(asked[0])} has no parameter {name!r}; {_name(comp)} has it (--target {_name(comp)})"
