@@ -32,6 +32,17 @@ class Interrupted(Exception):
     """Ctrl-C or SIGTERM, with what the command stopped and kept; main() prints it after "interrupted; "."""
 
 
+def check_scheduler(address: str | None) -> None:
+    """--scheduler's address checked before any work (its form; whether it answers is asked later)."""
+    if address:
+        from sitl_iasmc.sweep.cluster import SweepError, check_address
+
+        try:
+            check_address(address)
+        except SweepError as exc:
+            raise LinkSetupError(str(exc)) from None
+
+
 def resume_command(args: argparse.Namespace, out) -> str:
     """The command line that continues this one: the same flags (a spec, seeds, ...), `--out`, `--resume`."""
     argv = [a for a in getattr(args, "argv", []) if a != "--resume"]

@@ -117,13 +117,7 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, flag)
         if value is not None and value < 1:
             raise ParamError(f"--{flag} must be >= 1 (got {value})")
-    if args.scheduler:
-        from sitl_iasmc.sweep.cluster import SweepError, check_address
-
-        try:
-            check_address(args.scheduler)
-        except SweepError as exc:
-            raise common.LinkSetupError(str(exc)) from None
+    common.check_scheduler(args.scheduler)
     spec = resolve(args)
     for line in spec.notes():
         print(f"sitl-iasmc: warning: {line}", file=sys.stderr)

@@ -141,13 +141,7 @@ def _versions() -> dict[str, str]:
 def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ParamError(f"--workers must be >= 1 (got {args.workers})")
-    if args.scheduler:
-        from sitl_iasmc.sweep.cluster import SweepError, check_address
-
-        try:
-            check_address(args.scheduler)
-        except SweepError as exc:
-            raise common.LinkSetupError(str(exc)) from None
+    common.check_scheduler(args.scheduler)
     spec = resolve(args)
     for line in spec.notes:
         print(f"sitl-iasmc: warning: {line}", file=sys.stderr)

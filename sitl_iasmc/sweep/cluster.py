@@ -21,7 +21,7 @@ from sitl_iasmc.sweep.task import Chunk, fly_chunk
 
 CONNECT_TIMEOUT_S = 10
 DASHBOARD = "127.0.0.1:8787"  # dask moves to a free port if another cluster holds this one
-_ADDRESS = re.compile(r"^[a-z]+://[^\s/:]+:\d+$")
+_ADDRESS = re.compile(r"^((tcp|tls|ws|wss|ucx)://)?[^\s/:]+:\d+$")  # Dask's schemes; none means tcp
 
 
 class SweepError(RuntimeError):
@@ -45,7 +45,7 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
         check_address(scheduler)
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise SweepError(
                 f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s ({_first_line(exc)})"
             ) from None
@@ -76,7 +76,7 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
 
 def check_address(scheduler: str) -> None:
     if not _ADDRESS.match(scheduler):
-        raise SweepError(f"--scheduler {scheduler}: expected an address such as tcp://HOST:8786")
+        raise SweepError(f"--scheduler {scheduler}: expected an address such as tcp://HOST:8786 (or HOST:8786)")
 
 
 def close(client, cluster) -> None:

@@ -39,7 +39,11 @@ def sweep(capsys, *argv):
         (["--workers", "0"], "--workers must be >= 1 (got 0)"),
         (["--controller", "lqr"], "--controller: unknown controller 'lqr'"),
         (["--set", "airframe.mass_kg=-1"], "airframe.mass_kg in --set airframe.mass_kg=-1: must be > 0"),
-        (["--scheduler", "localhost:8786"], "--scheduler localhost:8786: expected an address such as tcp://HOST:8786"),
+        (["--scheduler", "udp://localhost:8786"], "--scheduler udp://localhost:8786: expected an address such as tcp:"),
+        (
+            ["--scheduler", "tcp://localhost"],
+            "--scheduler tcp://localhost: expected an address such as tcp://HOST:8786",
+        ),
     ],
 )
 def test_bad_input_gets_one_line_and_no_worker_starts(capsys, tmp_path, argv, message):
@@ -64,3 +68,13 @@ def test_resume_needs_a_sweep_there_and_the_same_one(capsys, tmp_path):
     ]
     code, lines = sweep(capsys, "--out", str(out), "--resume", "--seeds", "3", "--grid", "iasmc.rho=1,2")
     assert code == 2 and lines[0].endswith("holds a different sweep: grid: iasmc.rho swept here, not there")
+
+
+def test_a_scheduler_address_takes_dasks_schemes_or_none():
+    from sitl_iasmc.sweep.cluster import SweepError, check_address
+
+    for ok in ("tcp://127.0.0.1:8786", "127.0.0.1:8786", "tls://sched.example:8786", "ws://h:1"):
+        check_address(ok)  # no error
+    for bad in ("udp://h:1", "inproc://h:1", "h", "tcp://h:", "tcp:// h:1"):
+        with pytest.raises(SweepError, match="expected an address such as"):
+            check_address(bad)
