@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -199,6 +200,190 @@ class EsmcParams:
     )
 
 
+@dataclass(frozen=True)
+class LostControlParams:
+    """When a flight counts as lost control (sitl_iasmc/metrics.py): after `start_s`, the angle error beyond
+    `angle_bound_deg` on an axis for longer than `angle_window_s`, or a torque axis saturated on more than
+    `saturated_share` of the steps of a `saturated_window_s` window. A diverged flight has lost control too."""
+
+    start_s: float = _spec(1.0, check="nonneg", doc="the rule applies from this time on (s): start-up is not judged")
+    angle_bound_deg: float = _spec(5.0, check="positive", doc="angle error bound (deg)")
+    angle_window_s: float = _spec(0.5, check="positive", doc="longest time beyond the angle bound (s)")
+    saturated_share: float = _spec(
+        0.5, check="positive", doc="share of a window's steps with a torque axis at its limit that loses control"
+    )
+    saturated_window_s: float = _spec(1.0, check="positive", doc="window of the saturation rule (s)")
+
+
+# --- the vehicle that flies, where it differs from what the controller believes -------------------------
+
+# The plant-side keys: what [truth] and [uncertainty] may name. They reach the plant, rotors, disturbance
+# and sensors only (sitl_iasmc/truth.py); the controller, outer loop, EKF, predictor and mixer keep the
+# section's own value (docs/architecture.md, section 6).
+TRUTH_KEYS: tuple[str, ...] = (
+    "airframe.mass_kg",
+    "airframe.inertia_kg_m2",
+    "airframe.arm_length_m",
+    "airframe.thrust_coeff_n_s2",
+    "airframe.drag_coeff_nm_s2",
+    "airframe.linear_drag_n_s_m",
+    "rotor.speed_min_rad_s",
+    "rotor.speed_max_rad_s",
+    "rotor.motor_time_constant_s",
+    "actuator.delay_s",
+    "disturbance.sigma_nm",
+    "disturbance.correlation_time_s",
+    "sensors.gyro_noise_rad_s",
+    "sensors.gyro_bias_rad_s",
+    "sensors.gyro_bias_walk_rad_s_sqrt_s",
+    "sensors.attitude_noise_deg",
+    "sensors.accel_noise_m_s2",
+    "sensors.mag_noise_gauss",
+)
+DISTRIBUTIONS = ("uniform", "loguniform", "normal")
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One distribution of [uncertainty]: `uniform(a, b)`, `loguniform(a, b)` (log-uniform on [a, b]) or
+    `normal(mean, sd)` (truncated at 3 sd); `... * nominal` multiplies the key's nominal (believed) value."""
+
+    dist: str
+    a: float
+    b: float
+    relative: bool = False
+
+    def __str__(self) -> str:
+        return f"{self.dist}({self.a:g}, {self.b:g})" + (" * nominal" if self.relative else "")
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The smallest and largest value (or factor) the draw can give."""
+        if self.dist == "normal":
+            return self.a - 3.0 * self.b, self.a + 3.0 * self.b
+        return self.a, self.b
+
+
+_DRAW = re.compile(
+    r"^\s*(?P<dist>[a-z]+)\s*\(\s*(?P<a>[^,()]+?)\s*,\s*(?P<b>[^,()]+?)\s*\)\s*(?P<rel>\*\s*nominal)?\s*$"
+)
+
+
+def parse_draw(text: Any, where: str) -> Draw:
+    """A distribution from its text, or a ParamError naming where it came from."""
+    form = "expected e.g. 'uniform(0.004, 0.016)', 'loguniform(0.5, 2) * nominal' or 'normal(1, 0.1) * nominal'"
+    m = _DRAW.match(text) if isinstance(text, str) else None
+    if m is None:
+        raise ParamError(f"{where}: {form} (got {text!r})")
+    if m["dist"] not in DISTRIBUTIONS:
+        close = difflib.get_close_matches(m["dist"], DISTRIBUTIONS, n=1)
+        hint = f"did you mean {close[0]}? " if close else ""
+        raise ParamError(f"{where}: unknown distribution {m['dist']!r} ({hint}known: {', '.join(DISTRIBUTIONS)})")
+    try:
+        a, b = float(m["a"]), float(m["b"])
+    except ValueError:
+        raise ParamError(f"{where}: {form} (got {text!r})") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ParamError(f"{where}: the bounds must be finite (got {text!r})")
+    if m["dist"] == "normal" and not b >= 0:
+        raise ParamError(f"{where}: normal's standard deviation must be >= 0 (got {b:g})")
+    if m["dist"] != "normal" and not a <= b:
+        raise ParamError(f"{where}: {m['dist']}'s low bound must not exceed its high bound (got {a:g}, {b:g})")
+    if m["dist"] == "loguniform" and not a > 0:
+        raise ParamError(f"{where}: loguniform needs bounds > 0 (got {a:g})")
+    return Draw(m["dist"], a, b, m["rel"] is not None)
+
+
+@dataclass(frozen=True)
+class TruthParams:
+    """[truth]: plant-side keys (TRUTH_KEYS) at the value the vehicle really has; (key, value) pairs, sorted."""
+
+    values: tuple[tuple[str, Any], ...] = ()
+
+    def get(self, key: str) -> Any:
+        return dict(self.values).get(key)
+
+
+@dataclass(frozen=True)
+class UncertaintyParams:
+    """[uncertainty]: per plant-side key, the distribution each flight's truth is drawn from (one Draw, or
+    three for the axes of a 3-vector key; a single Draw draws each axis on its own). `enabled = false`
+    flies the nominal plant."""
+
+    enabled: bool = True
+    draws: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def active(self) -> bool:
+        return self.enabled and bool(self.draws)
+
+
+def _flat(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """`{"airframe": {"mass_kg": 1}}` and `{"airframe.mass_kg": 1}` alike as dotted keys."""
+    out = {}
+    for key, v in values.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = v
+    return out
+
+
+def _plant_field(section: str, key: str, full: str, source: str) -> tuple[Any, dataclasses.Field]:
+    """(type, field) of the plant-side key `key` named as `section.key` (e.g. truth.actuator.delay_s)."""
+    if key not in TRUTH_KEYS:
+        close = difflib.get_close_matches(key, TRUTH_KEYS, n=1)
+        hint = f"did you mean {section}.{close[0]}? " if close else ""
+        raise ParamError(
+            f"unknown key {full} in {source} ({hint}[{section}] takes the plant-side keys: {', '.join(TRUTH_KEYS)})"
+        )
+    sec, name = key.split(".", 1)
+    cls = SECTIONS[sec]
+    return get_type_hints(cls)[name], {f.name: f for f in dataclasses.fields(cls)}[name]
+
+
+def _apply_truth(base: TruthParams, values: dict[str, Any], source: str) -> TruthParams:
+    merged = dict(base.values)
+    for key, raw in _flat(values).items():
+        full = f"truth.{key}"
+        tp, f = _plant_field("truth", key, full, source)
+        value = _coerce(raw, tp, full, source)
+        _check(value, f, full, source)
+        merged[key] = value
+    return TruthParams(tuple(sorted(merged.items())))
+
+
+def _apply_uncertainty(base: UncertaintyParams, values: dict[str, Any], source: str) -> UncertaintyParams:
+    enabled, draws = base.enabled, dict(base.draws)
+    for key, raw in _flat(values).items():
+        full = f"uncertainty.{key}"
+        if key == "enabled":
+            enabled = _coerce(raw, bool, full, source)
+            continue
+        if isinstance(raw, str) and raw.strip().lower() == "none":
+            draws.pop(key, None)  # `--set uncertainty.KEY=none` takes a key out of the set
+            continue
+        tp, f = _plant_field("uncertainty", key, full, source)
+        if tp is str or tp is bool or tp is int:
+            raise ParamError(f"{full} in {source}: only numeric keys can be drawn")
+        where = f"{full} in {source}"
+        if isinstance(raw, (list, tuple)):
+            if not _is_vec3(tp) or len(raw) != 3:
+                raise ParamError(f"{where}: a list needs a 3-vector key and 3 distributions (got {raw!r})")
+            draw: Any = tuple(parse_draw(r, where) for r in raw)
+        else:
+            draw = parse_draw(raw, where)
+        for d in draw if isinstance(draw, tuple) else (draw,):
+            lo, hi = d.bounds
+            check = f.metadata.get("check", "")
+            if check == "positive" and not lo > 0 or check == "nonneg" and not lo >= 0:
+                raise ParamError(
+                    f"{where}: {d} reaches {lo:g}; the key must be {'> 0' if check == 'positive' else '>= 0'}"
+                )
+        draws[key] = draw
+    return UncertaintyParams(enabled, tuple(sorted(draws.items())))
+
+
 SECTIONS: dict[str, type] = {
     "scenario": ScenarioParams,
     "reference": ReferenceParams,
@@ -214,6 +399,7 @@ SECTIONS: dict[str, type] = {
     "smc": SmcParams,
     "pid": PidParams,
     "esmc": EsmcParams,
+    "lost_control": LostControlParams,
 }
 
 
@@ -233,6 +419,9 @@ class Params:
     smc: SmcParams = SmcParams()
     pid: PidParams = PidParams()
     esmc: EsmcParams = EsmcParams()
+    lost_control: LostControlParams = LostControlParams()
+    truth: TruthParams = TruthParams()
+    uncertainty: UncertaintyParams = UncertaintyParams()
     # What loading had to say (deprecated keys, torque limits beyond the rotors' authority): printed
     # once by the command line, one line each. Not a parameter: never compared, never saved.
     notes: tuple[str, ...] = field(default=(), compare=False)
@@ -241,7 +430,15 @@ class Params:
         return dataclasses.replace(self, **sections)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+        """Every section as plain values; [truth] and [uncertainty] only where set, as a --config file
+        writes them (dotted keys; distributions as their text)."""
+        out = {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+        if self.truth.values:
+            out["truth"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.truth.values}
+        if self.uncertainty.draws or not self.uncertainty.enabled:
+            draws = {k: [str(d) for d in v] if isinstance(v, tuple) else str(v) for k, v in self.uncertainty.draws}
+            out["uncertainty"] = {"enabled": self.uncertainty.enabled, **draws}
+        return out
 
 
 def _is_vec3(tp: Any) -> bool:
@@ -368,10 +565,17 @@ def apply_layer(params: Params, layer: dict[str, Any], source: str, notes: list[
     layer = _migrate(layer, source, notes if notes is not None else [])
     updates = {}
     for section, values in layer.items():
+        if section in ("truth", "uncertainty"):
+            if not isinstance(values, dict):
+                raise ParamError(f"{section} in {source}: expected a [{section}] table of keys")
+            apply = _apply_truth if section == "truth" else _apply_uncertainty
+            updates[section] = apply(getattr(params, section), values, source)
+            continue
         if section not in SECTIONS:
-            close = difflib.get_close_matches(section, list(SECTIONS), n=1)
+            close = difflib.get_close_matches(section, [*SECTIONS, "truth", "uncertainty"], n=1)
             hint = f"did you mean [{close[0]}]? " if close else ""
-            raise ParamError(f"unknown section [{section}] in {source} ({hint}known: {', '.join(SECTIONS)})")
+            known = ", ".join([*SECTIONS, "truth", "uncertainty"])
+            raise ParamError(f"unknown section [{section}] in {source} ({hint}known: {known})")
         if not isinstance(values, dict):
             raise ParamError(f"{section} in {source}: expected a [{section}] table of keys")
         updates[section] = _apply_section(getattr(params, section), section, values, source)

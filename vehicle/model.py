@@ -12,6 +12,7 @@ import math
 from sitl_iasmc.allocation import Mixer, Vec4
 from sitl_iasmc.frames import euler_to_quat, quat_to_euler, quat_to_matrix
 from sitl_iasmc.params import Params
+from sitl_iasmc.truth import plant_params
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState, controls_valid
 from vehicle.disturbance import DisturbanceTorque
 from vehicle.noise import streams
@@ -21,10 +22,17 @@ from vehicle.sensors import Accelerometer, AttitudeSensor, Gyro, Magnetometer, s
 
 
 class VehicleModel:
+    """One flight's vehicle. `params` are what its autopilot is configured with (the believed values);
+    its physics (plant, rotors, disturbance, sensors) are those values with the flight's truth applied
+    (`sitl_iasmc.truth.plant_params`: [truth] and [uncertainty], drawn with this seed)."""
+
     def __init__(self, params: Params, seed: int | None = None):
         self.params = params
+        seed = params.scenario.seed if seed is None else seed
+        self.plant_params = plant_params(params, seed)
+        believed, params = params, self.plant_params
         sc, af = params.scenario, params.airframe
-        rng = streams(sc.seed if seed is None else seed)
+        rng = streams(seed)
         self.control_dt_us = int(round(sc.control_dt_s * 1e6))
         self.substeps = int(round(sc.control_dt_s / sc.physics_dt_s))
         self.physics_dt_s = sc.physics_dt_s
@@ -35,7 +43,12 @@ class VehicleModel:
         self.mixer = Mixer.from_params(af, params.rotor)
         hover = self.mixer.speeds_sq((af.mass_kg * af.gravity_m_s2, 0.0, 0.0, 0.0))
         self.rotors = Rotors(self.mixer, params.actuator.delay_s, params.rotor.motor_time_constant_s, hover)
-        self.torque_limit_nm = params.actuator.torque_limit_nm
+        # the autopilot's own mixer (the `torques` output, the onboard rate loop) is configured with the
+        # believed geometry; the rotors' physics above use the true one
+        self.autopilot_mixer = (
+            Mixer.from_params(believed.airframe, believed.rotor) if believed is not params else self.mixer
+        )
+        self.torque_limit_nm = believed.actuator.torque_limit_nm
         self.disturbance = DisturbanceTorque(params.disturbance, sc.physics_dt_s, rng["disturbance"])
         self.gyro = Gyro(params.sensors, sc.control_dt_s, rng["gyro_noise"], rng["gyro_bias_walk"])
         self.accel = Accelerometer(params.sensors, rng["accel_noise"])
@@ -57,7 +70,7 @@ class VehicleModel:
         """The samples for the current time: IMU always, attitude when its rate says so, and truth."""
         truth = self.truth()
         rot = quat_to_matrix(truth.quaternion)
-        af = self.params.airframe
+        af = self.plant_params.airframe
         force = specific_force_body(
             rot, self.applied_wrench[0], af.mass_kg, af.linear_drag_n_s_m, truth.velocity_ned_m_s
         )
@@ -78,8 +91,9 @@ class VehicleModel:
         c = cmd.controls
         if cmd.output == "motors":
             return self.mixer.from_fractions(c)
-        lim = self.torque_limit_nm  # `torques`: normalised by the configured limits; the vehicle mixes
-        return self.mixer.allocate((c[3] * self.mixer.full_thrust_n, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
+        lim = self.torque_limit_nm  # `torques`: normalised by the configured limits; the autopilot mixes
+        mixer = self.autopilot_mixer
+        return mixer.allocate((c[3] * mixer.full_thrust_n, c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]))
 
     def actuate(self, cmd: ActuatorCommand, time_usec: int | None = None) -> bool:
         """Queue a command given at time_usec (default: now) behind the actuator delay; a rejected

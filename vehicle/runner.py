@@ -43,6 +43,7 @@ from sitl_iasmc.mavconst import (
 )
 from sitl_iasmc.param_server import ParamServer
 from sitl_iasmc.params import Params
+from sitl_iasmc.truth import group as truth_group
 from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import RowStore, columns
 from sitl_iasmc.reference import HarmonicReference
@@ -103,7 +104,7 @@ class VehicleProcess:
         self.health = HealthPort(opts.health_url, VEHICLE_SYSID, VEHICLE_COMPID) if opts.health_url else None
         self.reference = HarmonicReference(params.reference)
         self.param_server = ParamServer(vehicle_params(self.autopilot, self.gcs_streams), VEHICLE_SYSID, VEHICLE_COMPID)
-        self.onboard = Onboard(params, self.model.mixer)
+        self.onboard = Onboard(params, self.model.autopilot_mixer)
         sc = params.scenario
         self.duration_s = sc.duration_s if opts.duration_s is None else opts.duration_s
         self.dt_s = sc.control_dt_s
@@ -408,6 +409,8 @@ class VehicleProcess:
         mode = "lockstep" if self.opts.lockstep else "realtime"
         run = metrics.truth_metrics(data, self.params, mode, self.flight_wall_s, link)
         run["process"] = process_usage()
+        if (drawn := truth_group(self.params, self.params.scenario.seed)) is not None:
+            run["truth"] = drawn  # the vehicle's own values: the controller never sees them
         run["flight"] = {"completed": self.completed(), "steps": self.steps, "failsafe_steps": self.failsafe_steps}
         (out / "metrics.json").write_text(json.dumps(metrics.document([run]), indent=2) + "\n")
         log.info("wrote %s", out / "metrics.json")

@@ -65,6 +65,11 @@ C_ESO_BANDWIDTH, C_ESO_DELAY = _c.take("eso_bandwidth", 3), _c.take("eso_delay")
 # the EKF's initial bias variance per axis (ekf.gyro_calibration_s); the engine starts P with the scalar
 # C_EKF_BIAS_VAR0, but the first attitude measurement (at t = 0, always) resets the filter with these
 C_EKF_BIAS_VAR0_AXES = _c.take("ekf_bias_var0_axes", 3)
+# what the controller believes where the vehicle may differ ([truth], [uncertainty]): the inertia of its
+# rate loop, its mixer and rotor limits; C_INERTIA, C_PLANT_FORWARD and C_PLANT_SQ_* are the plant's
+C_CTL_INERTIA = _c.take("controller_inertia", 3)
+C_PLANT_FORWARD = _c.take("plant_forward", 16)
+C_PLANT_SQ_MIN, C_PLANT_SQ_MAX = _c.take("plant_sq_min"), _c.take("plant_sq_max")
 N_FLOATS = _c.width
 
 I_CONTROLLER, I_INTEGRAL_SURFACE, I_FEEDFORWARD, I_NUMERIC_RATE_SP_DOT = (
@@ -87,19 +92,23 @@ def time_grid(params: Params) -> tuple[int, int, int, float, float]:
     return dt_us, substeps, steps, sc.physics_dt_s, sc.control_dt_s
 
 
-def constants_row(params: Params, controller: str) -> tuple[np.ndarray, np.ndarray]:
-    """(floats, ints) of one vehicle + controller pair, read off the scalar engine's objects."""
+def constants_row(params: Params, controller: str, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(floats, ints) of one vehicle + controller pair, read off the scalar engine's objects. The seed
+    matters only where the vehicle is drawn per flight ([uncertainty]); the fleet draws its own noise."""
     if controller not in CONTROLLER_KINDS:
         raise ValueError(f"the fleet engine has no controller {controller!r} (known: {', '.join(CONTROLLER_KINDS)})")
-    v = VehicleModel(params, 0)  # (the seed only draws noise; the fleet draws its own)
+    v = VehicleModel(params, seed)
     fc = FlightController(params, controller)
     c, i = np.zeros(N_FLOATS), np.zeros(N_INTS, dtype=np.int64)
-    plant, mixer = v.plant, v.mixer
+    plant, mixer = v.plant, fc.mixer
     c[C_MASS], c[C_GRAVITY], c[C_DRAG] = plant.mass_kg, plant.gravity, plant.drag
     c[C_INERTIA : C_INERTIA + 3] = plant.inertia
+    c[C_PLANT_FORWARD : C_PLANT_FORWARD + 16] = np.array(v.mixer.forward).ravel()
+    c[C_PLANT_SQ_MIN], c[C_PLANT_SQ_MAX] = v.mixer.speed_sq_min, v.mixer.speed_sq_max
     c[C_FORWARD : C_FORWARD + 16] = np.array(mixer.forward).ravel()
     c[C_INVERSE : C_INVERSE + 16] = np.array(mixer.inverse).ravel()
     c[C_SQ_MIN], c[C_SQ_MAX] = mixer.speed_sq_min, mixer.speed_sq_max
+    c[C_CTL_INERTIA : C_CTL_INERTIA + 3] = fc.rate_loop.inertia
     af = params.airframe
     c[C_HOVER_N] = af.mass_kg * af.gravity_m_s2
     c[C_MOTOR_TAU] = v.rotors.time_constant_s

@@ -36,6 +36,7 @@ from sitl_iasmc.fleet import jit  # noqa: F401 - registers the laws and the cach
 from sitl_iasmc.fleet.constants import (
     C_ATT_SIGMA,
     C_BOUNDARY,
+    C_CTL_INERTIA,
     C_DIST_SIGMA,
     C_DRAG,
     C_EKF_BIAS_VAR0_AXES,
@@ -68,6 +69,9 @@ from sitl_iasmc.fleet.constants import (
     C_PID_KD,
     C_PID_KI,
     C_PID_KP,
+    C_PLANT_FORWARD,
+    C_PLANT_SQ_MAX,
+    C_PLANT_SQ_MIN,
     C_RATE_LIMIT,
     C_REF,
     C_RHO,
@@ -282,11 +286,13 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
             continue
         c, ic, vs, cs = C[i], I[i], VS[i], CS[i]
         ekf_x, ekf_P = cs[CS_EKF_X : CS_EKF_X + 6], P[i]
-        jx, jy, jz = c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2]
-        inertia = (jx, jy, jz)
+        jx, jy, jz = c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2]  # the plant's (its truth)
+        inertia = v3(c, C_CTL_INERTIA)  # what the controller believes
         mass, drag, grav = c[C_MASS], c[C_DRAG], c[C_GRAVITY]
-        forward, inverse = m4(c, C_FORWARD), m4(c, C_INVERSE)
+        forward, inverse = m4(c, C_FORWARD), m4(c, C_INVERSE)  # the controller's mixer
         sq_lo, sq_hi = c[C_SQ_MIN], c[C_SQ_MAX]
+        plant_forward = m4(c, C_PLANT_FORWARD)  # the rotors' physics
+        p_lo, p_hi = c[C_PLANT_SQ_MIN], c[C_PLANT_SQ_MAX]
         kind = ic[I_CONTROLLER]
         dist_kind = ic[I_DISTURBANCE]
         r_ekf = v3(c, C_EKF_R)
@@ -485,13 +491,13 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
             for j in range(4):
                 if not (ctl[j] == ctl[j] and 0.0 <= ctl[j] <= 1.0):
                     valid = False
-            if valid:  # Rotors.command: clipped, queued behind the delay
-                cmd_sq = (ctl[0] * sq_hi, ctl[1] * sq_hi, ctl[2] * sq_hi, ctl[3] * sq_hi)
+            if valid:  # the vehicle's Mixer.from_fractions, then Rotors.command: clipped, queued behind the delay
+                cmd_sq = (ctl[0] * p_hi, ctl[1] * p_hi, ctl[2] * p_hi, ctl[3] * p_hi)
                 cmd_sq = (
-                    sq_lo if cmd_sq[0] < sq_lo else sq_hi if cmd_sq[0] > sq_hi else cmd_sq[0],
-                    sq_lo if cmd_sq[1] < sq_lo else sq_hi if cmd_sq[1] > sq_hi else cmd_sq[1],
-                    sq_lo if cmd_sq[2] < sq_lo else sq_hi if cmd_sq[2] > sq_hi else cmd_sq[2],
-                    sq_lo if cmd_sq[3] < sq_lo else sq_hi if cmd_sq[3] > sq_hi else cmd_sq[3],
+                    p_lo if cmd_sq[0] < p_lo else p_hi if cmd_sq[0] > p_hi else cmd_sq[0],
+                    p_lo if cmd_sq[1] < p_lo else p_hi if cmd_sq[1] > p_hi else cmd_sq[1],
+                    p_lo if cmd_sq[2] < p_lo else p_hi if cmd_sq[2] > p_hi else cmd_sq[2],
+                    p_lo if cmd_sq[3] < p_lo else p_hi if cmd_sq[3] > p_hi else cmd_sq[3],
                 )
                 slot = (q_head + q_len) % q_cap
                 QT[i, slot] = t_us + ic[I_DELAY_US]
@@ -513,14 +519,14 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
                     speeds = motor_lag(speeds, target, pdt, c[C_MOTOR_TAU])
                     sq_now = squares4(speeds)
                     sq_now = (
-                        sq_lo if sq_now[0] < sq_lo else sq_hi if sq_now[0] > sq_hi else sq_now[0],
-                        sq_lo if sq_now[1] < sq_lo else sq_hi if sq_now[1] > sq_hi else sq_now[1],
-                        sq_lo if sq_now[2] < sq_lo else sq_hi if sq_now[2] > sq_hi else sq_now[2],
-                        sq_lo if sq_now[3] < sq_lo else sq_hi if sq_now[3] > sq_hi else sq_now[3],
+                        p_lo if sq_now[0] < p_lo else p_hi if sq_now[0] > p_hi else sq_now[0],
+                        p_lo if sq_now[1] < p_lo else p_hi if sq_now[1] > p_hi else sq_now[1],
+                        p_lo if sq_now[2] < p_lo else p_hi if sq_now[2] > p_hi else sq_now[2],
+                        p_lo if sq_now[3] < p_lo else p_hi if sq_now[3] > p_hi else sq_now[3],
                     )
                 else:
                     sq_now = target
-                u1, u2, u3, u4 = apply4(forward, sq_now)
+                u1, u2, u3, u4 = apply4(plant_forward, sq_now)
                 d = dist
                 if dist_kind == 0:
                     dist = gauss_markov_step(dist, c[C_GM_A], c[C_GM_B], v3(c, C_DIST_SIGMA), v3(dist_nz[i, at_d], 0))
