@@ -12,8 +12,8 @@ import math
 from sitl_iasmc.allocation import Mixer, Vec4
 from sitl_iasmc.frames import euler_to_quat, quat_to_euler, quat_to_matrix
 from sitl_iasmc.params import Params
-from sitl_iasmc.truth import plant_params
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState, controls_valid
+from sitl_iasmc.truth import plant_params
 from vehicle.disturbance import DisturbanceTorque
 from vehicle.noise import streams
 from vehicle.plant import RigidBodyPlant, State, rk4_step

@@ -43,11 +43,11 @@ from sitl_iasmc.mavconst import (
 )
 from sitl_iasmc.param_server import ParamServer
 from sitl_iasmc.params import Params
-from sitl_iasmc.truth import group as truth_group
 from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import RowStore, columns
 from sitl_iasmc.reference import HarmonicReference
 from sitl_iasmc.runtime import FlightGc, HandlerErrors, end_text, log_link_summary, signing_announcements
+from sitl_iasmc.truth import group as truth_group
 from vehicle.autopilot import Autopilot
 from vehicle.model import VehicleModel
 from vehicle.onboard import Onboard
