@@ -95,3 +95,29 @@ def group(params: Params, seed: int) -> dict[str, Any] | None:
     if not perturbed(params):
         return None
     return {k: list(v) if isinstance(v, tuple) else v for k, v in sorted(values(params, seed).items())}
+
+
+def with_truth(params: Params, values: dict[str, Any], draws: bool = False) -> Params:
+    """params whose vehicle has these plant-side values (and, unless `draws`, nothing drawn)."""
+    merged = {**dict(params.truth.values), **values}
+    t = dataclasses.replace(params.truth, values=tuple(sorted(merged.items())))
+    u = params.uncertainty if draws else dataclasses.replace(params.uncertainty, enabled=False)
+    return params.replace(truth=t, uncertainty=u)
+
+
+def extremes(params: Params) -> list[tuple[str, str, Any]]:
+    """The faces of the [uncertainty] set: each key at the low and at the high end of its distribution
+    (a normal's at 3 sd; every axis of a 3-vector key at once), the others nominal: (key, "low"|"high",
+    value). What `tune` flies beside the draws so that a candidate holds the whole set, not its middle."""
+    out = []
+    for key, draw in params.uncertainty.draws:
+        per_axis = draw if isinstance(draw, tuple) else (draw, draw, draw)
+        base = nominal(params, key)
+        for end, pick in (("low", 0), ("high", 1)):
+            vals = [d.bounds[pick] for d in per_axis]
+            if isinstance(base, tuple):
+                v: Any = tuple(b * x if d.relative else x for b, x, d in zip(base, vals, per_axis))
+            else:
+                v = base * vals[0] if per_axis[0].relative else vals[0]
+            out.append((key, end, v))
+    return out

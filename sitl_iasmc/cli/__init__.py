@@ -27,6 +27,7 @@ COMMANDS = (
     "sim",
     "sweep",
     "tune",
+    "margins",
     "vehicle",
     "controller",
     "gcs",

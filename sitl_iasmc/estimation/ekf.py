@@ -15,8 +15,10 @@ level with `initial_angle_sigma_deg`.
 
 Estimator option (ours, `ekf.gyro_calibration_s` > 0): the gyro was calibrated at rest before the flight,
 averaging T / dt_imu samples, as PX4 and ArduPilot do at boot. The calibration leaves a bias error of the
-gyro noise over the root of the samples averaged, so that is the bias prior, per axis, in place of
-`initial_bias_sigma_rad_s` (0.02 rad/s, an uncalibrated gyro). The vehicle's `sensors.gyro_bias_rad_s`
+gyro noise over the root of the samples averaged, and what the bias drifts between calibration and flight
+(`gyro_calibration_residual_rad_s`, 0.001 rad/s): their root sum of squares is the bias prior, per axis, in
+place of `initial_bias_sigma_rad_s` (0.02 rad/s, an uncalibrated gyro), so the filter keeps estimating the
+residual bias. The vehicle's `sensors.gyro_bias_rad_s`
 is then the bias the calibration left (the paper's gyro has none). The rest phase itself is not flown (it
 would be the vehicle's: samples at rest before t = 0); the EKF takes from it its bias prior only, not the
 attitude it would also have averaged.
@@ -49,8 +51,8 @@ def bias_prior_variance(ekf: EkfParams, sensors: SensorParams, imu_dt_s: float |
     if imu_dt_s is None or imu_dt_s <= 0.0:
         raise ValueError("ekf.gyro_calibration_s needs the IMU sample period (imu_dt_s)")
     samples = max(1.0, ekf.gyro_calibration_s / imu_dt_s)
-    g = sensors.gyro_noise_rad_s
-    return (g[0] * g[0] / samples, g[1] * g[1] / samples, g[2] * g[2] / samples)
+    g, r = sensors.gyro_noise_rad_s, ekf.gyro_calibration_residual_rad_s
+    return (g[0] * g[0] / samples + r * r, g[1] * g[1] / samples + r * r, g[2] * g[2] / samples + r * r)
 
 
 class AttitudeEKF:

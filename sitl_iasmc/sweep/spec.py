@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sitl_iasmc.params import MOVED_KEYS, ParamError, Params, load_params, parse_set
+from sitl_iasmc.params import MOVED_KEYS, Draw, ParamError, Params, load_params, parse_set
 
 AXES = ("roll", "pitch", "yaw")
 SPEC_KEYS = ("scenario", "config", "controllers", "seed", "seeds", "set", "grid")
@@ -248,7 +248,9 @@ def _load(scenario: str, config: str | None, sets: list[str], blame: dict[str, s
 def _column_values(axis: Axis, params: Params) -> dict[str, Any]:
     section, key = axis.key.split(".", 1)
     section, key = MOVED_KEYS.get((section, key), (section, key))
-    v = getattr(getattr(params, section), key)
+    v = params.value(f"{section}.{key}")
+    if isinstance(v, Draw) or isinstance(v, tuple) and v and isinstance(v[0], Draw):
+        v = str(v) if isinstance(v, Draw) else ", ".join(map(str, v))  # a swept distribution, as its text
     if axis.per_axis:
         return dict(zip(axis.columns(), v))
     return {axis.key: v[0] if isinstance(v, tuple) else v}

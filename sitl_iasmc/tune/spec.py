@@ -11,11 +11,12 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from sitl_iasmc import truth
 from sitl_iasmc.params import ParamError, Params, load_params
 from sitl_iasmc.tune import optimisers, space
 
 MAX_TV = (0.60, 0.60, 1.20)  # N m/s: 1.2x the paper disturbance's own total variation (0.50 0.50 1.00)
-SEEDS, VALIDATE_SEED, VALIDATE_SEEDS = 20, 1001, 100
+SEEDS, VALIDATE_SEED, VALIDATE_SEEDS = 20, 1001, 500  # validation: >= 500 seeds the tuner never saw
 BUDGET = 12_000  # flights
 TV_WINDOW_S = 3.0  # the torque metrics start at 3 s: a flight must be longer
 
@@ -39,6 +40,14 @@ class TuneSpec:
     population: int
     search_seed: int
     notes: tuple[str, ...] = ()
+    # With an [uncertainty] set: each key at each end of its range, the rest nominal (truth.extremes),
+    # flown beside the draws on the first training seed; a candidate that loses control on one of them
+    # ranks as one that lost control (tune/objective.py). Empty without a set.
+    extremes: tuple[tuple[str, str, Any], ...] = ()
+
+    @property
+    def extreme_params(self) -> list[Params]:
+        return [truth.with_truth(self.start, {k: v}) for k, _, v in self.extremes]
 
     @property
     def seeds(self) -> range:
@@ -50,7 +59,7 @@ class TuneSpec:
 
     @property
     def per_generation(self) -> int:
-        return self.population * self.n_seeds
+        return self.population * (self.n_seeds + len(self.extremes))
 
     @property
     def generations(self) -> int:
@@ -84,7 +93,9 @@ class TuneSpec:
             "generations": self.generations,
             "flights_per_generation": self.per_generation,
             "objective": "mean over roll, pitch, yaw of the mean over the training seeds of angles.rmse_after_2s_deg",
-            "constraint": "mean over the training seeds of torque.tv_nm_s <= max_tv_nm_s, per axis; no flight diverged",
+            "constraint": "mean over the training seeds of torque.tv_nm_s <= max_tv_nm_s, per axis; no flight diverged"
+            + (" or lost control, the set's extremes included" if self.extremes else " or lost control"),
+            "uncertainty": [f"{k} {end} {v}" for k, end, v in self.extremes] or None,
             **self.identity(),
         }
 
@@ -168,9 +179,12 @@ def resolve(
     if search_seed < 0:
         raise ParamError(f"--search-seed must be >= 0 (got {search_seed})")
     budget = BUDGET if budget is None else budget
-    if budget < pop * n_seeds:
+    extremes = tuple(truth.extremes(start)) if start.uncertainty.active else ()
+    per = n_seeds + len(extremes)
+    if budget < pop * per:
+        flights = f"{n_seeds} seeds" + (f" + {len(extremes)} extremes of the uncertainty set" if extremes else "")
         raise ParamError(
-            f"--budget {budget} is below one generation: {pop} candidates x {n_seeds} seeds = {pop * n_seeds} flights"
+            f"--budget {budget} is below one generation: {pop} candidates x {flights} = {pop * per} flights"
         )
     return TuneSpec(
         scenario,
@@ -190,6 +204,7 @@ def resolve(
         pop,
         search_seed,
         tuple(dict.fromkeys(notes)),
+        extremes,
     )
 
 

@@ -1,0 +1,198 @@
+"""The driver of `sitl-iasmc margins`: every (controller, perturbation) search at once, round by round.
+
+A round is one batch: the nominal flights (round 1 only) and every search's proposals, each value flown
+for every seed, all handed together to `fly` (the sweep's tasks on its Dask cluster: `dask_fly`), so the
+fleet engine flies them in as few, as full fleets as the rounds allow. After the round each value's
+flights are summed up (perturbations.stats), judged against the controller's nominal
+(perturbations.keeps_control) and told to their search (search.Search), which proposes the next round's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from sitl_iasmc.margins.perturbations import PERTURBATIONS, Perturbation, Stats, keeps_control, stats
+from sitl_iasmc.margins.search import LADDER, PER_ROUND, Search
+from sitl_iasmc.params import ParamError, Params, load_params
+
+FlyFn = Callable[[list[tuple[Params, str, int]]], list[dict[str, Any]]]
+NOMINAL = "nominal"
+
+
+@dataclass
+class Target:
+    """One controller's search for one perturbation, and the stats of every value it flew."""
+
+    controller: str
+    perturbation: Perturbation
+    search: Search
+    flown: dict[float, Stats] = field(default_factory=dict)
+    keeps: dict[float, bool] = field(default_factory=dict)
+
+    def status(self, nominal_lost: bool) -> str:
+        if nominal_lost:
+            return "lost at nominal"
+        if not self.search.done:
+            return "searching"
+        return "capped" if self.search.capped else "found"
+
+
+class Margins:
+    def __init__(
+        self,
+        scenario: str,
+        config: str | None,
+        overrides: Sequence[str],
+        controllers: Sequence[str],
+        first_seed: int | None,
+        n_seeds: int,
+        bound: float,
+        perturbations: Sequence[Perturbation] = PERTURBATIONS,
+        ladder: int = LADDER,
+        per_round: int = PER_ROUND,
+    ):
+        if n_seeds < 1:
+            raise ParamError(f"--seeds must be >= 1 (got {n_seeds})")
+        if not (math.isfinite(bound) and bound > 1):
+            raise ParamError(f"--bound must be > 1 (got {bound:g}): the nominal itself is within 1x")
+        self.scenario, self.config, self.overrides = scenario, config, tuple(overrides)
+        self.base = load_params(scenario, config, list(overrides), first_seed)
+        self.controllers = tuple(controllers)
+        self.seeds = range(self.base.scenario.seed, self.base.scenario.seed + n_seeds)
+        self.bound = bound
+        self.ladder, self.per_round = ladder, per_round
+        self.perturbations = tuple(perturbations)
+        self._params: dict[str, Params] = {}
+        self.targets: list[Target] = []
+        for p in self.perturbations:
+            nominal = p.nominal(self.base)
+            probe = Search(nominal, p.cap, p.resolution, p.direction, ladder, per_round)
+            if probe.steps:
+                self.params_at(p, probe.top)  # a value the loader refuses stops here, before anything flies
+            self.targets += [
+                Target(c, p, Search(nominal, p.cap, p.resolution, p.direction, ladder, per_round)) for c in controllers
+            ]
+        self.nominal: dict[str, Stats] = {}
+        self.rounds = 0
+        self.flights = 0
+
+    def params_at(self, p: Perturbation, value: float) -> Params:
+        item = p.item(self.base, value)
+        if item not in self._params:
+            self._params[item] = load_params(self.scenario, self.config, [*self.overrides, item], self.seeds.start)
+        return self._params[item]
+
+    def nominal_lost(self, controller: str) -> bool:
+        n = self.nominal.get(controller)
+        return n is not None and (n.lost > 0 or not all(math.isfinite(x) for x in n.rmse_deg))
+
+    def _active(self) -> list[Target]:
+        return [t for t in self.targets if not self.nominal_lost(t.controller) and not t.search.done]
+
+    @property
+    def done(self) -> bool:
+        return bool(self.nominal) and not self._active()
+
+    def next_round(self) -> list[tuple[Any, Params, str, int]]:
+        """The next round's flights as (tag, params, controller, seed); tag is NOMINAL or (target, value)."""
+        out: list[tuple[Any, Params, str, int]] = []
+        if not self.nominal:
+            out += [(NOMINAL, self.base, c, s) for c in self.controllers for s in self.seeds]
+        for t in self._active():
+            for v in t.search.proposals():
+                params = self.params_at(t.perturbation, v)
+                out += [((id(t), v), params, t.controller, s) for s in self.seeds]
+        return out
+
+    def record(self, flights: list[tuple[Any, Params, str, int]], rows: list[dict[str, Any]]) -> None:
+        """The rows of next_round()'s flights, in order."""
+        groups: dict[Any, list[dict]] = {}
+        for (tag, _, c, _), row in zip(flights, rows):
+            groups.setdefault((NOMINAL, c) if tag == NOMINAL else tag, []).append(row)
+        for c in self.controllers:
+            if (NOMINAL, c) in groups:
+                self.nominal[c] = stats(groups[(NOMINAL, c)])
+        by_id = {id(t): t for t in self.targets}
+        verdicts: dict[int, dict[float, bool]] = {}
+        for key, got in groups.items():
+            if key[0] == NOMINAL:
+                continue
+            t, v = by_id[key[0]], key[1]
+            t.flown[v] = stats(got)
+            t.keeps[v] = keeps_control(t.flown[v], self.nominal[t.controller], self.bound)
+            verdicts.setdefault(key[0], {})[v] = t.keeps[v]
+        for tid, keeps in verdicts.items():
+            t = by_id[tid]
+            if not self.nominal_lost(t.controller):
+                t.search.record(keeps)
+        self.rounds += 1
+        self.flights += len(flights)
+
+    def run(self, fly: FlyFn, after_round: Callable[[int, int], None] | None = None) -> None:
+        """Fly round after round until every search is done; after_round(round, flights) after each."""
+        while not self.done:
+            flights = self.next_round()
+            rows = fly([(p, c, s) for _, p, c, s in flights])
+            self.record(flights, rows)
+            if after_round is not None:
+                after_round(self.rounds, len(flights))
+
+    def target(self, controller: str, name: str) -> Target:
+        return next(t for t in self.targets if t.controller == controller and t.perturbation.name == name)
+
+    def describe(self) -> dict[str, Any]:
+        """margins.json's results: per controller, its nominal and each perturbation's search."""
+        out: dict[str, Any] = {}
+        for c in self.controllers:
+            n = self.nominal.get(c)
+            entry: dict[str, Any] = {"nominal": n.describe() if n else None, "perturbations": {}}
+            for p in self.perturbations:
+                t = self.target(c, p.name)
+                s = t.search
+                entry["perturbations"][p.name] = {
+                    "status": t.status(self.nominal_lost(c)),
+                    "nominal": s.nominal,
+                    "margin": None if self.nominal_lost(c) else s.margin,
+                    "capped": s.capped and not self.nominal_lost(c),
+                    "lost_at": s.lost_at,
+                    "cap": s.top,
+                    "resolution": p.resolution,
+                    "unit": p.unit,
+                    "rounds": s.rounds,
+                    "flown": [
+                        {"value": v, "set": p.item(self.base, v), "keeps_control": t.keeps[v], **t.flown[v].describe()}
+                        for v in sorted(t.flown, key=lambda v: abs(v - s.nominal))
+                    ],
+                }
+            out[c] = entry
+        return out
+
+
+def dask_fly(client, workers: int, token: str, progress: Callable[[int], None] | None = None) -> FlyFn:
+    """A FlyFn on a Dask client: each round's flights as the sweep's tasks, numbered on across rounds
+    (so every task's key is new)."""
+    from sitl_iasmc.sweep import batch
+
+    flown = 0
+
+    def fly(flights: list[tuple[Params, str, int]]) -> list[dict[str, Any]]:
+        nonlocal flown
+        rows = batch.fly(client, flights, token, workers, first=flown, progress=progress)
+        flown += len(flights)
+        return rows
+
+    return fly
+
+
+def local_fly(flights: list[tuple[Params, str, int]]) -> list[dict[str, Any]]:
+    """A FlyFn in this process (no Dask): the same tasks, one after another."""
+    from sitl_iasmc.sweep import batch
+    from sitl_iasmc.sweep.task import fly_chunk
+
+    rows = []
+    for ch in batch.chunks(flights, len(flights) or 1):
+        rows += fly_chunk(ch)
+    return rows
