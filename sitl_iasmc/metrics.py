@@ -11,12 +11,14 @@ from typing import Any
 
 import numpy as np
 
+from sitl_iasmc.params import LostControlParams
 from sitl_iasmc.record import FlightRecord
 
 SCHEMA = "sitl-iasmc/metrics/1"
 # The groups a flight fills (null when it diverged); `flight`, `timing` and `link` say how it went.
 GROUPS = ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only")
 ANGLE_BAND_DEG = 0.5  # the paper's "errors within +-0.5 deg"
+STARTUP_S = 0.3  # torque.saturated_fraction_after_startup counts the steps from here on
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
@@ -40,29 +42,55 @@ def total(x: np.ndarray) -> np.ndarray:
     return np.cumsum(x, axis=0)[-1] if len(x) else np.zeros(x.shape[1:])
 
 
-def hf_share(signal: np.ndarray, dt: float, cutoff_hz: float) -> list[float]:
-    """Share of the detrended, Hann-windowed power above cutoff_hz, per column (any number of columns).
+OSC_BAND_HZ = (1.0, 20.0)  # torque.osc_*: where a limit cycle of the inner loop shows (2 Hz: tuned IASMC, 20 ms lag)
+# torque.osc_peak_share: the power within this of the band's strongest bin, over all the power. A limit
+# cycle puts most of it there (measured 0.80-0.95 on the tuned IASMC at 14-16 ms delay, 10-20 ms motor
+# lag); rejecting the broadband disturbance does not (0.10-0.21, nominal and at twice the disturbance).
+OSC_PEAK_HALF_WIDTH_HZ = 0.5
+
+
+def spectrum(signal: np.ndarray, dt: float, cutoff_hz: float = 20.0, band: tuple[float, float] = OSC_BAND_HZ):
+    """Per column (any number of columns), from the detrended, Hann-windowed power spectrum: the share of
+    the power above cutoff_hz, the frequency of the strongest bin in `band` (Hz; NaN for a flat zero) and
+    the share of the power in `band` within OSC_PEAK_HALF_WIDTH_HZ of that bin. (columns, 3); NaN under 8 samples.
 
     The signal is taken as float32, as telemetry carries it: a report from a tlog and the fleet engine,
     which keeps its torque series in float32, then give the very same number as the live run. Each column
     is transformed on its own (a batched FFT or matrix product takes other code paths for some columns)."""
     x = np.asarray(signal, dtype=np.float32).astype(float)
     n = len(x)
+    out = np.full((x.shape[1], 3), math.nan)
     if n < 8:
-        return [math.nan] * x.shape[1]
+        return out
     t = np.arange(n, dtype=float)
     tc = t - t.mean()  # least-squares line per column, in closed form
     window = np.hanning(n)
-    high_band = np.fft.rfftfreq(n, dt) > cutoff_hz
-    shares = []
+    freqs = np.fft.rfftfreq(n, dt)
+    high_band = freqs > cutoff_hz
+    in_band = (freqs >= band[0]) & (freqs <= band[1])
+    band_freqs = freqs[in_band]
     for j in range(x.shape[1]):
         col = x[:, j]
         slope = float(np.dot(tc, col - col.mean())) / float(np.dot(tc, tc))
         intercept = col.mean() - slope * t.mean()
         spec = np.abs(np.fft.rfft((col - (t * slope + intercept)) * window)) ** 2
         whole = spec.sum()
-        shares.append(float(spec[high_band].sum() / whole) if whole > 0 else 0.0)
-    return shares
+        if whole > 0:
+            inside = spec[in_band]
+            out[j, 0] = float(spec[high_band].sum() / whole)
+            if len(inside):
+                peak = float(band_freqs[np.argmax(inside)])
+                out[j, 1] = peak
+                near = in_band & (np.abs(freqs - peak) <= OSC_PEAK_HALF_WIDTH_HZ)
+                out[j, 2] = float(spec[near].sum() / whole)
+        else:
+            out[j, 0] = out[j, 2] = 0.0
+    return out
+
+
+def hf_share(signal: np.ndarray, dt: float, cutoff_hz: float) -> list[float]:
+    """Share of the detrended, Hann-windowed power above cutoff_hz, per column (`spectrum`'s first)."""
+    return spectrum(signal, dt, cutoff_hz)[:, 0].tolist()
 
 
 def angle_metrics(t: np.ndarray, eta_d: np.ndarray, eta_true: np.ndarray) -> dict[str, Any]:
@@ -116,6 +144,28 @@ def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None
     return run
 
 
+def lost_control(
+    rec: FlightRecord, rule: LostControlParams | None = None, diverged: bool = False, saturation: bool = True
+) -> tuple[bool, float | None]:
+    """(lost, at_s) of one record by `rule` (FlightMetrics.lost_control): for the `flight` group of the
+    scalar engine and of the two processes. A diverged record ends where it was lost. `saturation`:
+    whether its `saturated` column is the torque the rotors were asked for (not under attitude-target)."""
+    acc = FlightMetrics(1, rec.control_dt_s, rule)
+    wanted = ("eta_d", "eta_true", "saturated") if saturation else ("eta_d", "eta_true")
+    acc.add({k: rec.data[k][:, None] for k in wanted if k in rec.data}, rec.t_s)
+    return acc.lost_control(0, len(rec.t_s) if diverged else None)
+
+
+def _first_step_from(t_s: float, dt: float) -> int:
+    """The first control step k with k dt >= t_s (to a nanosecond's rounding)."""
+    return max(0, math.ceil(t_s / dt - 1e-9))
+
+
+def _steps_in(t_s: float, dt: float) -> int:
+    """Whole control steps in t_s (to a nanosecond's rounding)."""
+    return max(0, math.floor(t_s / dt + 1e-9))
+
+
 class _Moments:
     """Count, mean and sum of squared deviations per column, merged chunk by chunk (Chan et al.):
     the standard deviation without the cancellation of E[x^2] - E[x]^2."""
@@ -141,10 +191,18 @@ class _Moments:
 class FlightMetrics:
     """Every metric of N flights at once, accumulated chunk by chunk of their records, so memory does
     not grow with the flight's length (but for the torque series after 3 s, kept in float32 for the
-    20 Hz share). `run_metrics` feeds it one whole record; the fleet engine feeds it each chunk it flies.
+    20 Hz share and the oscillation). `run_metrics` feeds it one whole record; the fleet engine feeds it each chunk it flies.
 
     `add(chunk, t)`: chunk maps record columns to arrays (K steps, N flights, width) or (K, N); t holds
-    the K sample times (s). Groups whose columns are absent are left out."""
+    the K sample times (s). Groups whose columns are absent are left out.
+
+    Loss of control (`lost_control(i)`, by the `lost_control` rule: sitl_iasmc.params.LostControlParams) is
+    judged on control steps, k = round(t / dt), never on float times, so that however the record is
+    chunked the answer is the same: from the first step at or after start_s, a run of consecutive steps
+    with the wrapped angle error beyond angle_bound_deg on some axis that lasts more than angle_window_s
+    (lost where the run began), or a window of saturated_window_s (consecutive, not overlapping, from that
+    first step; judged when complete) in which more than saturated_share of the steps have some torque axis
+    at its limit (lost at the window's start)."""
 
     COLUMNS = (
         "eta_d",
@@ -160,8 +218,22 @@ class FlightMetrics:
         "eta_gyro",
     )
 
-    def __init__(self, n: int, dt_s: float = 0.0):
+    def __init__(self, n: int, dt_s: float = 0.0, lost_control: LostControlParams | None = None):
         self.n, self.dt_s = n, dt_s
+        self.rule = rule = LostControlParams() if lost_control is None else lost_control
+        judged = dt_s > 0  # (angle_metrics: no time grid, no loss of control)
+        self.judge_from = _first_step_from(rule.start_s, dt_s) if judged else -1
+        self.angle_steps = _steps_in(rule.angle_window_s, dt_s) if judged else 0  # a longer run loses control
+        self.sat_window = max(1, round(rule.saturated_window_s / dt_s)) if judged else 1
+        self.startup_from = _first_step_from(STARTUP_S, dt_s) if dt_s > 0 else 0
+        self.run_len = np.zeros(n, dtype=np.int64)  # steps beyond the angle bound, up to the last step seen
+        self.window, self.window_row = -1, -1  # the saturation window being counted, and its first row
+        self.sat_count = np.zeros(n, dtype=np.int64)  # steps of that window with a torque axis at its limit
+        # per flight and rule (angle, saturation): the row where it lost control, and the row it was seen at
+        self.lost_row = np.full((n, 2), -1, dtype=np.int64)
+        self.seen_row = np.full((n, 2), -1, dtype=np.int64)
+        self.sat_late, self.n_late = np.zeros((n, 3)), 0  # saturated steps from STARTUP_S on
+        self._t: np.ndarray | None = None
         self.t_parts: list[np.ndarray] = []
         self.steps = 0
         z = np.zeros((n, 3))
@@ -177,14 +249,17 @@ class FlightMetrics:
         self.k_last, self.k_max = z.copy(), np.full((n, 3), -np.inf)
         self.est = {name: (z.copy(), z.copy(), _Moments((n, 3))) for name in ("ekf", "gyro_only")}
         self.has: set[str] = set()
-        self._hf: np.ndarray | None = None
+        self._spec: np.ndarray | None = None
 
     def add(self, chunk: dict[str, np.ndarray], t: np.ndarray) -> None:
         k = len(t)
         if k == 0:
             return
         self.has |= set(chunk)
+        self._t = self._spec = None
         after2, after3 = t >= 2.0, t >= 3.0
+        step = np.rint(np.asarray(t, dtype=float) / self.dt_s).astype(np.int64) if self.dt_s > 0 else None
+        judged = step is not None and self.judge_from >= 0
         if "eta_d" in chunk:
             err = np.degrees(wrap(chunk["eta_d"] - chunk["eta_true"]))
             self.ang_sq += total(np.square(err))
@@ -197,6 +272,11 @@ class FlightMetrics:
             anywhere = outside.any(axis=0)
             last = k - 1 - np.argmax(outside[::-1], axis=0)
             self.last_out = np.where(anywhere, self.steps + last, self.last_out)
+            if judged:
+                beyond = (np.abs(err) > self.rule.angle_bound_deg).any(axis=-1) & (step >= self.judge_from)[:, None]
+                self._judge_angles(beyond)
+        if judged and "saturated" in chunk:
+            self._judge_saturation(np.asarray(chunk["saturated"] > 0.5).any(axis=-1), step)
         if "rate_d" in chunk:
             rate_err = np.degrees(chunk["rate_d"] - chunk["rate_true"])
             self.rate_sq += total(np.square(rate_err))
@@ -212,6 +292,9 @@ class FlightMetrics:
                 self.effort += total(np.linalg.norm(chunk["torque_applied"][after3], axis=-1))
             self.n3 += len(tau)
             self.sat += total(chunk["saturated"])
+            late = step >= self.startup_from if step is not None else np.ones(k, dtype=bool)
+            self.sat_late += total(chunk["saturated"][late])
+            self.n_late += int(late.sum())
             s_norm = np.linalg.norm(chunk["sliding"], axis=-1)
             self.s_peak = np.maximum(self.s_peak, s_norm.max(axis=0))
             self.s_late += total(s_norm[after3])
@@ -226,6 +309,58 @@ class FlightMetrics:
                 mom.add(e)
         self.t_parts.append(np.asarray(t, dtype=float))
         self.steps += k
+
+    def _judge_angles(self, beyond: np.ndarray) -> None:
+        """beyond (K, N): the steps judged with an angle error past the bound. Each step's run of steps
+        beyond, carried across chunks; the first run longer than the window loses control where it began."""
+        k = len(beyond)
+        idx = np.arange(k)[:, None]
+        last_within = np.maximum.accumulate(np.where(beyond, -1, idx), axis=0)  # -1: none yet in this chunk
+        run = np.where(last_within < 0, self.run_len[None, :] + idx + 1, idx - last_within)
+        over = run > self.angle_steps
+        first = np.argmax(over, axis=0)
+        new = over.any(axis=0) & (self.seen_row[:, 0] < 0)
+        cols = np.flatnonzero(new)
+        self.seen_row[cols, 0] = self.steps + first[cols]
+        self.lost_row[cols, 0] = self.steps + first[cols] - run[first[cols], cols] + 1
+        self.run_len = run[-1]
+
+    def _judge_saturation(self, saturated: np.ndarray, step: np.ndarray) -> None:
+        """saturated (K, N): the steps with some torque axis at its limit; step (K,): their control steps.
+        Counted per window; a window is judged at its last step."""
+        w = self.sat_window
+        rel = step - self.judge_from
+        window = np.where(rel >= 0, rel // w, -1)
+        for m in np.unique(window[window >= 0]):
+            rows = np.flatnonzero(window == m)
+            if m != self.window:  # a new window starts
+                self.window, self.window_row = int(m), self.steps + int(rows[0])
+                self.sat_count[:] = 0
+            self.sat_count += saturated[rows].sum(axis=0)
+            end = self.judge_from + (int(m) + 1) * w - 1  # the window's last step
+            at_end = np.flatnonzero(step[rows] == end)
+            if len(at_end):
+                new = (self.sat_count > self.rule.saturated_share * w) & (self.seen_row[:, 1] < 0)
+                self.seen_row[new, 1] = self.steps + int(rows[at_end[0]])
+                self.lost_row[new, 1] = self.window_row
+                self.sat_count[:] = 0
+
+    def lost_control(self, i: int, flown: int | None = None) -> tuple[bool, float | None]:
+        """Whether flight i lost control, and when (s; None if it did not). `flown`: a diverged flight's
+        steps (its record ends there): what the rule saw later is ignored (the fleet's rows after it are
+        not a flight), and it lost control at its last step unless the rule fired before."""
+        rows = self.steps if flown is None else flown
+        fired = [int(self.lost_row[i, r]) for r in range(2) if 0 <= self.seen_row[i, r] < rows]
+        if fired:
+            return True, float(self._times()[min(fired)])
+        if flown is not None:
+            return True, float(self._times()[max(0, flown - 1)])
+        return False, None
+
+    def _times(self) -> np.ndarray:
+        if self._t is None:
+            self._t = np.concatenate(self.t_parts) if self.t_parts else np.zeros(0)
+        return self._t
 
     # --- the groups of metrics.json, per flight --------------------------------------------------------
 
@@ -251,11 +386,17 @@ class FlightMetrics:
                     "rmse_after_2s_deg_s": _list(np.sqrt(self.rate_sq2[i] / n2) if n2 else np.full(3, math.nan)),
                 }
             if name == "torque":
+                spec = self._spectra()
                 return {
                     "tv_nm_s": _list(self.tv[i] / (n3 * self.dt_s) if n3 > 1 else np.full(3, math.nan)),
-                    "hf_share_20hz": _list(self._hf_shares()[i]),
+                    "hf_share_20hz": _list(spec[i, :, 0]),
                     "effort_mean_after_3s_nm": _num(self.effort[i] / n3) if n3 else None,
                     "saturated_fraction": _list(self.sat[i] / n),
+                    "saturated_fraction_after_startup": _list(
+                        self.sat_late[i] / self.n_late if self.n_late else np.full(3, math.nan)
+                    ),
+                    "osc_peak_hz": _list(spec[i, :, 1]),
+                    "osc_peak_share": _list(spec[i, :, 2]),
                 }
             if name == "sliding":
                 return {
@@ -272,20 +413,20 @@ class FlightMetrics:
                 "std_deg": _list(np.sqrt(mom.m2[i] / n)),
             }
 
-    def _hf_shares(self) -> np.ndarray:
-        """The 20 Hz shares of every flight's torque series after 3 s, (N, 3), computed once."""
-        if getattr(self, "_hf", None) is None:
+    def _spectra(self) -> np.ndarray:
+        """`spectrum` of every flight's torque series after 3 s, (N, 3 axes, 3), computed once."""
+        if getattr(self, "_spec", None) is None:
             tau = np.concatenate(self.tau_parts) if self.tau_parts else np.zeros((0, self.n, 3), dtype=np.float32)
             self.tau_parts = [tau]
             flat = tau.reshape(len(tau), self.n * 3)
             step = 768  # columns at a time: the FFT's float64 copies stay small for a big fleet
-            shares = [hf_share(flat[:, j : j + step], self.dt_s, 20.0) for j in range(0, flat.shape[1], step)]
-            self._hf = np.asarray([v for part in shares for v in part]).reshape(self.n, 3)
-        return self._hf
+            parts = [spectrum(flat[:, j : j + step], self.dt_s) for j in range(0, flat.shape[1], step)]
+            self._spec = np.concatenate(parts).reshape(self.n, 3, 3) if parts else np.full((self.n, 3, 3), math.nan)
+        return self._spec
 
     def _settle(self, i: int) -> np.ndarray:
         """Per axis: the first time after which |error| stays within the band (nan if it never settles)."""
-        t = np.concatenate(self.t_parts)
+        t = self._times()
         out = np.empty(3)
         for axis in range(3):
             last = self.last_out[i, axis]

@@ -218,7 +218,14 @@ def merged_metrics(
     run = metrics.run_metrics(rec, vmetrics["timing"]["wall_s"], mode)
     if output == "attitude-target":
         run["sliding"] = run["gains"] = None
-        for key in ("tv_nm_s", "hf_share_20hz", "saturated_fraction"):
+        for key in (
+            "tv_nm_s",
+            "hf_share_20hz",
+            "saturated_fraction",
+            "saturated_fraction_after_startup",
+            "osc_peak_hz",
+            "osc_peak_share",
+        ):
             run["torque"][key] = None
     link = dict(vmetrics.get("link", {}))
     if len(turnaround):
@@ -235,7 +242,15 @@ def merged_metrics(
     # were still on the wire when the vehicle stopped)
     rates = rec.rate_true
     lost = bool(len(rates)) and not (np.isfinite(rates).all() and np.abs(rates).max() <= GYRO_RANGE_RAD_S)
-    run["flight"] = {**vmetrics.get("flight", {}), "diverged": lost}
+    lost_control, lost_at = metrics.lost_control(rec, params.lost_control, lost, output != "attitude-target")
+    run["flight"] = {
+        **vmetrics.get("flight", {}),
+        "diverged": lost,
+        "lost_control": lost_control,
+        "lost_control_at_s": lost_at,
+    }
+    if "truth" in vmetrics:
+        run["truth"] = vmetrics["truth"]  # what the vehicle flew with (the controller never saw it)
     run["processes"] = {"vehicle": vmetrics.get("process")}
     if ctl_process is not None:
         cpu_s, rss_mb, wall_s = (float(v) for v in ctl_process)

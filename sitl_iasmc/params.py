@@ -119,8 +119,16 @@ class EkfParams:
     gyro_calibration_s: float = _spec(
         0.0,
         check="nonneg",
-        doc="pre-flight gyro calibration at rest (s): the bias prior becomes gyro noise / sqrt(samples averaged); "
-        "0: initial_bias_sigma_rad_s (the paper's)",
+        doc="pre-flight gyro calibration at rest (s): the bias prior becomes the root sum of squares of gyro noise "
+        "/ sqrt(samples averaged) and gyro_calibration_residual_rad_s; 0: initial_bias_sigma_rad_s (the paper's)",
+    )
+    # A calibration is never exact: the bias drifts between calibration and flight (temperature, turn-on
+    # repeatability; a few 1e-3 rad/s for a MEMS gyro). The prior keeps room for it, so the filter goes
+    # on estimating the bias the calibration left instead of taking it as zero.
+    gyro_calibration_residual_rad_s: float = _spec(
+        0.001,
+        check="nonneg",
+        doc="bias a gyro calibration leaves beyond its averaging noise (rad/s, 1 sigma); with gyro_calibration_s > 0",
     )
 
 
@@ -428,6 +436,16 @@ class Params:
 
     def replace(self, **sections: Any) -> Params:
         return dataclasses.replace(self, **sections)
+
+    def value(self, dotted: str) -> Any:
+        """The value of `section.key`; `truth.section.key` is the truth where set, else the believed value."""
+        section, key = dotted.split(".", 1)
+        if section == "truth":
+            v = self.truth.get(key)
+            return self.value(key) if v is None else v
+        if section == "uncertainty":
+            return self.uncertainty.enabled if key == "enabled" else dict(self.uncertainty.draws).get(key)
+        return getattr(getattr(self, section), key)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every section as plain values; [truth] and [uncertainty] only where set, as a --config file

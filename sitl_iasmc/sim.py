@@ -75,8 +75,18 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
     return record, wall_s
 
 
-def flight_group(record: FlightRecord, steps: int) -> dict:
-    """metrics.json's `flight` group of an in-process flight."""
+def flight_group(record: FlightRecord, steps: int, lost_control=None) -> dict:
+    """metrics.json's `flight` group of an in-process flight; `lost_control`: the rule (params.lost_control)."""
+    from sitl_iasmc import metrics
+
     diverged = bool(getattr(record, "diverged", False))
     flown = len(record.t_s)
-    return {"completed": not diverged and flown == steps, "steps": flown, "failsafe_steps": 0, "diverged": diverged}
+    lost, lost_at = metrics.lost_control(record, lost_control, diverged)
+    return {
+        "completed": not diverged and flown == steps,
+        "steps": flown,
+        "failsafe_steps": 0,
+        "diverged": diverged,
+        "lost_control": lost,
+        "lost_control_at_s": lost_at,
+    }

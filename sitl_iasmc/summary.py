@@ -1,7 +1,9 @@
 """Statistics over many flights: per controller (or grid point), the mean, standard deviation, 95%
 interval of the mean and the worst flight of each headline metric. Pure: runs in, rows out.
 
-A diverged flight has no metrics: it is counted, never averaged.
+A diverged flight has no metrics: it is counted, never averaged. A flight that lost control
+(flight.lost_control: sitl_iasmc/metrics.py) has its metrics, averaged with the others, and is counted
+beside the diverged ones (a diverged flight lost control too).
 """
 
 from __future__ import annotations
@@ -65,12 +67,20 @@ def share(flags: np.ndarray) -> tuple[float, float, float]:
     return float(p), float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
+def lost_control(run: dict[str, Any]) -> bool:
+    """Whether a flight lost control (a diverged one did)."""
+    flight = run.get("flight") or {}
+    return bool(flight.get("lost_control") or flight.get("diverged"))
+
+
 def summarise(runs: list[dict[str, Any]], headline=HEADLINE) -> list[dict[str, Any]]:
-    """One row per controller and metric (and axis): the statistics over its flights that did not diverge."""
+    """One row per controller and metric (and axis): the statistics over its flights that did not diverge;
+    each row also counts the controller's flights that lost control (`lost_control`) and diverged."""
     rows = []
     for controller in dict.fromkeys(r["controller"] for r in runs):
         mine = [r for r in runs if r["controller"] == controller]
         flown = [r for r in mine if not (r.get("flight") or {}).get("diverged")]
+        lost = sum(lost_control(r) for r in mine)
         seeds = [r["seed"] for r in flown]
         if not flown:  # nothing to average, but the controller is not left out of the table
             nan = math.nan
@@ -81,6 +91,7 @@ def summarise(runs: list[dict[str, Any]], headline=HEADLINE) -> list[dict[str, A
                     "label": "every flight diverged",
                     "axis": "",
                     "flights": len(mine),
+                    "lost_control": lost,
                     "diverged": len(mine),
                     "n": 0,
                     **dict.fromkeys(("mean", "std", "ci95", "worst"), nan),
@@ -101,6 +112,7 @@ def summarise(runs: list[dict[str, Any]], headline=HEADLINE) -> list[dict[str, A
                         "label": label,
                         "axis": AXES[axis] if table.shape[1] == 3 else "",
                         "flights": len(mine),
+                        "lost_control": lost,
                         "diverged": len(mine) - len(flown),
                         "n": s.n,
                         "mean": s.mean,
@@ -124,8 +136,9 @@ def summary_table(rows: list[dict[str, Any]], title: str):
     last = None
     for r in rows:
         who = r["controller"].upper() if r["controller"] != last else ""
-        if who and r["diverged"]:
-            who += f" ({r['diverged']} of {r['flights']} diverged)"
+        lost = r.get("lost_control", r["diverged"])
+        if who and (r["diverged"] or lost):
+            who += f" ({lost} of {r['flights']} lost control, {r['diverged']} diverged)"
         last = r["controller"]
         digits = 4 if "effort" in r["metric"] or "hf_share" in r["metric"] else 3
         if not r["n"]:

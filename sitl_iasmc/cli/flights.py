@@ -4,6 +4,7 @@ written at the end (metrics.json, params.json, figures), the tables, and what an
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -57,6 +58,21 @@ def _warn_unflown_sections(config: str | None, flown: set[str]) -> None:
             f" {', '.join(sorted(flown))} (--controller {unflown[0]} or all flies them)",
             file=sys.stderr,
         )
+
+
+def lost_control_line(controller: str, runs: list[dict]) -> str:
+    """A line for the terminal when some of a controller's flights lost control ('' when none did)."""
+    flights = [r.get("flight") or {} for r in runs]
+    lost = [(f.get("lost_control_at_s"), r["seed"]) for f, r in zip(flights, runs) if f.get("lost_control")]
+    if not lost:
+        return ""
+    diverged = sum(bool(f.get("diverged")) for f in flights)
+    at, seed = min(lost, key=lambda x: (math.inf if x[0] is None else x[0], x[1]))
+    when = f"{'first ' if len(lost) > 1 else ''}at {'?' if at is None else f'{at:.2f}'} s (seed {seed})"
+    return (
+        f"{controller.upper()}: lost control in {len(lost)} of {len(runs)} flights ({diverged} diverged), {when};"
+        " metrics.json has flight.lost_control and flight.lost_control_at_s"
+    )
 
 
 class Flights:
@@ -115,6 +131,8 @@ class Flights:
                     f"{controller.upper()}: every flight diverged ({len(mine)} of {len(mine)}; metrics.json has"
                     " flight.diverged and no metrics for them)"
                 )
+            elif line := lost_control_line(controller, mine):
+                console.print(line)
         if len({r["seed"] for r in self.runs}) > 1:
             from sitl_iasmc.summary import summarise, summary_table
 

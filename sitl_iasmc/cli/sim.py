@@ -69,6 +69,7 @@ def _fly_scalar(args, batch, console) -> int:
 
     from sitl_iasmc import metrics
     from sitl_iasmc.sim import flight_group, simulate
+    from sitl_iasmc.truth import group as truth_group
 
     saved, writing = 0, None
     steps = int(round(batch.params.scenario.duration_s / batch.params.scenario.control_dt_s))
@@ -87,9 +88,11 @@ def _fly_scalar(args, batch, console) -> int:
                     record.save(writing)
                     saved, writing = saved + 1, None
                 run = metrics.run_metrics(record, wall_s)
-                run["flight"] = flight_group(record, steps)
+                run["flight"] = flight_group(record, steps, batch.params.lost_control)
                 if run["flight"]["diverged"]:
                     run.update({g: None for g in metrics.GROUPS if g in run})
+                if (drawn := truth_group(batch.params, seed)) is not None:
+                    run["truth"] = drawn
                 batch.add(run, record)
                 progress.advance(task)
     except KeyboardInterrupt:

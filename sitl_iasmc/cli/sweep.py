@@ -170,7 +170,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
 
     spec, out = sweep.spec, sweep.out
     total, left = spec.n_flights, sum(len(b) for b in todo)
-    flown = diverged = 0
+    flown = diverged = lost = 0
     this_run["status"] = "interrupted"  # until it is not
     _warm(console)
     try:
@@ -193,18 +193,19 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
                 TextColumn("{task.fields[rate]} flights/s"),
                 TextColumn("ETA"),
                 TimeRemainingColumn(),
-                TextColumn("diverged {task.fields[diverged]}"),
+                TextColumn("lost control {task.fields[lost]} (diverged {task.fields[diverged]})"),
             )
             with Progress(*columns, console=console) as progress:
-                bar = progress.add_task("sweep", total=total, completed=total - left, rate="-", diverged=0)
+                bar = progress.add_task("sweep", total=total, completed=total - left, rate="-", lost=0, diverged=0)
                 t0 = time.perf_counter()
 
                 def done(_chunk, rows):
-                    nonlocal flown, diverged
-                    diverged += sweep.save(rows)
+                    nonlocal flown, diverged, lost
+                    lost_now, diverged_now = sweep.save(rows)
+                    lost, diverged = lost + lost_now, diverged + diverged_now
                     flown += len(rows)
                     rate = flown / max(1e-9, time.perf_counter() - t0)
-                    progress.update(bar, advance=len(rows), rate=f"{rate:,.0f}", diverged=diverged)
+                    progress.update(bar, advance=len(rows), rate=f"{rate:,.0f}", lost=lost, diverged=diverged)
 
                 cluster.fly(client, chunks, spec_token(doc), done)
         this_run["status"] = "done"
@@ -222,6 +223,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         raise common.Interrupted(told) from None
     finally:
         this_run["flown"] = flown
+        this_run["lost_control"] = lost
         this_run["diverged"] = diverged
 
 

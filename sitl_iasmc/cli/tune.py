@@ -258,7 +258,7 @@ def _progress_line(console, p) -> None:
     )
     console.print(
         f"gen {p.generation:3d}/{p.generations}  flights {p.flights_done:,}/{p.flights_total:,}  {best}  "
-        f"{rate:,.0f} flights/s  diverged {p.diverged_candidates}",
+        f"{rate:,.0f} flights/s  lost control {p.lost_control_candidates}  diverged {p.diverged_candidates}",
         highlight=False,
     )
 
@@ -304,6 +304,7 @@ def _finish(args, spec, out, result, tuner, doc, console) -> None:
         "reference_flights": n_ref,
         "validation_flights": sum(s.flights for s in result.validation.values()),
         "diverged_candidates": sum(c.score.diverged > 0 for c in result.history),
+        "lost_control_candidates": sum(c.score.lost_control > 0 for c in result.history),
         "infeasible_candidates": sum(not c.score.feasible for c in result.history),
         "flown_by_this_run": tuner.flown,
     }
@@ -323,14 +324,15 @@ def _finish(args, spec, out, result, tuner, doc, console) -> None:
 def _table(console, spec, named, result) -> None:
     from rich.table import Table
 
-    t = Table(caption="deg, N m/s, N m; ok: within the TV limit; div: flights diverged")
+    t = Table(caption="deg, N m/s, N m; ok: within the TV limit; lost: flights that lost control; div: diverged")
     v = spec.validation_seeds
     beside = f"beside validation seeds {v.start}-{v.stop - 1}" if len(v) else "(no validation seeds)"
     t.title = (
         f"{spec.controller}: training seeds {spec.seeds.start}-{spec.seeds.stop - 1} {beside}; TV limit "
         f"{', '.join(f'{x:g}' for x in spec.max_tv)} N m/s"
     )
-    for col in ("candidate", "seeds", "objective", "RMSE r p y", "max r p y", "TV r p y", "effort", "ok", "div"):
+    columns = ("candidate", "seeds", "objective", "RMSE r p y", "max r p y", "TV r p y", "effort", "ok", "lost", "div")
+    for col in columns:
         t.add_column(col)
     for name, c in named.items():
         for which, s in (("training", c.score), ("validation", result.validation.get(name))):
@@ -345,6 +347,7 @@ def _table(console, spec, named, result) -> None:
                 _f3(s.tv),
                 f"{s.effort:.4f}",
                 "yes" if s.feasible else "no",
+                str(s.lost_control),
                 str(s.diverged),
             )
     console.print(t)

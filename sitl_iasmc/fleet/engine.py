@@ -17,6 +17,8 @@ from sitl_iasmc.fleet import constants as K
 from sitl_iasmc.fleet import kernel
 from sitl_iasmc.params import Params
 from sitl_iasmc.record import FlightRecord
+from sitl_iasmc.truth import group as truth_group
+from sitl_iasmc.truth import perturbed
 from vehicle.disturbance import scaled3
 from vehicle.noise import SOURCES
 
@@ -59,10 +61,10 @@ def fly(
     wanted = set(records)
     groups: dict[tuple, list[tuple[int, Flight]]] = {}
     for n, f in enumerate(flights):
-        groups.setdefault(K.time_grid(f.params), []).append((n, f))
+        groups.setdefault((K.time_grid(f.params), f.params.lost_control), []).append((n, f))
     results: list[FlightResult | None] = [None] * len(flights)
     cache: dict[tuple[Params, str], tuple[np.ndarray, np.ndarray]] = {}
-    for grid, members in groups.items():
+    for (grid, _), members in groups.items():
         for start in range(0, len(members), batch_vehicles):
             part = members[start : start + batch_vehicles]
             batch = _Batch(part, grid, {j for j, (n, _) in enumerate(part) if n in wanted})
@@ -77,9 +79,10 @@ def _rows(batch: _Batch, cache: dict) -> tuple[np.ndarray, np.ndarray]:
     C = np.empty((len(batch.flights), K.N_FLOATS))
     I = np.empty((len(batch.flights), K.N_INTS), dtype=np.int64)
     for j, (_, f) in enumerate(batch.flights):
-        key = (f.params, f.controller)
+        # (a flight whose vehicle is drawn per seed has constants of its own)
+        key = (f.params, f.controller, f.seed if perturbed(f.params) else None)
         if key not in cache:
-            cache[key] = K.constants_row(f.params, f.controller)
+            cache[key] = K.constants_row(f.params, f.controller, f.seed)
         C[j], I[j] = cache[key]
     return C, I
 
@@ -132,7 +135,7 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
     out = np.zeros((chunk, n, kernel.RECORD_WIDTH))
     per_step_dist = np.select([I[:, K.I_DISTURBANCE] == 0, I[:, K.I_DISTURBANCE] == 1], [substeps, 1], 0)
     walks = np.any(C[:, K.C_WALK_STEP : K.C_WALK_STEP + 3] != 0.0, axis=1)  # (a zero walk adds 0 * n: not drawn)
-    acc = metrics.FlightMetrics(n, control_dt_s)
+    acc = metrics.FlightMetrics(n, control_dt_s, batch.flights[0][1].params.lost_control)  # (one rule a batch)
     kept: dict[int, list[np.ndarray]] = {j: [] for j in batch.records}
     nz_at = np.zeros((n, kernel.N_NZ), dtype=np.int64)
     period = I[:, K.I_ATT_PERIOD_US]
@@ -176,7 +179,17 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
         groups = acc.groups(j)
         run.update({g: None for g in groups} if diverged else groups)
         flown = int(VI[j, kernel.VI_DIVERGED]) + 1 if diverged else steps
-        run["flight"] = {"completed": not diverged, "steps": flown, "failsafe_steps": 0, "diverged": diverged}
+        lost, lost_at = acc.lost_control(j, flown if diverged else None)
+        run["flight"] = {
+            "completed": not diverged,
+            "steps": flown,
+            "failsafe_steps": 0,
+            "diverged": diverged,
+            "lost_control": lost,
+            "lost_control_at_s": lost_at,
+        }
+        if (drawn := truth_group(f.params, f.seed)) is not None:
+            run["truth"] = drawn
         record = None
         if j in kept:
             table = np.concatenate(kept[j])[:flown]

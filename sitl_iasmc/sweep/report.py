@@ -48,11 +48,12 @@ def group_tables(spec: Spec, summaries: list[Summary]) -> list[Table]:
     """One table per grid point and controller: the headline metrics axis by axis, then the claims."""
     tables = []
     for (p, c), by in list(_index(summaries).items())[:MAX_GROUP_TABLES]:
-        div = by.get("flight.diverged")
+        div, lost = by.get("flight.diverged"), by.get("flight.lost_control")
         n = div.n if div else 0
         diverged = round(div.mean * n) if div and not math.isnan(div.mean) else 0
+        lost_control = round(lost.mean * lost.n) if lost and not math.isnan(lost.mean) else diverged
         where = f"{spec.points[p].label()}: " if spec.axes else ""
-        t = Table(title=escape(f"{where}{c.upper()}, {n} flights ({diverged} diverged)"))
+        t = Table(title=escape(f"{where}{c.upper()}, {n} flights ({lost_control} lost control, {diverged} diverged)"))
         t.add_column("quantity")
         t.add_column("axis")
         for name in ("mean", "std", "95% interval", "worst", "seed"):

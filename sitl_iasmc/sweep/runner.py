@@ -40,13 +40,14 @@ class Sweep:
 
     def save(self, rows: list[dict[str, Any]]) -> int:
         """Write a finished task's rows (with their controller, seed and swept values) as one part;
-        returns how many of its flights diverged."""
+        returns how many of its flights lost control and how many of those diverged."""
         full = []
         for row in rows:
             p, c, s = self.spec.flight(row[FLIGHT])
             full.append({FLIGHT: row[FLIGHT], "controller": c, "seed": s, **self.spec.points[p].columns, **row})
         store.write_part(self.out, min(r[FLIGHT] for r in rows), full)
-        return sum(bool(r.get("flight.diverged")) for r in rows)
+        lost = sum(bool(r.get("flight.lost_control") or r.get("flight.diverged")) for r in rows)
+        return lost, sum(bool(r.get("flight.diverged")) for r in rows)
 
     def merged(self) -> tuple[pa.Table, np.ndarray]:
         return store.merge(store.part_paths(self.out), self.leading)

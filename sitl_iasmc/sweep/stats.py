@@ -56,7 +56,15 @@ def wilson(k: int, n: int) -> tuple[float, float, float]:
 
 
 def _claim_columns(names: list[str]) -> list[str]:
-    wanted = ("angles.", "rates.rmse_deg_s", "sliding.", "torque.", "gains.k_max_seen", "flight.diverged")
+    wanted = (
+        "angles.",
+        "rates.rmse_deg_s",
+        "sliding.",
+        "torque.",
+        "gains.k_max_seen",
+        "flight.diverged",
+        "flight.lost_control",
+    )
     return [n for n in names if n.startswith(wanted)]
 
 

@@ -5,7 +5,7 @@ flights where each claim holds. The thresholds are claims.check's (a test holds 
 verdict on single flights). A row is a flight's results.parquet row: metric columns named by their
 metrics.json path, 3-lists split as .roll, .pitch, .yaw. A verdict is True, False, or None where the
 claim does not apply (the adaptive-gain bound to a controller without the IASMC's adaptation); a
-diverged flight holds no claim.
+flight that lost control (flight.lost_control, sitl_iasmc/metrics.py) or diverged holds no claim.
 """
 
 from __future__ import annotations
@@ -106,12 +106,17 @@ def diverged(row: Mapping[str, Any]) -> bool:
     return bool(row.get("flight.diverged"))
 
 
+def lost_control(row: Mapping[str, Any]) -> bool:
+    """Lost control, or diverged (which is lost control too; rows from before the rule have no column)."""
+    return bool(row.get("flight.lost_control")) or diverged(row)
+
+
 def judge(row: Mapping[str, Any], controller: str, k_max: Sequence[float]) -> dict[str, bool | None]:
     """Each per-flight claim's verdict for one flight (k_max: that flight's iasmc.k_max)."""
     out = {}
     for c in CLAIMS:
         verdict = c.judge(row, controller, k_max)
-        out[c.name] = verdict if verdict is None or not diverged(row) else False
+        out[c.name] = verdict if verdict is None or not lost_control(row) else False
     return out
 
 
@@ -120,7 +125,7 @@ def chatter(iasmc_row: Mapping[str, Any], smc_row: Mapping[str, Any] | None) -> 
     without that seed's SMC flight."""
     if smc_row is None:
         return None
-    if diverged(iasmc_row) or diverged(smc_row):
+    if lost_control(iasmc_row) or lost_control(smc_row):
         return False
     smc, ias = _axes(smc_row, "torque.tv_nm_s"), _axes(iasmc_row, "torque.tv_nm_s")
     ratios = [s / i if i else (math.inf if s > 0 else math.nan) for s, i in zip(smc, ias)]  # as numpy divides

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from sitl_iasmc import truth
 from sitl_iasmc.params import Params
 from sitl_iasmc.tune import objective, optimisers
 from sitl_iasmc.tune.objective import Score
@@ -55,6 +56,7 @@ class Progress:
     elapsed_s: float
     best: Candidate | None
     diverged_candidates: int
+    lost_control_candidates: int = 0  # the diverged ones included
 
 
 @dataclass
@@ -89,7 +91,14 @@ class Tuner:
     def _scores(self, params: list[Params], seeds: Sequence[int], tag: str) -> list[Score]:
         rows = self._fly(params, list(seeds), self.spec.controller, tag)
         self.flown += sum(len(r) for r in rows)
-        return [objective.score(r, self.spec.max_tv) for r in rows]
+        extremes: list[list[dict[str, Any]]] = [[] for _ in params]
+        if self.spec.extremes:  # each candidate at each end of the uncertainty set, on the first seed
+            ends = [truth.with_truth(p, {k: v}) for p in params for k, _, v in self.spec.extremes]
+            got = self._fly(ends, [seeds[0]], self.spec.controller, f"{tag}-extremes")
+            self.flown += len(got)
+            e = len(self.spec.extremes)
+            extremes = [[r for rs in got[i * e : (i + 1) * e] for r in rs] for i in range(len(params))]
+        return [objective.score(r, self.spec.max_tv, x) for r, x in zip(rows, extremes)]
 
     def _keep(self, cands: list[Candidate], replayed: bool) -> None:
         self.history += cands
@@ -109,6 +118,7 @@ class Tuner:
             time.perf_counter() - self.t0,
             self.best(),
             sum(c.score.diverged > 0 for c in self.history),
+            sum(c.score.lost_control > 0 for c in self.history),
         )
 
     def best(self) -> Candidate | None:

@@ -2,7 +2,8 @@
 best.toml. Columns of the history:
 
 - `generation` (0: the references), `index` (within its generation), `role` (start, defaults, search)
-- `score`, `objective`, `feasible`, `diverged` (flights), `flights`
+- `score`, `objective`, `feasible`, `diverged` (flights), `lost_control` (flights that lost control, the
+  diverged ones included), `flights`
 - `angles.rmse_after_2s_deg.roll|pitch|yaw`, `angles.max_abs_after_2s_deg.*`, `torque.tv_nm_s.*`,
   `torque.effort_mean_after_3s_nm`: means over the training seeds (null if a flight diverged)
 - `gain.NAME.rp|y` (or `gain.NAME`): the search dimensions' values; `u.NAME...`: the same in the unit
@@ -42,6 +43,7 @@ def row(c, space) -> dict[str, Any]:
         "objective": _nan_to_none(s.objective),
         "feasible": s.feasible,
         "diverged": s.diverged,
+        "lost_control": s.lost_control,
         "flights": s.flights,
     }
     for col, vals in ((RMSE, s.rmse), (MAX, s.max_err), (TV, s.tv)):
@@ -75,6 +77,7 @@ def score_of(r: dict[str, Any]) -> Score:
         axes(MAX),
         axes(TV),
         f(r[EFFORT]),
+        int(r.get("lost_control") or 0),  # (a history from before the rule: none counted)
     )
 
 
@@ -126,7 +129,7 @@ def best_toml(spec, best, command: str) -> str:
         f"(limit {', '.join(f'{t:g}' for t in spec.max_tv)}), {'feasible' if best.score.feasible else 'INFEASIBLE'}",
     ]
     for section, values in mine.to_dict().items():
-        changed = {k: v for k, v in values.items() if base[section][k] != v}
+        changed = {k: v for k, v in values.items() if base.get(section, {}).get(k) != v}
         if section == "scenario":
             changed.pop("name", None)
         if not changed:
@@ -134,5 +137,6 @@ def best_toml(spec, best, command: str) -> str:
         lines += ["", f"[{section}]"]
         for k, v in changed.items():
             why = "tuned" if (section, k) in tuned else "from the run's --config/--set"
-            lines.append(f"{k} = {_toml_value(v)}  # {why}")
+            name = json.dumps(k) if "." in k else k  # [truth] and [uncertainty] name keys of other sections
+            lines.append(f"{name} = {_toml_value(v)}  # {why}")
     return "\n".join(lines) + "\n"

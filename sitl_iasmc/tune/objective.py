@@ -8,11 +8,14 @@ Constraint: the mean over the seeds of the torque total variation after 3 s, per
 
     feasible                  score = objective
     over the TV limit         score = INFEASIBLE + objective + INFEASIBLE x sum_i max(0, tv_i / limit_i - 1)
+    any seed lost control     score = LOST_CONTROL x (1 + lost / flights) + objective
     any seed diverged         score = DIVERGED (and the candidate is counted as diverged)
 
-so every feasible candidate ranks before every infeasible one, the infeasible by how far over they are,
-and a diverged one last. The best is the feasible candidate of lowest score (the lowest-scored one, marked
-infeasible, if none is feasible).
+so every feasible candidate ranks before every infeasible one, the infeasible by how far over they are;
+then a candidate that lost control on some seed (flight.lost_control: sitl_iasmc/metrics.py; infeasible,
+its TV not looked at), by the share of its flights that did, then by objective; and a diverged one last.
+A diverged flight has lost control too: it is counted in both. The best is the feasible candidate of
+lowest score (the lowest-scored one, marked infeasible, if none is feasible).
 """
 
 from __future__ import annotations
@@ -25,7 +28,10 @@ import numpy as np
 
 AXES = ("roll", "pitch", "yaw")
 INFEASIBLE = 100.0
-DIVERGED = 1.0e9  # above any over-limit score: TV is at most 2 x limit / dt (8,000 N m/s at 20 N m, 5 ms)
+# Above any over-limit score (TV is at most 2 x limit / dt: 8,000 N m/s at 20 N m, 5 ms; under 1e8 for a
+# --max-tv above 0.025 N m/s) and below DIVERGED whatever the share lost and the objective (<= 180 deg).
+LOST_CONTROL = 1.0e8
+DIVERGED = 1.0e9  # above any lost-control score
 RMSE, MAX, TV, EFFORT = (
     "angles.rmse_after_2s_deg",
     "angles.max_abs_after_2s_deg",
@@ -36,7 +42,7 @@ RMSE, MAX, TV, EFFORT = (
 
 @dataclass(frozen=True)
 class Score:
-    """A candidate's numbers on a set of seeds (means over the seeds; NaN where every flight diverged)."""
+    """A candidate's numbers on a set of seeds (means over the seeds; NaN where a flight diverged)."""
 
     score: float
     objective: float
@@ -47,6 +53,7 @@ class Score:
     max_err: tuple[float, float, float]
     tv: tuple[float, float, float]
     effort: float
+    lost_control: int = 0  # flights (the diverged ones included)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -57,16 +64,22 @@ def _axis_means(rows: list[dict[str, Any]], column: str) -> tuple[float, float, 
     return tuple(float(np.mean([r[f"{column}.{a}"] for r in rows])) for a in AXES)  # type: ignore[return-value]
 
 
-def score(rows: list[dict[str, Any]], max_tv: tuple[float, float, float]) -> Score:
-    """The score of one candidate from its flights' rows (sweep.task.flatten columns)."""
+def score(rows: list[dict[str, Any]], max_tv: tuple[float, float, float], extremes: list[dict[str, Any]] = ()) -> Score:
+    """The score of one candidate from its flights' rows (sweep.task.flatten columns). `extremes`: its
+    flights at the ends of the uncertainty set (tune/spec.py), which count for control only: one that
+    lost control or diverged makes the candidate one that lost control; they are not in the means."""
     n = len(rows)
     diverged = sum(bool(r.get("flight.diverged")) for r in rows)
+    lost = sum(bool(r.get("flight.lost_control") or r.get("flight.diverged")) for r in [*rows, *extremes])
     if diverged or n == 0:
         nan3 = (math.nan,) * 3
-        return Score(DIVERGED, math.nan, False, diverged, n, nan3, nan3, nan3, math.nan)  # type: ignore[arg-type]
+        return Score(DIVERGED, math.nan, False, diverged, n, nan3, nan3, nan3, math.nan, lost)  # type: ignore[arg-type]
     rmse, mx, tv = (_axis_means(rows, c) for c in (RMSE, MAX, TV))
     effort = float(np.mean([r[EFFORT] for r in rows]))
     objective = float(np.mean(rmse))
+    if lost:
+        share = lost / (n + len(extremes))
+        return Score(LOST_CONTROL * (1.0 + share) + objective, objective, False, 0, n, rmse, mx, tv, effort, lost)
     excess = sum(max(0.0, t / lim - 1.0) for t, lim in zip(tv, max_tv))
     feasible = excess == 0.0
     s = objective if feasible else INFEASIBLE + objective + INFEASIBLE * excess

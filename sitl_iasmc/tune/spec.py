@@ -46,10 +46,6 @@ class TuneSpec:
     extremes: tuple[tuple[str, str, Any], ...] = ()
 
     @property
-    def extreme_params(self) -> list[Params]:
-        return [truth.with_truth(self.start, {k: v}) for k, _, v in self.extremes]
-
-    @property
     def seeds(self) -> range:
         return range(self.first_seed, self.first_seed + self.n_seeds)
 

@@ -10,7 +10,7 @@ import pytest
 from sitl_iasmc.control.pipeline import CONTROLLERS
 from sitl_iasmc.metrics import run_metrics
 from sitl_iasmc.params import load_params
-from sitl_iasmc.sim import simulate
+from sitl_iasmc.sim import flight_group, simulate
 
 fleet = pytest.importorskip("sitl_iasmc.fleet")
 
@@ -46,7 +46,14 @@ def test_seeds_1_to_12_for_every_controller():
     for f, r in zip(flights, results):
         expected = scalar_run(params, f.controller, f.seed)
         assert not differences(expected, r.run), (f.controller, f.seed, differences(expected, r.run))
-        assert r.run["flight"] == {"completed": True, "steps": 2400, "failsafe_steps": 0, "diverged": False}
+        assert r.run["flight"] == {
+            "completed": True,
+            "steps": 2400,
+            "failsafe_steps": 0,
+            "diverged": False,
+            "lost_control": False,
+            "lost_control_at_s": None,
+        }
         assert r.run["controller"] == f.controller and r.run["seed"] == f.seed
         worst = max(worst, _worst(expected, r.run))
     print(f"measured: {len(flights)} paper-attitude flights, worst relative difference fleet vs scalar {worst:.1e}")
@@ -96,13 +103,31 @@ VARIANTS = {
         "initial.attitude_deg=8,-5,20",
         "initial.rates_deg_s=20,-10,5",
     ],
+    "plant-only mismatch (the vehicle differs from what the controller believes)": [
+        "truth.airframe.inertia_kg_m2=0.0104,0.0056,0.0182",
+        "truth.airframe.mass_kg=1.2",
+        "truth.actuator.delay_s=0.013",
+        "truth.rotor.motor_time_constant_s=0.015",
+        "truth.rotor.speed_max_rad_s=850",
+        "truth.airframe.thrust_coeff_n_s2=1.1e-5",
+        "truth.sensors.gyro_bias_rad_s=0.002,-0.001,0.0015",
+        "truth.disturbance.sigma_nm=0.02",
+    ],
+    "uncertainty drawn per flight": [
+        "uncertainty.actuator.delay_s=uniform(0.004, 0.016)",
+        "uncertainty.rotor.motor_time_constant_s=uniform(0, 0.025)",
+        "uncertainty.airframe.inertia_kg_m2=uniform(0.7, 1.3) * nominal",
+        "uncertainty.disturbance.sigma_nm=loguniform(0.5, 2) * nominal",
+        "uncertainty.sensors.gyro_bias_rad_s=normal(0, 0.001)",
+    ],
 }
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_variants_take_their_own_code_paths_and_stay_equal(variant):
     params = load_params("paper-attitude", overrides=[*SHORT, *VARIANTS[variant]])
-    flights = [fleet.Flight(params, c, 3) for c in CONTROLLERS]
+    seeds = (3, 4) if "uncertainty" in variant else (3,)  # (two draws of the vehicle in one fleet)
+    flights = [fleet.Flight(params, c, s) for c in CONTROLLERS for s in seeds]
     for f, r in zip(flights, fleet.fly(flights)):
         expected = scalar_run(params, f.controller, f.seed)
         assert not differences(expected, r.run), (variant, f.controller, differences(expected, r.run))
@@ -178,3 +203,22 @@ def test_both_engines_lose_a_flight_at_the_same_step():
         (result,) = fleet.fly([fleet.Flight(params, "iasmc", 1)])
         assert scalar.diverged is lost and result.run["flight"]["diverged"] is lost
         assert result.run["flight"]["steps"] == len(scalar.t_s) == (37 if lost else 800)
+        assert result.run["flight"] == flight_group(scalar, 800, params.lost_control)  # lost control there too
+
+
+def test_both_engines_find_the_same_loss_of_control():
+    """paper-attitude-tuned's IASMC at 20 ms motor lag loses control (tests/sitl_iasmc/test_sim.py); beside
+    it the nominal flight, and a rule of its own (a fleet of its own: one rule a batch). The flight group
+    and the torque's oscillation and late saturation are the scalar engine's in every one."""
+    lag = load_params("paper-attitude-tuned", overrides=["rotor.motor_time_constant_s=0.02", "scenario.duration_s=4"])
+    nominal = load_params("paper-attitude-tuned", overrides=["scenario.duration_s=4"])
+    rule = ["lost_control.start_s=2", "lost_control.angle_bound_deg=0.2", "lost_control.angle_window_s=0.02"]
+    strict = load_params("paper-attitude-tuned", overrides=["scenario.duration_s=4", *rule])  # lost at 2.275 s
+    flights = [fleet.Flight(p, "iasmc", 7001) for p in (lag, nominal, strict)]
+    results = fleet.fly(flights)
+    got = [r.run["flight"]["lost_control"] for r in results]
+    assert got == [True, False, True], got
+    for f, r in zip(flights, results):
+        record, _ = simulate(f.params, "iasmc", 7001)
+        assert r.run["flight"] == flight_group(record, 800, f.params.lost_control)
+        assert not differences(run_metrics(record), r.run), differences(run_metrics(record), r.run)

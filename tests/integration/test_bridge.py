@@ -48,6 +48,35 @@ def test_lockstep_two_processes_equal_the_in_process_sim_bit_for_bit(tmp_path):
     assert link["rejected_messages"] == 0 and link["turnaround_us_p99"] > 0
 
 
+def test_the_vehicle_process_flies_its_truth_and_equals_the_sim_with_it(tmp_path):
+    """Plant-only mismatch over the wire: the vehicle process draws and flies its truth (the controller
+    process, given the same parameters, never applies it), and the flight is the sim's bit for bit."""
+    sets = [
+        "--set",
+        "scenario.duration_s=3",
+        "--set",
+        "truth.airframe.inertia_kg_m2=0.0104,0.0104,0.0182",
+        "--set",
+        "uncertainty.actuator.delay_s=uniform(0.004, 0.016)",
+        "--seed",
+        "4",
+    ]
+    proc = cli("run", "--out", str(tmp_path / "run"), "--no-figures", *sets)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    proc = cli("sim", "--out", str(tmp_path / "sim"), "--no-figures", *sets)
+    assert proc.returncode == 0, proc.stderr
+    net = json.loads((tmp_path / "run" / "metrics.json").read_text())["runs"][0]
+    ref = json.loads((tmp_path / "sim" / "metrics.json").read_text())["runs"][0]
+    assert net["truth"] == ref["truth"] and net["truth"]["airframe.inertia_kg_m2"] == [0.0104, 0.0104, 0.0182]
+    assert 0.004 <= net["truth"]["actuator.delay_s"] <= 0.016
+    for key in ("angles", "rates", "torque", "sliding", "gains", "ekf"):
+        assert net[key] == ref[key], key
+    nominal = cli("sim", "--out", str(tmp_path / "nominal"), "--no-figures", *sets[:2], "--seed", "4")
+    assert nominal.returncode == 0, nominal.stderr
+    plain = json.loads((tmp_path / "nominal" / "metrics.json").read_text())["runs"][0]
+    assert "truth" not in plain and plain["angles"] != ref["angles"]
+
+
 def test_realtime_at_200_hz_tracks_within_a_degree(tmp_path):
     proc = cli("run", "--realtime", "--set", "scenario.duration_s=5", "--out", str(tmp_path), "--no-figures")
     assert proc.returncode == 0, proc.stderr + proc.stdout

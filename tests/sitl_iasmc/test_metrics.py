@@ -8,6 +8,7 @@ import pytest
 
 from sitl_iasmc import metrics
 from sitl_iasmc.record import CONTROLLER_COLUMNS, VEHICLE_COLUMNS, FlightRecord
+from sitl_iasmc.sweep.task import flatten
 
 DT = 0.005
 
@@ -168,3 +169,151 @@ def test_windows_a_short_run_lacks_are_null_not_zero_and_the_document_is_json():
     assert math.isnan(metrics.value(m, "torque", "effort_mean_after_3s_nm"))
     assert math.isnan(metrics.value({"gains": None}, "gains", "k_final"))  # attitude-target: a null group
     assert "timing" not in metrics.without_timing(metrics.document([m]))["runs"][0]
+
+
+# --- loss of control and the inner loop's oscillation (params.lost_control; docs/architecture.md, section 7) ---
+
+
+def test_an_8p7_hz_limit_cycle_reads_as_oscillation_and_a_0p1_hz_tracking_torque_does_not():
+    # 12 s: the 9 s after 3 s at 200 Hz give 1/9 Hz bins; 8.7 Hz lies 0.033 Hz from the bin at 8.667 Hz
+    rec = synthetic(
+        12.0,
+        torque_cmd=per_axis(_sine(8.7, 0.2), _sine(0.1, 0.01), lambda t: np.zeros_like(t)),
+    )
+    torque = metrics.run_metrics(rec)["torque"]
+    cycle, tracking, silence = zip(torque["osc_peak_hz"], torque["osc_peak_share"])
+    assert cycle[0] == pytest.approx(8.7, abs=1 / 18) and cycle[1] > 0.99
+    assert tracking[1] < 0.01  # the 0.1 Hz sine leaks nothing into 1-20 Hz through the Hann window
+    assert silence == (None, 0.0)  # no power: no peak, and none of it there
+
+
+def test_oscillation_share_is_the_power_at_the_peak_of_1_to_20_hz_over_all_of_it():
+    t = np.arange(1800) * DT  # 9 s
+    mix = _sine(3.0, 2.0)(t) + _sine(12.0, 1.0)(t) + _sine(40.0, 1.0)(t)  # power 4 : 1 in the band, 1 above
+    rng = np.random.default_rng(1)
+    broadband = np.cumsum(rng.standard_normal(len(t))) * 0.01 + rng.standard_normal(len(t))  # no one frequency
+    spec = metrics.spectrum(np.column_stack([mix, _sine(0.5)(t) + _sine(25.0)(t), broadband]), DT)
+    assert spec[0, 1] == pytest.approx(3.0) and spec[0, 2] == pytest.approx(4 / 6, abs=2e-3)
+    assert spec[0, 0] == pytest.approx(1 / 6, abs=2e-3)  # hf_share_20hz, the same spectrum
+    assert spec[1, 2] < 1e-3  # 0.5 Hz and 25 Hz: both outside 1-20 Hz, no peak of power in it
+    assert spec[2, 2] < 0.05  # white noise: a 1 Hz slice of 100 Hz holds about 1 % of it
+
+
+def test_saturated_fraction_after_startup_leaves_out_the_first_0p3_s():
+    rec = synthetic(3.0, saturated=per_axis(lambda t: t < 0.3, lambda t: t < 0.6, lambda t: np.ones_like(t)))
+    torque = metrics.run_metrics(rec)["torque"]
+    assert torque["saturated_fraction_after_startup"] == pytest.approx([0.0, 0.3 / 2.7, 1.0])
+    assert torque["saturated_fraction"] == pytest.approx([0.1, 0.2, 1.0])  # as before, over the whole flight
+
+
+def _error(*spans_deg):
+    """eta_d: an angle error of deg on roll over each (start, end, deg), zero elsewhere."""
+
+    def eta_d(t):
+        roll = np.zeros_like(t)
+        for start, end, deg in spans_deg:
+            roll[(t >= start - DT / 2) & (t < end - DT / 2)] = np.radians(deg)
+        return np.column_stack([roll, np.zeros_like(t), np.zeros_like(t)])
+
+    return eta_d
+
+
+def lost(rec, **rule):
+    from sitl_iasmc.params import LostControlParams
+
+    return metrics.lost_control(rec, LostControlParams(**rule))
+
+
+def test_an_angle_error_beyond_5_deg_for_longer_than_half_a_second_loses_control_where_it_began():
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, 6.0)))) == (True, pytest.approx(2.0))
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0)))) == (False, None)
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.5, 6.0)))) == (False, None)  # 0.5 s: not longer
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.5 + DT, 6.0)))) == (True, pytest.approx(2.0))  # one step more
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, -5.0)))) == (False, None)  # at the bound is within it
+    # two runs of 0.4 s with a step inside the bound between them are two runs
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0), (2.4 + DT, 2.8, 6.0)))) == (False, None)
+    # start-up is not judged: a run from 0.2 s to 1.4 s is counted from 1 s on (0.4 s), one to 1.6 s loses
+    assert lost(synthetic(4.0, eta_d=_error((0.2, 1.4, 30.0)))) == (False, None)
+    assert lost(synthetic(4.0, eta_d=_error((0.2, 1.6, 30.0)))) == (True, pytest.approx(1.0))
+    # the rule's own numbers
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0))), angle_window_s=0.3) == (True, pytest.approx(2.0))
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, 6.0))), angle_bound_deg=7.0) == (False, None)
+    # yaw wraps: 359 deg of yaw error is 1 deg
+    wrapped = synthetic(4.0, eta_d=lambda t: np.column_stack([0 * t, 0 * t, np.full_like(t, np.radians(359.0))]))
+    assert lost(wrapped) == (False, None)
+
+
+def _saturated_share(start, end, share, axes=(0,), offset=0):
+    """saturated: `share` of the steps over [start, end) on `axes` (share x 20 of every 20, from `offset`)."""
+
+    def sat(t):
+        k = np.rint(t / DT).astype(int) - offset
+        on = (t >= start - DT / 2) & (t < end - DT / 2) & (k % 20 < round(share * 20))
+        return np.column_stack([on if a in axes else np.zeros_like(t) for a in range(3)]).astype(float)
+
+    return sat
+
+
+def test_a_window_more_than_half_saturated_loses_control_at_the_window_start():
+    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.6))) == (True, pytest.approx(2.0))
+    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.4))) == (False, None)
+    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.5))) == (False, None)  # half: not more
+    # a step with any axis at its limit counts: 30 % on roll and 30 % on pitch, on other steps
+    roll, pitch = _saturated_share(2.0, 3.0, 0.3), _saturated_share(2.0, 3.0, 0.3, axes=(1,), offset=6)
+    assert lost(synthetic(4.0, saturated=lambda t: roll(t) + pitch(t))) == (True, pytest.approx(2.0))
+    # windows do not overlap: [1, 2) and [2, 3), each half saturated by a second straddling them
+    assert lost(synthetic(4.0, saturated=_saturated_share(1.5, 2.5, 1.0))) == (False, None)
+    # before start_s nothing is judged; the last window, incomplete at the end of the record, is not either
+    assert lost(synthetic(4.0, saturated=_saturated_share(0.0, 1.0, 1.0))) == (False, None)
+    assert lost(synthetic(3.5, saturated=_saturated_share(3.0, 3.5, 1.0))) == (False, None)
+    assert lost(synthetic(4.0, saturated=_saturated_share(3.0, 4.0, 1.0))) == (True, pytest.approx(3.0))
+    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.4)), saturated_share=0.3)[0]
+
+
+def test_a_diverged_flight_lost_control_at_its_last_step_unless_the_rule_fired_before():
+    quiet = synthetic(3.0)
+    assert metrics.lost_control(quiet, diverged=True) == (True, pytest.approx(3.0 - DT))
+    early = synthetic(3.0, eta_d=_error((1.5, 3.0, 10.0)))
+    assert metrics.lost_control(early, diverged=True) == (True, pytest.approx(1.5))
+    # what a fleet vehicle's rows say after it diverged is not a flight: flown = 250 steps (to 1.25 s)
+    acc = metrics.FlightMetrics(1, DT)
+    acc.add({k: early.data[k][:, None] for k in ("eta_d", "eta_true", "saturated")}, early.t_s)
+    assert acc.lost_control(0) == (True, pytest.approx(1.5))
+    assert acc.lost_control(0, flown=250) == (True, pytest.approx(1.25 - DT))
+    assert acc.lost_control(0, flown=int(2.0 / DT)) == (True, pytest.approx(2.0 - DT))  # run not yet 0.5 s long
+    assert acc.lost_control(0, flown=int(2.0 / DT) + 2) == (True, pytest.approx(1.5))
+
+
+def test_the_same_records_chunked_in_1_7_or_all_steps_give_the_same_results():
+    """Three flights at once (lost by its angle, lost by saturation, flown) fed one step at a time, 7 at a
+    time and whole: loss of control and the torque numbers are the same bits, the rest within rounding."""
+    recs = [
+        synthetic(6.0, eta_d=_error((1.0, 1.2, 6.0), (1.3, 2.0, 6.0)), torque_cmd=per_axis(*[_sine(8.7, 0.2)] * 3)),
+        synthetic(6.0, saturated=_saturated_share(3.0, 4.0, 0.55, axes=(2,)), torque_cmd=per_axis(*[_sine(2.0)] * 3)),
+        synthetic(6.0, eta_d=_error((1.0, 1.5, 6.0)), saturated=_saturated_share(0.0, 6.0, 0.5)),
+    ]
+    data = {k: np.stack([r.data[k] for r in recs], axis=1) for k in metrics.FlightMetrics.COLUMNS}
+    t = recs[0].t_s
+    results = []
+    for size in (1, 7, len(t)):
+        acc = metrics.FlightMetrics(3, DT)
+        for a in range(0, len(t), size):
+            acc.add({k: v[a : a + size] for k, v in data.items()}, t[a : a + size])
+        results.append([(acc.lost_control(i), acc.groups(i)) for i in range(3)])
+    assert [lc for lc, _ in results[0]] == [(True, pytest.approx(1.3)), (True, pytest.approx(3.0)), (False, None)]
+    exact = (
+        "saturated_fraction",
+        "saturated_fraction_after_startup",
+        "hf_share_20hz",
+        "osc_peak_hz",
+        "osc_peak_share",
+    )
+    whole = results[-1]
+    for other in results[:-1]:
+        for (lc, groups), (lc0, groups0) in zip(other, whole):
+            assert lc == lc0
+            assert {k: groups["torque"][k] for k in exact} == {k: groups0["torque"][k] for k in exact}
+            a, b = flatten(groups), flatten(groups0)  # sums in another order: the last bits may differ
+            assert a.keys() == b.keys() and all(a[k] == pytest.approx(b[k], rel=1e-12) for k in a if a[k] is not None)
+    one = metrics.run_metrics(recs[0])  # and one flight's record alone, as the scalar engine feeds it
+    assert metrics.lost_control(recs[0]) == whole[0][0] and one["torque"] == whole[0][1]["torque"]

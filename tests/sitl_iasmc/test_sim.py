@@ -150,3 +150,38 @@ def test_a_yaw_step_beyond_the_rotors_authority_keeps_roll_pitch_and_collective(
     late, calm_late = m["angles"]["rmse_after_2s_deg"][:2], calm_m["angles"]["rmse_after_2s_deg"][:2]
     assert np.all(np.asarray(late) < 1.5 * np.asarray(calm_late) + 0.05), (late, calm_late)
     assert rec.gain[:, 2].max() <= load_params().iasmc.k_max[2]
+
+
+def test_the_tuned_gains_lose_control_at_20_ms_motor_lag_and_sim_says_so(tmp_path, capsys):
+    """paper-attitude-tuned's IASMC gains, tuned at no motor lag, limit-cycle at 20 ms (about 10 deg RMS with
+    the torque at its limit most of the time): `sim` reports flight.lost_control and says so under its
+    table; the nominal flight of the same seed keeps control."""
+    from sitl_iasmc.cli import main
+    from sitl_iasmc.sim import flight_group
+
+    out = tmp_path / "lag"
+    argv = ["sim", "--scenario", "paper-attitude-tuned", "--controller", "iasmc", "--seed", "7001"]
+    argv += ["--set", "rotor.motor_time_constant_s=0.02", "--engine", "scalar", "--no-figures", "--out", str(out)]
+    assert main(argv) == 0
+    lag = json.loads((out / "metrics.json").read_text())["runs"][0]
+    assert lag["flight"]["lost_control"] is True and lag["flight"]["diverged"] is False
+    assert 1.0 <= lag["flight"]["lost_control_at_s"] < 3.0
+    assert "IASMC: lost control in 1 of 1 flights (0 diverged), at " in capsys.readouterr().out
+    record, _ = flown("iasmc", 7001, "paper-attitude-tuned")
+    nominal = {
+        **run_metrics(record),
+        "flight": flight_group(record, 2400, load_params("paper-attitude-tuned").lost_control),
+    }
+    assert nominal["flight"]["lost_control"] is False and nominal["flight"]["lost_control_at_s"] is None
+    sat_lag, sat_nominal = (
+        lag["torque"]["saturated_fraction_after_startup"],
+        nominal["torque"]["saturated_fraction_after_startup"],
+    )
+    assert max(sat_lag) > 0.5 > 0.05 > max(sat_nominal)
+    for name, m in (("20 ms lag", lag), ("nominal", nominal)):
+        t = m["torque"]
+        print(
+            f"measured: paper-attitude-tuned IASMC seed 7001, {name}: lost_control {m['flight']['lost_control']}"
+            f" at {m['flight']['lost_control_at_s']} s; saturated after 0.3 s {np.round(t['saturated_fraction_after_startup'], 3)};"
+            f" osc peak {np.round(t['osc_peak_hz'], 2)} Hz, share at the peak {np.round(t['osc_peak_share'], 3)}"
+        )

@@ -9,7 +9,7 @@ import pytest
 
 from sitl_iasmc import metrics
 from sitl_iasmc.params import load_params
-from sitl_iasmc.sim import simulate
+from sitl_iasmc.sim import flight_group, simulate
 from sitl_iasmc.sweep import spec as S
 from sitl_iasmc.sweep.runner import Sweep
 from sitl_iasmc.sweep.task import FLIGHT, flatten, fly_chunk
@@ -49,9 +49,11 @@ def test_each_row_equals_sim_with_its_seed_and_set(spec, tmp_path):
         want = flatten(metrics.run_metrics(record))
         got = {k: v for k, v in rows[f].items() if k != FLIGHT}
         # run_metrics has no flight group (sim adds it from its own loop): the rest, every column
-        assert set(got) - set(want) == {"flight.completed", "flight.steps", "flight.failsafe_steps", "flight.diverged"}
+        flight = {f"flight.{k}": v for k, v in flight_group(record, len(record.t_s), params.lost_control).items()}
+        assert set(got) - set(want) == set(flight)
         assert not set(want) - set(got) and len(want) > 50
-        assert got["flight.diverged"] is False and got["flight.steps"] == len(record.t_s)
+        assert {k: got[k] for k in flight} == flight and got["flight.steps"] == len(record.t_s)
+        assert got["flight.diverged"] is False and got["flight.lost_control"] is False
         bad = {k: (got[k], want[k]) for k in want if not close(got[k], want[k])}
         assert not bad, (f, bad)
 

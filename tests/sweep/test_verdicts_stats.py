@@ -77,6 +77,21 @@ def test_the_gain_bound_applies_to_the_iasmc_only_and_a_diverged_flight_holds_no
     assert verdicts.chatter(diverged, row) is False
 
 
+def test_a_flight_that_lost_control_holds_no_claim_however_good_its_numbers(paper):
+    settle, rms, rate, peak, late, effort, kseen, tv_i, _ = CASES[0]
+    ias = run("iasmc", settle, rms, rate, peak, late, effort, kseen, tv_i)
+    smc = flatten(run("smc", settle, rms, rate, peak, late, effort, kseen, [1.0] * 3))
+    kept = flatten(ias)
+    assert all(verdicts.judge(kept, "iasmc", paper.iasmc.k_max).values()) and verdicts.chatter(kept, smc)
+    lost = flatten({**ias, "flight": {**ias["flight"], "lost_control": True, "lost_control_at_s": 1.0}})
+    assert set(verdicts.judge(lost, "iasmc", paper.iasmc.k_max).values()) == {False}
+    assert (
+        verdicts.chatter(lost, smc) is False and verdicts.chatter(kept, {**smc, "flight.lost_control": True}) is False
+    )
+    # the sweep's claim columns carry it
+    assert "flight.lost_control" in stats._claim_columns(list(lost))
+
+
 def test_wilson_interval_and_the_t_interval_of_the_mean():
     share, lo, hi = stats.wilson(0, 1000)
     assert share == 0 and lo == 0 and hi == pytest.approx(0.00383, abs=1e-5)  # known value
@@ -88,3 +103,20 @@ def test_wilson_interval_and_the_t_interval_of_the_mean():
     assert mean == pytest.approx(x.mean()) and std == pytest.approx(x.std(ddof=1))
     assert (lo, hi) == pytest.approx(ref)
     assert math.isnan(stats.mean_interval(x[:1])[2])
+
+
+def test_the_sweep_table_counts_the_flights_that_lost_control_beside_the_diverged():
+    from rich.console import Console
+
+    from sitl_iasmc.sweep import report
+    from sitl_iasmc.sweep import spec as S
+
+    spec = S.resolve("paper-attitude", None, ["scenario.duration_s=2"], [], ("iasmc",), None, 5)
+    summaries = [
+        stats.Summary(0, "iasmc", "flight.diverged", 5, 0.2, math.nan, 0, 1, math.nan, None),
+        stats.Summary(0, "iasmc", "flight.lost_control", 5, 0.6, math.nan, 0, 1, math.nan, None),
+    ]
+    console = Console(width=200, record=True)
+    for t in report.group_tables(spec, summaries):
+        console.print(t)
+    assert "IASMC, 5 flights (3 lost control, 1 diverged)" in console.export_text()

@@ -41,7 +41,7 @@ SHORT = ["--set", "scenario.duration_s=4"]
         (["--controller", "smc", "--seeds", "0"], "--seeds must be >= 1 (got 0)"),
         (
             ["--controller", "smc", "--validate-seed", "15"],
-            "the validation seeds 15-114 overlap the training seeds 1-20",
+            "the validation seeds 15-514 overlap the training seeds 1-20",
         ),
         (
             ["--controller", "smc", "--optimiser", "cma", "--population", "1"],

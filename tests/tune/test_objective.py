@@ -1,4 +1,5 @@
-"""A candidate's score: feasible ones first, then by how far over the TV limit, diverged last."""
+"""A candidate's score: feasible ones first, then by how far over the TV limit, then those that lost
+control, diverged last."""
 
 import math
 
@@ -7,10 +8,10 @@ from sitl_iasmc.tune import objective as O
 LIMIT = (0.6, 0.6, 1.2)
 
 
-def row(rmse=(0.1, 0.1, 0.2), tv=(0.5, 0.5, 1.0), diverged=False, mx=(0.3, 0.3, 0.5), effort=0.02):
+def row(rmse=(0.1, 0.1, 0.2), tv=(0.5, 0.5, 1.0), diverged=False, mx=(0.3, 0.3, 0.5), effort=0.02, lost=False):
     if diverged:
-        return {"flight.diverged": True}
-    r = {"flight.diverged": False, O.EFFORT: effort}
+        return {"flight.diverged": True, "flight.lost_control": True}
+    r = {"flight.diverged": False, "flight.lost_control": lost, O.EFFORT: effort}
     for col, v in ((O.RMSE, rmse), (O.TV, tv), (O.MAX, mx)):
         r.update({f"{col}.{a}": x for a, x in zip(O.AXES, v)})
     return r
@@ -45,3 +46,33 @@ def test_best_is_the_lowest_feasible_else_the_lowest():
     assert O.best_index([f1, inf, f2]) == 2
     assert O.best_index([inf, O.score([row(diverged=True)], LIMIT)]) == 0
     assert O.best_index([]) is None
+
+
+def test_lost_control_ranks_below_every_candidate_that_kept_it_and_above_a_diverged_one():
+    as_bad_as_can_be = O.score([row(tv=(8000.0, 8000.0, 8000.0))], LIMIT)  # kept control, far over the limit
+    one_lost = O.score([row(rmse=(0.01,) * 3), row(rmse=(0.01,) * 3, lost=True)], LIMIT)  # good, and within TV
+    one_lost_worse = O.score([row(rmse=(9.0,) * 3), row(rmse=(9.0,) * 3, lost=True)], LIMIT)
+    both_lost = O.score([row(rmse=(0.01,) * 3, lost=True), row(rmse=(0.01,) * 3, lost=True)], LIMIT)
+    diverged = O.score([row(lost=True), row(diverged=True)], LIMIT)
+    assert as_bad_as_can_be.score < one_lost.score < one_lost_worse.score < both_lost.score < diverged.score
+    assert one_lost.lost_control == 1 and both_lost.lost_control == 2 and not one_lost.feasible
+    assert one_lost.diverged == 0 and math.isclose(one_lost.objective, 0.01)  # its numbers are there
+    assert math.isclose(one_lost.score, O.LOST_CONTROL * 1.5 + 0.01)
+    assert diverged.diverged == 1 and diverged.lost_control == 2  # a diverged flight lost control too
+    worst_lost = O.score([row(rmse=(180.0,) * 3, lost=True)], LIMIT)  # every flight, the worst error there is
+    assert worst_lost.score < O.DIVERGED
+    # the best, when none is feasible: one that kept control, however far over the TV limit
+    assert O.best_index([one_lost, as_bad_as_can_be, diverged]) == 1
+    assert O.score([row(), row()], LIMIT).lost_control == 0
+
+
+def test_the_lost_control_count_survives_the_history():
+    from sitl_iasmc.tune import history
+
+    s = O.score([row(), row(lost=True)], LIMIT)
+    r = {"score": s.score, "objective": s.objective, "feasible": s.feasible, "diverged": s.diverged}
+    r |= {"lost_control": s.lost_control, "flights": s.flights, O.EFFORT: s.effort}
+    for col, v in ((O.RMSE, s.rmse), (O.MAX, s.max_err), (O.TV, s.tv)):
+        r.update({f"{col}.{a}": x for a, x in zip(O.AXES, v)})
+    assert history.score_of(r) == s
+    assert history.score_of({k: v for k, v in r.items() if k != "lost_control"}).lost_control == 0  # an old one
