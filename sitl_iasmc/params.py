@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 import math
 import re
 import tomllib
@@ -618,6 +619,23 @@ def scenario_source(name: str) -> tuple[str, str]:
     if not path.is_file():
         raise ParamError(f"unknown scenario {name!r} (known: {', '.join(scenario_names())})")
     return path.read_text(), f"scenarios/{name}.toml"
+
+
+def uncertainty_items(source: str) -> list[str]:
+    """The [uncertainty] section of a shipped scenario or a TOML file, as `--set` items (what `tune
+    --uncertainty` layers under the run's own --set); a ParamError if it has none."""
+    if "/" not in source and not source.endswith(".toml") and source in scenario_names():
+        text, where = scenario_source(source)
+    else:
+        try:
+            text, where = Path(source).read_text(), source
+        except OSError as exc:
+            known = ", ".join(scenario_names())
+            raise ParamError(f"--uncertainty {source}: neither a scenario ({known}) nor a readable file ({exc.strerror})") from None
+    table = _read_toml(text, where).get("uncertainty")
+    if not isinstance(table, dict) or not _flat(table):
+        raise ParamError(f"--uncertainty {source}: {where} has no [uncertainty] section")
+    return [f"uncertainty.{k}={json.dumps(v)}" for k, v in _flat(table).items()]
 
 
 def parse_set(item: str) -> tuple[str, str, Any]:

@@ -69,6 +69,12 @@ def register(sub) -> None:
         help="de (scipy's differential evolution, default), cma (CMA-ES; pip install cma), optuna (TPE; pip "
         "install optuna)",
     )
+    p.add_argument(
+        "--uncertainty",
+        metavar="SCENARIO|FILE",
+        help="fly every candidate over this [uncertainty] set (a scenario's, e.g. paper-attitude-robust, or a TOML "
+        "file's), drawn per seed, its extremes flown too; a scenario's own [uncertainty] applies without it",
+    )
     p.add_argument("--population", type=int, metavar="N", help="candidates per generation (default: 4 + 3 ln D)")
     p.add_argument("--search-seed", type=int, default=1, metavar="N", help="the optimiser's seed (default: 1)")
     where = p.add_mutually_exclusive_group()
@@ -83,11 +89,14 @@ def register(sub) -> None:
 def resolve(args: argparse.Namespace):
     from sitl_iasmc.tune import spec as S
 
+    from sitl_iasmc.params import uncertainty_items
+
+    drawn = uncertainty_items(args.uncertainty) if getattr(args, "uncertainty", None) else []
     return S.resolve(
         args.controller,
         args.scenario,
         args.config,
-        list(args.overrides),
+        [*drawn, *args.overrides],
         args.seed,
         args.seeds,
         args.validate_seed,

@@ -58,7 +58,9 @@ class Margins:
             raise ParamError(f"--seeds must be >= 1 (got {n_seeds})")
         if not (math.isfinite(bound) and bound > 1):
             raise ParamError(f"--bound must be > 1 (got {bound:g}): the nominal itself is within 1x")
-        self.scenario, self.config, self.overrides = scenario, config, tuple(overrides)
+        # one key at a time, the rest nominal: a scenario's [uncertainty] set is not drawn from here
+        self.scenario, self.config = scenario, config
+        self.overrides = (*overrides, "uncertainty.enabled=false")
         self.base = load_params(scenario, config, list(overrides), first_seed)
         self.controllers = tuple(controllers)
         self.seeds = range(self.base.scenario.seed, self.base.scenario.seed + n_seeds)

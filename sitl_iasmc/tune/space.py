@@ -105,6 +105,8 @@ GAINS: dict[str, tuple[Gain, ...]] = {
         *(_g(n, "esmc", k, lo, hi, u, d) for n, k, lo, hi, u, d in _SM),
         _g("k", "esmc", "k_init", 1e-3, 50.0, "rad/s^2", "switching gain (k_init = k_max; k fixed)", kind="k_fixed"),
         _g("observer", "esmc", "observer_bandwidth_rad_s", 5.0, 1000.0, "rad/s", "observer bandwidth"),
+        # the delay its predictor assumes: over an uncertain delay the best guess need not be the nominal
+        _g("delay", "esmc", "model_delay_s", 0.0, 0.03, "s", "delay the predictor assumes", "linear", per_axis=False),
     ),
 }
 

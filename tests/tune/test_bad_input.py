@@ -51,6 +51,15 @@ SHORT = ["--set", "scenario.duration_s=4"]
         (["--controller", "nope"], "--controller 'nope': tune knows iasmc, smc, pid, esmc"),
         (["--controller", "smc", "--workers", "0"], "--workers must be >= 1 (got 0)"),
         (["--controller", "smc", "--set", "smc.kk=1"], "unknown key smc.kk"),
+        (
+            ["--controller", "smc", "--uncertainty", "paper-attitude"],
+            "paper-attitude.toml has no [uncertainty] section",
+        ),
+        (["--controller", "smc", "--uncertainty", "nowhere.toml"], "neither a scenario"),
+        (
+            ["--controller", "smc", "--uncertainty", "paper-attitude-robust", "--budget", "98", "--seeds", "1"],
+            "9 candidates x 1 seeds + 10 extremes of the uncertainty set = 99 flights",
+        ),
     ],
 )
 def test_one_line_before_any_flight(argv, needle, capsys, tmp_path):

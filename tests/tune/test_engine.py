@@ -135,3 +135,30 @@ def test_a_diverging_candidate_is_scored_and_counted(tmp_path, flyer):
     assert diverged, "no candidate diverged: the test no longer covers divergence"
     assert all(not c.score.feasible and c.score.score == 1.0e9 for c in diverged)
     assert result.best.score.diverged == 0 and np.isfinite(result.best.score.objective)
+
+
+def test_over_an_uncertainty_set_each_candidate_also_flies_its_extremes(tmp_path, flyer):
+    """tune over an [uncertainty] set: the candidates fly a drawn vehicle per seed and the set's extremes
+    (each key at each end). The nominal-tuned IASMC keeps control on its draw (seed 6: 2.2 ms of motor lag)
+    but not at the set's slow end (30 ms): it ranks as a candidate that lost control."""
+    from sitl_iasmc.params import uncertainty_items
+
+    robust = uncertainty_items("paper-attitude-robust")
+    assert len(robust) == 6 and robust[0] == "uncertainty.enabled=true"
+    sp = S.resolve("iasmc", "paper-attitude", None, [*SHORT, *robust], 1, 2, 101, 2, None, 72, "lambda", "de", 6, 1)
+    assert len(sp.extremes) == 10 and sp.per_generation == 6 * (2 + 10)
+    assert ("rotor.motor_time_constant_s", "high", 0.025) in sp.extremes
+
+    lag = ["uncertainty.rotor.motor_time_constant_s=uniform(0, 0.03)"]
+    sp = S.resolve("iasmc", "paper-attitude-tuned", None, [*SHORT, *lag], 6, 1, 101, 1, None, 18, "lambda", "de", 6, 1)
+    assert [e[:2] for e in sp.extremes] == [
+        ("rotor.motor_time_constant_s", "low"),
+        ("rotor.motor_time_constant_s", "high"),
+    ]
+    t = engine.Tuner(sp, flyer("extremes"))
+    start, _ = t.references()
+    assert t.flown == 1 + 2  # the start on its seed and the two extremes
+    assert (
+        start.score.lost_control == 1 and not start.score.feasible and start.score.score > engine.objective.LOST_CONTROL
+    )
+    assert start.score.flights == 1 and start.score.objective < 0.3  # its draw alone flies well

@@ -76,3 +76,14 @@ def test_the_lost_control_count_survives_the_history():
         r.update({f"{col}.{a}": x for a, x in zip(O.AXES, v)})
     assert history.score_of(r) == s
     assert history.score_of({k: v for k, v in r.items() if k != "lost_control"}).lost_control == 0  # an old one
+
+
+def test_an_extreme_of_the_uncertainty_set_that_loses_control_makes_the_candidate_lost_but_not_its_means():
+    rows = [row(rmse=(0.1, 0.1, 0.2)), row(rmse=(0.3, 0.3, 0.4))]
+    kept = O.score(rows, LIMIT, [row(rmse=(5.0, 5.0, 5.0)), row()])
+    lost = O.score(rows, LIMIT, [row(), row(lost=True)])
+    diverged_at_an_end = O.score(rows, LIMIT, [row(diverged=True)])
+    assert kept.feasible and kept.objective == O.score(rows, LIMIT).objective  # the extremes are not averaged
+    assert not lost.feasible and lost.lost_control == 1 and lost.rmse == kept.rmse
+    assert O.LOST_CONTROL < lost.score < O.DIVERGED and diverged_at_an_end.diverged == 0
+    assert not diverged_at_an_end.feasible and diverged_at_an_end.lost_control == 1
