@@ -631,7 +631,9 @@ def uncertainty_items(source: str) -> list[str]:
             text, where = Path(source).read_text(), source
         except OSError as exc:
             known = ", ".join(scenario_names())
-            raise ParamError(f"--uncertainty {source}: neither a scenario ({known}) nor a readable file ({exc.strerror})") from None
+            raise ParamError(
+                f"--uncertainty {source}: neither a scenario ({known}) nor a readable file ({exc.strerror})"
+            ) from None
     table = _read_toml(text, where).get("uncertainty")
     if not isinstance(table, dict) or not _flat(table):
         raise ParamError(f"--uncertainty {source}: {where} has no [uncertainty] section")

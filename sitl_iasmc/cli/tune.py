@@ -87,9 +87,8 @@ def register(sub) -> None:
 
 
 def resolve(args: argparse.Namespace):
-    from sitl_iasmc.tune import spec as S
-
     from sitl_iasmc.params import uncertainty_items
+    from sitl_iasmc.tune import spec as S
 
     drawn = uncertainty_items(args.uncertainty) if getattr(args, "uncertainty", None) else []
     return S.resolve(

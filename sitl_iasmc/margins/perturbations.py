@@ -15,7 +15,8 @@ nominal value), one at a time, the rest nominal:
 | gyro_bias      | sensors.gyro_bias_rad_s         | bias added on all three axes (rad/s) | 1e-4    | 0.05 rad/s |
 
 The nominal is the scenario's plant: its [truth] value where the scenario or `--set truth.K=V` sets one,
-else the section's; a scenario's [uncertainty] set is switched off (margins.runner), so nothing is drawn. A controller keeps control at a value when none of its seeds' flights lost control
+else the section's; a scenario's [uncertainty] set is switched off (margins.runner), so nothing is drawn.
+A controller keeps control at a value when none of its seeds' flights lost control
 (`flight.lost_control`) or diverged, and the mean over the seeds of `angles.rmse_after_2s_deg` is within
 `bound` times its nominal mean on every axis.
 """
