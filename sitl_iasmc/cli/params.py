@@ -12,7 +12,7 @@ import json
 from typing import Any, get_origin, get_type_hints
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.params import SECTIONS, ParamError
+from sitl_iasmc.params import SECTIONS, TRUTH_KEYS, ParamError
 
 # A key's unit is its name's suffix (names say what and in which unit); longest suffix first.
 UNITS = {
@@ -92,8 +92,11 @@ def toml(value: Any) -> str:
 def rows(params, only: str | None = None) -> list[dict[str, Any]]:
     """One row per key of the schema (or of one section or key), in the schema's order."""
     section_only, _, key_only = (only or "").partition(".")
+    if section_only in ("truth", "uncertainty"):
+        return _plant_side_rows(params, section_only, key_only, only)
     if section_only and section_only not in SECTIONS:
-        raise ParamError(f"params {only}: unknown section {section_only!r} (known: {', '.join(SECTIONS)})")
+        known = ", ".join([*SECTIONS, "truth", "uncertainty"])
+        raise ParamError(f"params {only}: unknown section {section_only!r} (known: {known})")
     out = []
     for section, cls in SECTIONS.items():
         if section_only and section != section_only:
@@ -117,6 +120,62 @@ def rows(params, only: str | None = None) -> list[dict[str, Any]]:
                     "doc": f.metadata.get("doc", "") or "",
                 }
             )
+    if not section_only:
+        out += _plant_side_rows(params, "truth", "", only) + _plant_side_rows(params, "uncertainty", "", only)
+    return out
+
+
+def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> list[dict[str, Any]]:
+    """[truth]: every plant-side key, at the vehicle's value (the believed one where unset); [uncertainty]:
+    `enabled` and each key the set draws (sitl_iasmc/truth.py)."""
+    if key_only and key_only != "enabled" and key_only not in TRUTH_KEYS:
+        raise ParamError(f"params {only}: unknown key (the plant-side keys: {', '.join(TRUTH_KEYS)})")
+    out = []
+    if section == "uncertainty":
+        draws = dict(params.uncertainty.draws)
+        if key_only in ("", "enabled"):
+            out.append(
+                {
+                    "key": "uncertainty.enabled",
+                    "value": params.uncertainty.enabled,
+                    "default": True,
+                    "unit": "",
+                    "allowed": "true or false",
+                    "doc": "false: fly the nominal plant, nothing drawn",
+                }
+            )
+        for key in TRUTH_KEYS if not key_only else [k for k in (key_only,) if k != "enabled"]:
+            if key in draws or key_only:
+                d = draws.get(key)
+                text = ", ".join(map(str, d)) if isinstance(d, tuple) else (str(d) if d else "none")
+                unit_ = unit(key.split(".", 1)[1])
+                doc = "drawn per flight (`* nominal`: times the believed value)" if d else "not drawn"
+                out.append(
+                    {
+                        "key": f"uncertainty.{key}",
+                        "value": text,
+                        "default": "none",
+                        "unit": unit_,
+                        "allowed": "uniform(a, b), loguniform(a, b), normal(mean, sd)[ * nominal], none",
+                        "doc": doc,
+                    }
+                )
+        return out
+    for key in TRUTH_KEYS:
+        if key_only and key != key_only:
+            continue
+        sec, name = key.split(".", 1)
+        f = {x.name: x for x in dataclasses.fields(SECTIONS[sec])}[name]
+        out.append(
+            {
+                "key": f"truth.{key}",
+                "value": params.value(f"truth.{key}"),
+                "default": params.value(key),
+                "unit": unit(name),
+                "allowed": allowed(f, get_type_hints(SECTIONS[sec])[name]),
+                "doc": f"the vehicle's own; the controller keeps {key}",
+            }
+        )
     return out
 
 
@@ -147,10 +206,16 @@ def run(args: argparse.Namespace) -> int:
     for r, c in zip(table, cells):
         if r["key"].split(".")[0] != section:
             section = r["key"].split(".")[0]
-            doc = _section_doc(SECTIONS[section])
+            doc = _section_doc(SECTIONS[section]) if section in SECTIONS else _PLANT_SIDE_DOCS[section]
             print(f"\n[{section}]" + (f"  {doc}" if doc else ""))
         print("  ".join(x.ljust(w) for x, w in zip(c, widths)).rstrip() + ("  " + c[4].rstrip() if c[4] else ""))
     return 0
+
+
+_PLANT_SIDE_DOCS = {
+    "truth": "the vehicle that flies, where it differs from what the controller believes (plant, rotors, sensors)",
+    "uncertainty": "the vehicle drawn per flight from these distributions (its own stream of the seed)",
+}
 
 
 def _section_doc(cls: type) -> str:

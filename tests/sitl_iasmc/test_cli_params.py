@@ -7,7 +7,7 @@ import pytest
 
 from sitl_iasmc.cli import main
 from sitl_iasmc.cli.params import unit
-from sitl_iasmc.params import SECTIONS, load_params
+from sitl_iasmc.params import SECTIONS, TRUTH_KEYS, load_params
 
 YAW_LIMIT = "exceeds what the rotors give at hover"  # the paper's own yaw limit: warned at every load
 
@@ -24,12 +24,23 @@ def test_every_key_of_every_section_is_listed_once_with_its_value(capsys):
     assert status == 0 and err == ""
     rows = json.loads(out)
     expected = [f"{s}.{f.name}" for s, cls in SECTIONS.items() for f in dataclasses.fields(cls)]
+    expected += [f"truth.{k}" for k in TRUTH_KEYS] + ["uncertainty.enabled"]  # (paper-attitude draws nothing)
     assert [r["key"] for r in rows] == expected  # read from the schema: a new key appears by itself
     paper = load_params("paper-attitude")
     for r in rows:
-        section, key = r["key"].split(".")
-        value = getattr(getattr(paper, section), key)
+        value = paper.value(r["key"])
         assert r["value"] == (list(value) if isinstance(value, tuple) else value), r["key"]
+
+
+def test_truth_and_uncertainty_are_listed_with_the_vehicles_values_and_the_draws(capsys):
+    status, out, _ = params_cmd(capsys, "--scenario", "paper-attitude-robust", "--set", "truth.actuator.delay_s=0.016")
+    assert status == 0
+    lines = {line.split()[0]: line for line in out.splitlines() if line and not line.startswith(("#", "["))}
+    assert "0.016" in lines["truth.actuator.delay_s"] and "(default 0.008)" in lines["truth.actuator.delay_s"]
+    assert "uniform(0.7, 1.3) * nominal" in lines["uncertainty.airframe.inertia_kg_m2"]
+    assert "uncertainty.airframe.mass_kg" not in lines  # not drawn by this scenario
+    status, out, err = params_cmd(capsys, "truth.actuator.delay")
+    assert status == 2 and "the plant-side keys" in err
 
 
 def test_the_table_gives_unit_range_choices_and_the_default_where_the_scenario_differs(capsys):
