@@ -35,12 +35,15 @@ def figures(spec, result, out: Path) -> list[Path]:
 def convergence(spec, result, out: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     hist = [c for c in result.history if c.role == "search"]
-    per = spec.n_seeds
+    per = spec.per_generation // max(1, spec.population)  # a candidate's flights, the set's extremes included
     x = np.array([(c.generation - 1) * spec.per_generation + (c.index + 1) * per for c in hist], dtype=float)
     obj = np.array([c.score.objective for c in hist], dtype=float)
     ok = np.array([c.score.feasible for c in hist], dtype=bool)
+    lost = np.array([c.score.lost_control > 0 for c in hist], dtype=bool)
     ax.scatter(x[ok], obj[ok], s=8, color="tab:blue", alpha=0.5, label="feasible candidate")
-    ax.scatter(x[~ok], obj[~ok], s=8, color="tab:gray", alpha=0.4, label="over the TV limit")
+    ax.scatter(x[~ok & ~lost], obj[~ok & ~lost], s=8, color="tab:gray", alpha=0.4, label="over the TV limit")
+    if lost.any():
+        ax.scatter(x[lost], obj[lost], s=10, marker="x", color="tab:purple", alpha=0.5, label="lost control")
     best, xs, ys = np.inf, [], []
     for xi, c in zip(x, hist):
         if c.score.feasible and c.score.objective < best:
@@ -56,7 +59,7 @@ def convergence(spec, result, out: Path) -> Path:
     finite = obj[np.isfinite(obj)]
     if finite.size and (finite > 0).all():
         ax.set_yscale("log")
-    ax.set_xlabel("training flights")
+    ax.set_xlabel("training flights" + (" (the uncertainty set's extremes included)" if spec.extremes else ""))
     ax.set_ylabel("objective: mean angle RMSE after 2 s [deg]")
     ax.set_title(f"{spec.controller} tuning ({spec.optimiser}, {spec.n_seeds} seeds per candidate)")
     ax.legend(fontsize=8)

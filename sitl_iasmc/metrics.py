@@ -42,7 +42,9 @@ def total(x: np.ndarray) -> np.ndarray:
     return np.cumsum(x, axis=0)[-1] if len(x) else np.zeros(x.shape[1:])
 
 
-OSC_BAND_HZ = (1.0, 20.0)  # torque.osc_*: where a limit cycle of the inner loop shows (2 Hz: tuned IASMC, 20 ms lag)
+# torque.osc_*: where a limit cycle of the inner loop shows, 1 Hz up to the control rate's Nyquist frequency
+# (measured: 2 Hz, the tuned IASMC at 20 ms motor lag; 8.7 Hz at 16 ms delay; above 20 Hz at half its inertia)
+OSC_BAND_HZ = (1.0, math.inf)
 # torque.osc_peak_share: the power within this of the band's strongest bin, over all the power. A limit
 # cycle puts most of it there (measured 0.80-0.95 on the tuned IASMC at 14-16 ms delay, 10-20 ms motor
 # lag); rejecting the broadband disturbance does not (0.10-0.21, nominal and at twice the disturbance).
@@ -144,10 +146,18 @@ def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None
     return run
 
 
+LOST_BY = ("angle", "saturation")  # flight.lost_control_by: the rule that fired first (or "diverged")
+
+
+def flight_keys(lost: tuple[bool, float | None, str | None]) -> dict[str, Any]:
+    """The `flight` group's loss-of-control keys from FlightMetrics.lost_control's answer."""
+    return {"lost_control": lost[0], "lost_control_at_s": lost[1], "lost_control_by": lost[2]}
+
+
 def lost_control(
     rec: FlightRecord, rule: LostControlParams | None = None, diverged: bool = False, saturation: bool = True
-) -> tuple[bool, float | None]:
-    """(lost, at_s) of one record by `rule` (FlightMetrics.lost_control): for the `flight` group of the
+) -> tuple[bool, float | None, str | None]:
+    """(lost, at_s, by) of one record by `rule` (FlightMetrics.lost_control): for the `flight` group of the
     scalar engine and of the two processes. A diverged record ends where it was lost. `saturation`:
     whether its `saturated` column is the torque the rotors were asked for (not under attitude-target)."""
     acc = FlightMetrics(1, rec.control_dt_s, rule)
@@ -345,17 +355,19 @@ class FlightMetrics:
                 self.lost_row[new, 1] = self.window_row
                 self.sat_count[:] = 0
 
-    def lost_control(self, i: int, flown: int | None = None) -> tuple[bool, float | None]:
-        """Whether flight i lost control, and when (s; None if it did not). `flown`: a diverged flight's
-        steps (its record ends there): what the rule saw later is ignored (the fleet's rows after it are
-        not a flight), and it lost control at its last step unless the rule fired before."""
+    def lost_control(self, i: int, flown: int | None = None) -> tuple[bool, float | None, str | None]:
+        """Whether flight i lost control, when (s) and by which rule ("angle", "saturation", "diverged";
+        None, None if it did not). `flown`: a diverged flight's steps (its record ends there): what the
+        rule saw later is ignored (the fleet's rows after it are not a flight), and it lost control at its
+        last step unless the rule fired before."""
         rows = self.steps if flown is None else flown
-        fired = [int(self.lost_row[i, r]) for r in range(2) if 0 <= self.seen_row[i, r] < rows]
+        fired = [(int(self.lost_row[i, r]), r) for r in range(2) if 0 <= self.seen_row[i, r] < rows]
         if fired:
-            return True, float(self._times()[min(fired)])
+            row, r = min(fired)
+            return True, float(self._times()[row]), LOST_BY[r]
         if flown is not None:
-            return True, float(self._times()[max(0, flown - 1)])
-        return False, None
+            return True, float(self._times()[max(0, flown - 1)]), "diverged"
+        return False, None, None
 
     def _times(self) -> np.ndarray:
         if self._t is None:

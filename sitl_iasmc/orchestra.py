@@ -242,13 +242,8 @@ def merged_metrics(
     # were still on the wire when the vehicle stopped)
     rates = rec.rate_true
     lost = bool(len(rates)) and not (np.isfinite(rates).all() and np.abs(rates).max() <= GYRO_RANGE_RAD_S)
-    lost_control, lost_at = metrics.lost_control(rec, params.lost_control, lost, output != "attitude-target")
-    run["flight"] = {
-        **vmetrics.get("flight", {}),
-        "diverged": lost,
-        "lost_control": lost_control,
-        "lost_control_at_s": lost_at,
-    }
+    lost_control = metrics.lost_control(rec, params.lost_control, lost, output != "attitude-target")
+    run["flight"] = {**vmetrics.get("flight", {}), "diverged": lost, **metrics.flight_keys(lost_control)}
     if "truth" in vmetrics:
         run["truth"] = vmetrics["truth"]  # what the vehicle flew with (the controller never saw it)
     run["processes"] = {"vehicle": vmetrics.get("process")}

@@ -384,6 +384,11 @@ def _apply_uncertainty(base: UncertaintyParams, values: dict[str, Any], source: 
             draw = parse_draw(raw, where)
         for d in draw if isinstance(draw, tuple) else (draw,):
             lo, hi = d.bounds
+            if d.relative and (hi < 0.05 or lo > 20.0):
+                raise ParamError(
+                    f"{where}: {d} draws {lo:g}-{hi:g} times the believed value: write the bounds as factors "
+                    f"(e.g. uniform(0.5, 2) * nominal), or drop '* nominal' for absolute bounds"
+                )
             check = f.metadata.get("check", "")
             if check == "positive" and not lo > 0 or check == "nonneg" and not lo >= 0:
                 raise ParamError(

@@ -81,12 +81,10 @@ def flight_group(record: FlightRecord, steps: int, lost_control=None) -> dict:
 
     diverged = bool(getattr(record, "diverged", False))
     flown = len(record.t_s)
-    lost, lost_at = metrics.lost_control(record, lost_control, diverged)
     return {
         "completed": not diverged and flown == steps,
         "steps": flown,
         "failsafe_steps": 0,
         "diverged": diverged,
-        "lost_control": lost,
-        "lost_control_at_s": lost_at,
+        **metrics.flight_keys(metrics.lost_control(record, lost_control, diverged)),
     }

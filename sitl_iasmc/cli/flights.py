@@ -63,15 +63,20 @@ def _warn_unflown_sections(config: str | None, flown: set[str]) -> None:
 def lost_control_line(controller: str, runs: list[dict]) -> str:
     """A line for the terminal when some of a controller's flights lost control ('' when none did)."""
     flights = [r.get("flight") or {} for r in runs]
-    lost = [(f.get("lost_control_at_s"), r["seed"]) for f, r in zip(flights, runs) if f.get("lost_control")]
+    lost = [
+        (f.get("lost_control_at_s"), r["seed"], f.get("lost_control_by"))
+        for f, r in zip(flights, runs)
+        if f.get("lost_control")
+    ]
     if not lost:
         return ""
     diverged = sum(bool(f.get("diverged")) for f in flights)
-    at, seed = min(lost, key=lambda x: (math.inf if x[0] is None else x[0], x[1]))
-    when = f"{'first ' if len(lost) > 1 else ''}at {'?' if at is None else f'{at:.2f}'} s (seed {seed})"
+    at, seed, by = min(lost, key=lambda x: (math.inf if x[0] is None else x[0], x[1]))
+    why = {"angle": ", its angle error beyond the bound", "saturation": ", its torque saturated"}.get(by, "")
+    when = f"{'first ' if len(lost) > 1 else ''}at {'?' if at is None else f'{at:.2f}'} s (seed {seed}{why})"
     return (
         f"{controller.upper()}: lost control in {len(lost)} of {len(runs)} flights ({diverged} diverged), {when};"
-        " metrics.json has flight.lost_control and flight.lost_control_at_s"
+        " metrics.json has flight.lost_control, lost_control_at_s and lost_control_by"
     )
 
 

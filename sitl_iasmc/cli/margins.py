@@ -8,6 +8,7 @@ import argparse
 import datetime
 import math
 import sys
+import textwrap
 import time
 import uuid
 from pathlib import Path
@@ -28,7 +29,9 @@ def register(sub) -> None:
     from sitl_iasmc.margins.perturbations import PERTURBATIONS
 
     grid = "; ".join(
-        f"{p.name} ({p.label}) to {p.shown(p.cap)} by {p.shown(p.resolution)} {p.shown_unit}" for p in PERTURBATIONS
+        f"{p.name} ({p.label}) to {p.shown(p.cap)} by {p.shown(p.resolution)} {p.shown_unit}"
+        + (f" or {p.resolved_by} if coarser" if p.resolved_by else "")
+        for p in PERTURBATIONS
     )
     p = sub.add_parser(
         "margins",
@@ -37,7 +40,8 @@ def register(sub) -> None:
         "controller keeps its nominal values), one at a time, the largest value at which no flight of the seeds "
         "lost control or diverged and the mean angle RMSE after 2 s stays within --bound x its nominal mean on "
         "every axis. Each is bracketed and bisected on a grid, every search's values of a round flown together "
-        f"with the fleet engine on a Dask cluster. Perturbations: {grid}.",
+        f"with the fleet engine on a Dask cluster. Perturbations: {grid}. Each margin says what limits it: "
+        "(L) losing control, (B) the RMSE bound.",
     )
     common.add_param_args(p)
     p.add_argument("--controller", required=True, metavar="NAME|all", help="inner rate loop, or all of them")
@@ -107,6 +111,13 @@ def document(args: argparse.Namespace, m) -> dict[str, Any]:
         "bound": m.bound,
         "rule": "keeps control: no flight lost control (flight.lost_control) or diverged, and the mean over the "
         "seeds of angles.rmse_after_2s_deg within bound x the nominal's on every axis",
+        "limited_by": {
+            "lost_control": "at the next grid value some seed lost control or diverged",
+            "rmse_bound": "at the next grid value none did, but the mean RMSE passed bound x the nominal's on an axis "
+            "(bound_axes)",
+            "cap": "kept control to the search's cap",
+        },
+        "plant": m.plant_notes(),
         "search": {"ladder": m.ladder, "per_round": m.per_round, "rounds": 0, "flights": 0},
         "perturbations": {p.name: p.describe() for p in m.perturbations},
         "margins": {},
@@ -130,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
         write_json(out / MARGINS_JSON, doc)
 
     save("running")
+    for line in m.plant_notes():
+        console.print(f"margins: {line}", highlight=False)
     console.print(
         f"margins: {len(m.controllers)} controller{'s' if len(m.controllers) != 1 else ''} x "
         f"{len(m.perturbations)} perturbations, {len(m.seeds)} seeds a value (seeds {m.seeds.start}-{m.seeds.stop - 1}), "
@@ -211,8 +224,12 @@ def _fly(args, m, console, after) -> None:
         raise common.LinkSetupError(str(exc)) from None
 
 
+MARKS = {"lost_control": "L", "rmse_bound": "B"}  # what limits a margin, as the table marks it
+
+
 def cell(m, t) -> str:
-    """A margin as the table shows it: the value, '> cap' (or '< cap' searching down) if never lost."""
+    """A margin as the table shows it: the value and what limits it, '(L)' losing control or '(B)' the RMSE
+    bound; '> cap' (or '< cap' searching down) if never lost."""
     p, s = t.perturbation, t.search
     if m.nominal_lost(t.controller):
         return "lost at nominal"
@@ -220,7 +237,24 @@ def cell(m, t) -> str:
         return f"{'>' if s.direction > 0 else '<'} {p.shown(s.top)}"
     if not s.done:
         return f"{p.shown(s.margin)}..{p.shown(s.lost_at) if s.lost_at is not None else '?'}"
-    return p.shown(s.margin)
+    limit = MARKS.get(t.limited_by(False) or "")
+    return f"{p.shown(s.margin)} ({limit})" if limit else p.shown(s.margin)
+
+
+def header(m, p) -> str:
+    """A column's header: the name (narrow: the table fits 120 columns), the unit, and the nominal where the
+    value is the key's own (the delay, the motor lag), so a margin is not read as the change."""
+    text = "\n".join(textwrap.wrap(p.column, 5)) + f"\n[{p.shown_unit}]"
+    if p.kind == "absolute":
+        text += f"\nnominal {p.shown(p.nominal(m.base))}"
+    return text
+
+
+def grid_note(p) -> str:
+    text = f"{p.column} {p.shown(p.resolution)} {p.shown_unit}"
+    if p.resolved_by:
+        text += f" (never finer than {p.resolved_by}: commands act at physics substeps)"
+    return text
 
 
 def table(m):
@@ -232,14 +266,18 @@ def table(m):
         f"{m.bound:g}x nominal RMSE)",
         caption_justify="left",
         caption="the largest perturbation (smallest, for a scale searched down) with no flight lost or diverged and "
-        "the mean RMSE after 2 s within the bound on every axis; '>'/'<': kept control to the search's cap; J: the "
-        "vehicle's inertia on roll+pitch or yaw, as a multiple of the controller's. "
-        "Grid: " + ", ".join(f"{p.column} {p.shown(p.resolution)} {p.shown_unit}" for p in m.perturbations),
+        "the mean RMSE after 2 s within the bound on every axis; what limits it, at the next grid value: (L) some "
+        "seed lost control or diverged, (B) the mean RMSE beyond "
+        f"{m.bound:g}x the nominal on some axis (margins.json: limited_by, bound_axes); '>'/'<': kept control to "
+        "the search's cap. delay and motor tau are the vehicle's values (its nominal under the unit), not the change; "
+        "J: the vehicle's inertia on roll+pitch or yaw, as a multiple of the controller's; gyro bias: added on all "
+        "axes; the EKF estimates it; controllers share the estimator (so it measures the estimator as much as the "
+        "controller). Resolution: " + ", ".join(grid_note(p) for p in m.perturbations),
     )
     t.add_column("controller", no_wrap=True)
     t.add_column(escape("nominal RMSE\nr p y [deg]"), no_wrap=True)
     for p in m.perturbations:
-        t.add_column(escape(f"{p.column}\n[{p.shown_unit}]"), justify="right")
+        t.add_column(escape(header(m, p)), justify="right")
     for c in m.controllers:
         n = m.nominal.get(c)
         rmse = " ".join(f"{x:.3f}" for x in n.rmse_deg) if n else "-"

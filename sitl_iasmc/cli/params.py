@@ -147,7 +147,7 @@ def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> l
         for key in TRUTH_KEYS if not key_only else [k for k in (key_only,) if k != "enabled"]:
             if key in draws or key_only:
                 d = draws.get(key)
-                text = ", ".join(map(str, d)) if isinstance(d, tuple) else (str(d) if d else "none")
+                text = "[" + ", ".join(f'"{x}"' for x in d) + "]" if isinstance(d, tuple) else (str(d) if d else "none")
                 unit_ = unit(key.split(".", 1)[1])
                 doc = "drawn per flight (`* nominal`: times the believed value)" if d else "not drawn"
                 out.append(
@@ -173,7 +173,14 @@ def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> l
                 "default": params.value(key),
                 "unit": unit(name),
                 "allowed": allowed(f, get_type_hints(SECTIONS[sec])[name]),
-                "doc": f"the vehicle's own; the controller keeps {key}",
+                "doc": f"the vehicle's own; the controller keeps {key}"
+                + (
+                    "; drawn per flight (see uncertainty)"
+                    if key in dict(params.uncertainty.draws)
+                    and params.uncertainty.enabled
+                    and key not in dict(params.truth.values)
+                    else ""
+                ),
             }
         )
     return out

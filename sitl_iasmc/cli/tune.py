@@ -18,6 +18,7 @@ from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, resume
 from sitl_iasmc.params import ParamError
 
 TUNE_JSON = "tune.json"
+FEW_GENERATIONS = 10  # below this, a warning: the budget buys the optimiser hardly a search
 SCHEMA = "sitl-iasmc/tune/1"
 
 
@@ -171,11 +172,17 @@ def run(args: argparse.Namespace) -> int:
     console = common.console()
     if rows:
         console.print(f"resume: {max(int(r['generation']) for r in rows)} generations already in {out}")
+    each = f"{spec.n_seeds} seeds" + (f" + {len(spec.extremes)} extremes of the set" if spec.extremes else "")
     console.print(
         f"tune {spec.controller}: {len(spec.space.dims)} dimensions ({', '.join(spec.space.dims)}); "
-        f"{spec.optimiser}, {spec.population} candidates x {spec.n_seeds} seeds per generation, "
+        f"{spec.optimiser}, {spec.population} candidates x ({each}) per generation, "
         f"{spec.generations} generations ({spec.generations * spec.per_generation:,} of --budget {spec.budget:,} flights)"
     )
+    if spec.generations < FEW_GENERATIONS:
+        console.print(
+            f"tune: warning: {spec.generations} generation{'s' if spec.generations != 1 else ''} only: an optimiser "
+            f"needs more (--budget {FEW_GENERATIONS * spec.per_generation:,} gives {FEW_GENERATIONS})"
+        )
     start = time.perf_counter()
     try:
         result, tuner = _tune(args, spec, out, rows, doc, this_run, console)
@@ -266,7 +273,7 @@ def _progress_line(console, p) -> None:
     )
     console.print(
         f"gen {p.generation:3d}/{p.generations}  flights {p.flights_done:,}/{p.flights_total:,}  {best}  "
-        f"{rate:,.0f} flights/s  lost control {p.lost_control_candidates}  diverged {p.diverged_candidates}",
+        f"{rate:,.0f} flights/s  candidates lost control {p.lost_control_candidates}, diverged {p.diverged_candidates}",
         highlight=False,
     )
 
@@ -326,7 +333,29 @@ def _finish(args, spec, out, result, tuner, doc, console) -> None:
             fh.writelines(f"{p.name}\n" for p in paths)
     write_json(out / TUNE_JSON, doc)
     _table(console, spec, named, result)
+    for line in _verdict_lines(result):
+        console.print(f"tune: warning: {line}")
     console.print(f"best: {out / history.BEST}   history: {out / history.HISTORY} ({len(result.history)} candidates)")
+
+
+def _verdict_lines(result) -> list[str]:
+    """What a user must not miss about the best: no candidate feasible, or the best no better than its
+    start on the seeds the search never saw, or losing control or over the limit there."""
+    out = []
+    best, v = result.best, result.validation
+    if not best.score.feasible:
+        why = "lost control on some flight" if best.score.lost_control else "over the TV limit"
+        out.append(f"no candidate was feasible: the best is the least infeasible ({why}); best.toml says INFEASIBLE")
+    if "best" in v and "start" in v and v["best"].score >= v["start"].score and best is not result.start:
+        out.append(
+            f"on the validation seeds the best ({v['best'].objective:.4g} deg) does no better than the start "
+            f"({v['start'].objective:.4g} deg)"
+        )
+    if "best" in v and v["best"].lost_control:
+        out.append(f"the best lost control on {v['best'].lost_control} of {v['best'].flights} validation flights")
+    elif "best" in v and not v["best"].feasible:
+        out.append("the best is over the TV limit on the validation seeds' mean")
+    return out
 
 
 def _table(console, spec, named, result) -> None:

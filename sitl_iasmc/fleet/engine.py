@@ -179,14 +179,12 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
         groups = acc.groups(j)
         run.update({g: None for g in groups} if diverged else groups)
         flown = int(VI[j, kernel.VI_DIVERGED]) + 1 if diverged else steps
-        lost, lost_at = acc.lost_control(j, flown if diverged else None)
         run["flight"] = {
             "completed": not diverged,
             "steps": flown,
             "failsafe_steps": 0,
             "diverged": diverged,
-            "lost_control": lost,
-            "lost_control_at_s": lost_at,
+            **metrics.flight_keys(acc.lost_control(j, flown if diverged else None)),
         }
         if (drawn := truth_group(f.params, f.seed)) is not None:
             run["truth"] = drawn

@@ -4,7 +4,9 @@ A round is one batch: the nominal flights (round 1 only) and every search's prop
 for every seed, all handed together to `fly` (the sweep's tasks on its Dask cluster: `dask_fly`), so the
 fleet engine flies them in as few, as full fleets as the rounds allow. After the round each value's
 flights are summed up (perturbations.stats), judged against the controller's nominal
-(perturbations.keeps_control) and told to their search (search.Search), which proposes the next round's.
+(perturbations.failure: why it does not keep control, if it does not) and told to their search
+(search.Search), which proposes the next round's. A margin is limited by what ended it: the failure at the
+smallest value found lost ("lost_control" or "rmse_bound"), or the search's "cap".
 """
 
 from __future__ import annotations
@@ -14,7 +16,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from sitl_iasmc.margins.perturbations import PERTURBATIONS, Perturbation, Stats, keeps_control, stats
+from sitl_iasmc.margins.perturbations import (
+    CAP,
+    LOST_CONTROL,
+    PERTURBATIONS,
+    Perturbation,
+    Stats,
+    failure,
+    over_bound,
+    stats,
+)
 from sitl_iasmc.margins.search import LADDER, PER_ROUND, Search
 from sitl_iasmc.params import ParamError, Params, load_params
 
@@ -31,6 +42,7 @@ class Target:
     search: Search
     flown: dict[float, Stats] = field(default_factory=dict)
     keeps: dict[float, bool] = field(default_factory=dict)
+    failures: dict[float, str | None] = field(default_factory=dict)  # perturbations.failure of each value
 
     def status(self, nominal_lost: bool) -> str:
         if nominal_lost:
@@ -38,6 +50,17 @@ class Target:
         if not self.search.done:
             return "searching"
         return "capped" if self.search.capped else "found"
+
+    def limited_by(self, nominal_lost: bool) -> str | None:
+        """What limits the margin: "lost_control" or "rmse_bound" (the failure at the smallest value found
+        lost; "lost_control" if the nominal lost control already), "cap" if never lost; None while no
+        value has been found lost and the search goes on."""
+        if nominal_lost:
+            return LOST_CONTROL
+        lost_at = self.search.lost_at
+        if lost_at is not None:
+            return self.failures[lost_at]
+        return CAP if self.search.capped else None
 
 
 class Margins:
@@ -60,13 +83,15 @@ class Margins:
             raise ParamError(f"--bound must be > 1 (got {bound:g}): the nominal itself is within 1x")
         # one key at a time, the rest nominal: a scenario's [uncertainty] set is not drawn from here
         self.scenario, self.config = scenario, config
+        self.user_overrides = tuple(overrides)
         self.overrides = (*overrides, "uncertainty.enabled=false")
-        self.base = load_params(scenario, config, list(overrides), first_seed)
+        self.base = load_params(scenario, config, list(self.overrides), first_seed)  # the nominal flights'
+        self.switched_off = load_params(scenario, config, list(overrides)).uncertainty.active
         self.controllers = tuple(controllers)
         self.seeds = range(self.base.scenario.seed, self.base.scenario.seed + n_seeds)
         self.bound = bound
         self.ladder, self.per_round = ladder, per_round
-        self.perturbations = tuple(perturbations)
+        self.perturbations = tuple(p.at(self.base) for p in perturbations)  # each grid as the engine resolves
         self._params: dict[str, Params] = {}
         self.targets: list[Target] = []
         for p in self.perturbations:
@@ -80,6 +105,29 @@ class Margins:
         self.nominal: dict[str, Stats] = {}
         self.rounds = 0
         self.flights = 0
+
+    def plant_notes(self) -> list[str]:
+        """What makes the nominal plant other than the scenario's sections, one line each: the [uncertainty]
+        set switched off, and every truth.* value (the scenario's or --config's [truth], or --set)."""
+        out = []
+        if self.switched_off:
+            scenario = bool(self.scenario) and load_params(self.scenario, None, []).uncertainty.active
+            whose = f"{self.scenario}'s" if scenario else f"{self.config}'s" if self.config else "the --set"
+            out.append(f"flying the nominal plant: {whose} uncertainty set is switched off")
+        layers = [
+            (self.scenario, load_params(self.scenario, None, []).truth if self.scenario else None),
+            (self.config, load_params(self.scenario, self.config, []).truth if self.config else None),
+        ]
+        for key, value in self.base.truth.values:
+            if any(o.split("=", 1)[0].strip() == f"truth.{key}" for o in self.user_overrides):
+                source = "--set"
+            else:
+                source = next(
+                    (f"{name}'s [truth]" for name, t in layers if t is not None and t.get(key) == value), "[truth]"
+                )
+            shown = "[" + ", ".join(_g(x) for x in value) + "]" if isinstance(value, tuple) else _g(value)
+            out.append(f"the nominal plant includes truth.{key}={shown} (from {source})")
+        return out
 
     def params_at(self, p: Perturbation, value: float) -> Params:
         item = p.item(self.base, value)
@@ -124,7 +172,8 @@ class Margins:
                 continue
             t, v = by_id[key[0]], key[1]
             t.flown[v] = stats(got)
-            t.keeps[v] = keeps_control(t.flown[v], self.nominal[t.controller], self.bound)
+            t.failures[v] = failure(t.flown[v], self.nominal[t.controller], self.bound)
+            t.keeps[v] = t.failures[v] is None
             verdicts.setdefault(key[0], {})[v] = t.keeps[v]
         for tid, keeps in verdicts.items():
             t = by_id[tid]
@@ -154,23 +203,40 @@ class Margins:
             for p in self.perturbations:
                 t = self.target(c, p.name)
                 s = t.search
+                limited_by = t.limited_by(self.nominal_lost(c))
+                at = t.flown.get(s.lost_at) if s.lost_at is not None else None
                 entry["perturbations"][p.name] = {
                     "status": t.status(self.nominal_lost(c)),
                     "nominal": s.nominal,
                     "margin": None if self.nominal_lost(c) else s.margin,
                     "capped": s.capped and not self.nominal_lost(c),
+                    "limited_by": limited_by,
+                    # the axes beyond the bound at lost_at, where the bound limits
+                    "bound_axes": list(over_bound(at, n, self.bound))
+                    if limited_by == "rmse_bound" and at and n
+                    else [],
                     "lost_at": s.lost_at,
                     "cap": s.top,
                     "resolution": p.resolution,
                     "unit": p.unit,
                     "rounds": s.rounds,
                     "flown": [
-                        {"value": v, "set": p.item(self.base, v), "keeps_control": t.keeps[v], **t.flown[v].describe()}
+                        {
+                            "value": v,
+                            "set": p.item(self.base, v),
+                            "keeps_control": t.keeps[v],
+                            "failure": t.failures[v],
+                            **t.flown[v].describe(),
+                        }
                         for v in sorted(t.flown, key=lambda v: abs(v - s.nominal))
                     ],
                 }
             out[c] = entry
         return out
+
+
+def _g(x: Any) -> str:
+    return f"{x:g}" if isinstance(x, float | int) and not isinstance(x, bool) else str(x)
 
 
 def dask_fly(client, workers: int, token: str, progress: Callable[[int], None] | None = None) -> FlyFn:

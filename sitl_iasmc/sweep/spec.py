@@ -141,10 +141,21 @@ def parse_grid(item: str) -> tuple[str, list[str]]:
     key, text = (s.strip() for s in item.split("=", 1))
     if not text:
         raise ParamError(f"--grid {item}: no values (give {key}=V1,V2,...)")
-    parts = [p.strip() for p in (text.split(";") if ";" in text or text.startswith("[") else text.split(","))]
+    parts = [p.strip() for p in (text.split(";") if ";" in text or text.startswith("[") else _top_level(text))]
     if not all(parts):
         raise ParamError(f"--grid {item}: an empty value (values are separated by ',', per-axis lists by ';')")
     return key, parts
+
+
+def _top_level(text: str) -> list[str]:
+    """Split on the commas outside parentheses: `uniform(0.004, 0.016),uniform(0.004, 0.03)` is two values."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+        if ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    return [*parts, text[start:]]
 
 
 def _value_text(value: Any) -> str:

@@ -48,7 +48,7 @@ class Score:
     objective: float
     feasible: bool
     diverged: int  # flights
-    flights: int
+    flights: int  # every flight of the candidate (the uncertainty set's extremes included)
     rmse: tuple[float, float, float]
     max_err: tuple[float, float, float]
     tv: tuple[float, float, float]
@@ -71,19 +71,21 @@ def score(rows: list[dict[str, Any]], max_tv: tuple[float, float, float], extrem
     n = len(rows)
     diverged = sum(bool(r.get("flight.diverged")) for r in rows)
     lost = sum(bool(r.get("flight.lost_control") or r.get("flight.diverged")) for r in [*rows, *extremes])
+    flown = n + len(extremes)
     if diverged or n == 0:
         nan3 = (math.nan,) * 3
-        return Score(DIVERGED, math.nan, False, diverged, n, nan3, nan3, nan3, math.nan, lost)  # type: ignore[arg-type]
+        return Score(DIVERGED, math.nan, False, diverged, flown, nan3, nan3, nan3, math.nan, lost)  # type: ignore[arg-type]
     rmse, mx, tv = (_axis_means(rows, c) for c in (RMSE, MAX, TV))
     effort = float(np.mean([r[EFFORT] for r in rows]))
     objective = float(np.mean(rmse))
     if lost:
-        share = lost / (n + len(extremes))
-        return Score(LOST_CONTROL * (1.0 + share) + objective, objective, False, 0, n, rmse, mx, tv, effort, lost)
+        return Score(
+            LOST_CONTROL * (1.0 + lost / flown) + objective, objective, False, 0, flown, rmse, mx, tv, effort, lost
+        )
     excess = sum(max(0.0, t / lim - 1.0) for t, lim in zip(tv, max_tv))
     feasible = excess == 0.0
     s = objective if feasible else INFEASIBLE + objective + INFEASIBLE * excess
-    return Score(s, objective, feasible, 0, n, rmse, mx, tv, effort)
+    return Score(s, objective, feasible, 0, flown, rmse, mx, tv, effort)
 
 
 def best_index(scores: list[Score]) -> int | None:

@@ -53,6 +53,7 @@ def test_seeds_1_to_12_for_every_controller():
             "diverged": False,
             "lost_control": False,
             "lost_control_at_s": None,
+            "lost_control_by": None,
         }
         assert r.run["controller"] == f.controller and r.run["seed"] == f.seed
         worst = max(worst, _worst(expected, r.run))

@@ -66,11 +66,14 @@ def test_the_tuned_iasmc_loses_control_below_16_ms_of_delay(capsys, tmp_path, in
     assert m["nominal"]["flights"] == 2 and m["nominal"]["lost_control"] == 0
     assert set(m["perturbations"]) == {p.name for p in PERTURBATIONS}
     delay = m["perturbations"]["delay"]
-    assert delay["status"] == "found" and not delay["capped"] and delay["resolution"] == 0.0005
+    # the grid is the physics step (1 ms), at which the engine applies the commands, not 0.5 ms
+    assert delay["status"] == "found" and not delay["capped"] and delay["resolution"] == 0.001
     assert 0.008 < delay["margin"] < 0.016  # it oscillates at 14-16 ms
-    assert delay["lost_at"] == pytest.approx(delay["margin"] + 0.0005)
+    assert delay["lost_at"] == pytest.approx(delay["margin"] + 0.001)
     flown = {f["value"]: f for f in delay["flown"]}
     assert flown[delay["margin"]]["keeps_control"] and not flown[delay["lost_at"]]["keeps_control"]
+    limit = "lost_control" if flown[delay["lost_at"]]["lost_control"] else "rmse_bound"
+    assert delay["limited_by"] == limit == flown[delay["lost_at"]]["failure"]
     for f in delay["flown"]:
         assert set(f["rmse_deg"]) == {"roll", "pitch", "yaw"} and f["flights"] == 2
         assert f["set"] == f"truth.actuator.delay_s={f['value']!r}"
@@ -82,7 +85,9 @@ def test_the_tuned_iasmc_loses_control_below_16_ms_of_delay(capsys, tmp_path, in
     assert (out / "margins.png").stat().st_size > 10_000
     assert (out / ".sitl-iasmc-outputs").read_text().split() == ["margins.json", "margins.png"]
     row = next(line for line in text.splitlines() if line.startswith("│ iasmc"))
-    assert "[ms]" in text and f" {delay['margin'] * 1e3:.1f} " in row
+    mark = "L" if limit == "lost_control" else "B"
+    assert "[ms]" in text and "nominal 8" in text and f" {delay['margin'] * 1e3:.0f} ({mark}) " in row
+    assert "(L) some seed lost control" in text and "the EKF estimates it" in " ".join(text.split())
 
 
 def test_the_paper_gain_iasmc_takes_more_than_20_ms(capsys, tmp_path, in_process):

@@ -187,15 +187,17 @@ def test_an_8p7_hz_limit_cycle_reads_as_oscillation_and_a_0p1_hz_tracking_torque
     assert silence == (None, 0.0)  # no power: no peak, and none of it there
 
 
-def test_oscillation_share_is_the_power_at_the_peak_of_1_to_20_hz_over_all_of_it():
+def test_oscillation_share_is_the_power_at_the_peak_above_1_hz_over_all_of_it():
     t = np.arange(1800) * DT  # 9 s
     mix = _sine(3.0, 2.0)(t) + _sine(12.0, 1.0)(t) + _sine(40.0, 1.0)(t)  # power 4 : 1 in the band, 1 above
     rng = np.random.default_rng(1)
     broadband = np.cumsum(rng.standard_normal(len(t))) * 0.01 + rng.standard_normal(len(t))  # no one frequency
-    spec = metrics.spectrum(np.column_stack([mix, _sine(0.5)(t) + _sine(25.0)(t), broadband]), DT)
+    slow, fast = _sine(0.5)(t), _sine(0.5)(t) + _sine(25.0, 0.5)(t)
+    spec = metrics.spectrum(np.column_stack([mix, slow, broadband, fast]), DT)
     assert spec[0, 1] == pytest.approx(3.0) and spec[0, 2] == pytest.approx(4 / 6, abs=2e-3)
     assert spec[0, 0] == pytest.approx(1 / 6, abs=2e-3)  # hf_share_20hz, the same spectrum
-    assert spec[1, 2] < 1e-3  # 0.5 Hz and 25 Hz: both outside 1-20 Hz, no peak of power in it
+    assert spec[1, 2] < 1e-3  # 0.5 Hz: below the band, no peak of power in it
+    assert spec[3, 1] == pytest.approx(25.0) and 0.15 < spec[3, 2] < 0.21  # above 20 Hz too (a fifth of the power)
     assert spec[2, 2] < 0.05  # white noise: a 1 Hz slice of 100 Hz holds about 1 % of it
 
 
@@ -225,22 +227,30 @@ def lost(rec, **rule):
 
 
 def test_an_angle_error_beyond_5_deg_for_longer_than_half_a_second_loses_control_where_it_began():
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, 6.0)))) == (True, pytest.approx(2.0))
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0)))) == (False, None)
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.5, 6.0)))) == (False, None)  # 0.5 s: not longer
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.5 + DT, 6.0)))) == (True, pytest.approx(2.0))  # one step more
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, -5.0)))) == (False, None)  # at the bound is within it
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, 6.0)))) == (True, pytest.approx(2.0), "angle")
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0)))) == (False, None, None)
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.5, 6.0)))) == (False, None, None)  # 0.5 s: not longer
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.5 + DT, 6.0)))) == (
+        True,
+        pytest.approx(2.0),
+        "angle",
+    )  # one step more
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, -5.0)))) == (False, None, None)  # at the bound is within it
     # two runs of 0.4 s with a step inside the bound between them are two runs
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0), (2.4 + DT, 2.8, 6.0)))) == (False, None)
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0), (2.4 + DT, 2.8, 6.0)))) == (False, None, None)
     # start-up is not judged: a run from 0.2 s to 1.4 s is counted from 1 s on (0.4 s), one to 1.6 s loses
-    assert lost(synthetic(4.0, eta_d=_error((0.2, 1.4, 30.0)))) == (False, None)
-    assert lost(synthetic(4.0, eta_d=_error((0.2, 1.6, 30.0)))) == (True, pytest.approx(1.0))
+    assert lost(synthetic(4.0, eta_d=_error((0.2, 1.4, 30.0)))) == (False, None, None)
+    assert lost(synthetic(4.0, eta_d=_error((0.2, 1.6, 30.0)))) == (True, pytest.approx(1.0), "angle")
     # the rule's own numbers
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0))), angle_window_s=0.3) == (True, pytest.approx(2.0))
-    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, 6.0))), angle_bound_deg=7.0) == (False, None)
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.4, 6.0))), angle_window_s=0.3) == (
+        True,
+        pytest.approx(2.0),
+        "angle",
+    )
+    assert lost(synthetic(4.0, eta_d=_error((2.0, 2.6, 6.0))), angle_bound_deg=7.0) == (False, None, None)
     # yaw wraps: 359 deg of yaw error is 1 deg
     wrapped = synthetic(4.0, eta_d=lambda t: np.column_stack([0 * t, 0 * t, np.full_like(t, np.radians(359.0))]))
-    assert lost(wrapped) == (False, None)
+    assert lost(wrapped) == (False, None, None)
 
 
 def _saturated_share(start, end, share, axes=(0,), offset=0):
@@ -255,33 +265,37 @@ def _saturated_share(start, end, share, axes=(0,), offset=0):
 
 
 def test_a_window_more_than_half_saturated_loses_control_at_the_window_start():
-    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.6))) == (True, pytest.approx(2.0))
-    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.4))) == (False, None)
-    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.5))) == (False, None)  # half: not more
+    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.6))) == (True, pytest.approx(2.0), "saturation")
+    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.4))) == (False, None, None)
+    assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.5))) == (False, None, None)  # half: not more
     # a step with any axis at its limit counts: 30 % on roll and 30 % on pitch, on other steps
     roll, pitch = _saturated_share(2.0, 3.0, 0.3), _saturated_share(2.0, 3.0, 0.3, axes=(1,), offset=6)
-    assert lost(synthetic(4.0, saturated=lambda t: roll(t) + pitch(t))) == (True, pytest.approx(2.0))
+    assert lost(synthetic(4.0, saturated=lambda t: roll(t) + pitch(t))) == (True, pytest.approx(2.0), "saturation")
     # windows do not overlap: [1, 2) and [2, 3), each half saturated by a second straddling them
-    assert lost(synthetic(4.0, saturated=_saturated_share(1.5, 2.5, 1.0))) == (False, None)
+    assert lost(synthetic(4.0, saturated=_saturated_share(1.5, 2.5, 1.0))) == (False, None, None)
     # before start_s nothing is judged; the last window, incomplete at the end of the record, is not either
-    assert lost(synthetic(4.0, saturated=_saturated_share(0.0, 1.0, 1.0))) == (False, None)
-    assert lost(synthetic(3.5, saturated=_saturated_share(3.0, 3.5, 1.0))) == (False, None)
-    assert lost(synthetic(4.0, saturated=_saturated_share(3.0, 4.0, 1.0))) == (True, pytest.approx(3.0))
+    assert lost(synthetic(4.0, saturated=_saturated_share(0.0, 1.0, 1.0))) == (False, None, None)
+    assert lost(synthetic(3.5, saturated=_saturated_share(3.0, 3.5, 1.0))) == (False, None, None)
+    assert lost(synthetic(4.0, saturated=_saturated_share(3.0, 4.0, 1.0))) == (True, pytest.approx(3.0), "saturation")
     assert lost(synthetic(4.0, saturated=_saturated_share(2.0, 3.0, 0.4)), saturated_share=0.3)[0]
 
 
 def test_a_diverged_flight_lost_control_at_its_last_step_unless_the_rule_fired_before():
     quiet = synthetic(3.0)
-    assert metrics.lost_control(quiet, diverged=True) == (True, pytest.approx(3.0 - DT))
+    assert metrics.lost_control(quiet, diverged=True) == (True, pytest.approx(3.0 - DT), "diverged")
     early = synthetic(3.0, eta_d=_error((1.5, 3.0, 10.0)))
-    assert metrics.lost_control(early, diverged=True) == (True, pytest.approx(1.5))
+    assert metrics.lost_control(early, diverged=True) == (True, pytest.approx(1.5), "angle")
     # what a fleet vehicle's rows say after it diverged is not a flight: flown = 250 steps (to 1.25 s)
     acc = metrics.FlightMetrics(1, DT)
     acc.add({k: early.data[k][:, None] for k in ("eta_d", "eta_true", "saturated")}, early.t_s)
-    assert acc.lost_control(0) == (True, pytest.approx(1.5))
-    assert acc.lost_control(0, flown=250) == (True, pytest.approx(1.25 - DT))
-    assert acc.lost_control(0, flown=int(2.0 / DT)) == (True, pytest.approx(2.0 - DT))  # run not yet 0.5 s long
-    assert acc.lost_control(0, flown=int(2.0 / DT) + 2) == (True, pytest.approx(1.5))
+    assert acc.lost_control(0) == (True, pytest.approx(1.5), "angle")
+    assert acc.lost_control(0, flown=250) == (True, pytest.approx(1.25 - DT), "diverged")
+    assert acc.lost_control(0, flown=int(2.0 / DT)) == (
+        True,
+        pytest.approx(2.0 - DT),
+        "diverged",
+    )  # run not yet 0.5 s long
+    assert acc.lost_control(0, flown=int(2.0 / DT) + 2) == (True, pytest.approx(1.5), "angle")
 
 
 def test_the_same_records_chunked_in_1_7_or_all_steps_give_the_same_results():
@@ -300,7 +314,11 @@ def test_the_same_records_chunked_in_1_7_or_all_steps_give_the_same_results():
         for a in range(0, len(t), size):
             acc.add({k: v[a : a + size] for k, v in data.items()}, t[a : a + size])
         results.append([(acc.lost_control(i), acc.groups(i)) for i in range(3)])
-    assert [lc for lc, _ in results[0]] == [(True, pytest.approx(1.3)), (True, pytest.approx(3.0)), (False, None)]
+    assert [lc for lc, _ in results[0]] == [
+        (True, pytest.approx(1.3), "angle"),
+        (True, pytest.approx(3.0), "saturation"),
+        (False, None, None),
+    ]
     exact = (
         "saturated_fraction",
         "saturated_fraction_after_startup",

@@ -146,3 +146,9 @@ def test_normal_draws_are_truncated_at_three_sigma():
     m = np.array([truth.values(p, s)["airframe.mass_kg"] for s in range(3000)])
     assert m.min() >= 0.7 - 1e-12 and m.max() <= 1.3 + 1e-12
     assert math.isclose(m.mean(), 1.0, abs_tol=0.01) and math.isclose(m.std(), 0.1, rel_tol=0.08)
+
+
+def test_relative_bounds_that_look_absolute_are_refused():
+    with pytest.raises(ParamError, match=r"draws 0.004-0.016 times the believed value"):
+        load_params("paper-attitude", overrides=["uncertainty.actuator.delay_s=uniform(0.004, 0.016) * nominal"])
+    assert load_params("paper-attitude", overrides=["uncertainty.actuator.delay_s=uniform(0.5, 2) * nominal"])

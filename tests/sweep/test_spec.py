@@ -171,3 +171,26 @@ def test_a_spec_files_config_is_found_beside_it(tmp_path):
     assert doc["config"] == str(tmp_path / "air.toml")
     spec = S.resolve("paper-attitude", doc["config"], [], [], ("iasmc",), None, 1)
     assert spec.base.airframe.mass_kg == 1.5 and spec.points[0].params.airframe.mass_kg == 1.5
+
+
+def test_truth_keys_and_distributions_are_swept_like_any_key():
+    """--grid truth.K=... and --grid uncertainty.K=dist,dist (commas inside a distribution are its own)."""
+    spec = S.resolve(
+        "paper-attitude",
+        None,
+        [],
+        [
+            S.cli_axis("truth.actuator.delay_s=0.008,0.016"),
+            S.cli_axis("uncertainty.rotor.motor_time_constant_s=uniform(0, 0.01),uniform(0, 0.025)"),
+        ],
+        ("iasmc",),
+        1,
+        2,
+    )
+    assert [p.columns for p in spec.points] == [
+        {"truth.actuator.delay_s": d, "uncertainty.rotor.motor_time_constant_s": u}
+        for d in (0.008, 0.016)
+        for u in ("uniform(0, 0.01)", "uniform(0, 0.025)")
+    ]
+    assert spec.points[3].params.truth.get("actuator.delay_s") == 0.016
+    assert dict(spec.points[3].params.uncertainty.draws)["rotor.motor_time_constant_s"].b == 0.025

@@ -161,4 +161,4 @@ def test_over_an_uncertainty_set_each_candidate_also_flies_its_extremes(tmp_path
     assert (
         start.score.lost_control == 1 and not start.score.feasible and start.score.score > engine.objective.LOST_CONTROL
     )
-    assert start.score.flights == 1 and start.score.objective < 0.3  # its draw alone flies well
+    assert start.score.flights == 3 and start.score.objective < 0.3  # its draw alone flies well (the means)
