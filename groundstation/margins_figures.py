@@ -67,10 +67,18 @@ def series(doc: dict[str, Any], name: str) -> list[Series]:
     return out
 
 
+def _fmt(t: float, digits: int) -> str:
+    """t to `digits` significant digits, never in exponent notation (100, not 1e+02)."""
+    text = f"{t:.{digits}g}"
+    if "e" in text:
+        text = f"{t:.{max(0, digits - 1 - math.floor(math.log10(abs(t))))}f}"
+    return text
+
+
 def _labels(ticks: list[float]) -> list[str]:
     """The ticks with the fewest significant digits (at least 2) that tell them all apart."""
     for digits in range(2, 10):
-        labels = [f"{t:.{digits}g}" for t in ticks]
+        labels = [_fmt(t, digits) for t in ticks]
         if len(set(labels)) == len(labels):
             return labels
     return [repr(t) for t in ticks]

@@ -72,12 +72,13 @@ def test_the_range_holds_one_and_the_bound_and_the_tick_labels_read_apart(ratios
     ticks, labels = mf.ratio_ticks(lo, hi, 2.0)
     assert 1.0 in ticks and 2.0 in ticks and all(lo <= t <= hi for t in ticks)
     assert len(set(labels)) == len(labels) == len(ticks) and 3 <= len(ticks) <= 12
-    assert all(float(label) == pytest.approx(t, rel=0.01) for t, label in zip(ticks, labels))
+    assert all(float(label) == pytest.approx(t, rel=0.01) and "e" not in label for t, label in zip(ticks, labels))
 
 
 def test_labels_take_the_digits_they_need():
     assert mf._labels([0.1675, 0.168, 0.1685]) == ["0.1675", "0.168", "0.1685"]
     assert mf._labels([1.0, 1.5, 2.0]) == ["1", "1.5", "2"]
+    assert mf._labels([1.0, 2.0, 10.0, 100.0, 500.0]) == ["1", "2", "10", "100", "500"]  # not 1e+02
 
 
 def test_the_figure_draws(tmp_path):
