@@ -361,7 +361,10 @@ def _verdict_lines(result) -> list[str]:
 def _table(console, spec, named, result) -> None:
     from rich.table import Table
 
-    t = Table(caption="deg, N m/s, N m; ok: within the TV limit; lost: flights that lost control; div: diverged")
+    t = Table(
+        caption="deg, N m/s, N m; (+-): the 95 % interval of the mean; ok: within the TV limit; lost: flights that "
+        "lost control; div: diverged"
+    )
     v = spec.validation_seeds
     beside = f"beside validation seeds {v.start}-{v.stop - 1}" if len(v) else "(no validation seeds)"
     t.title = (
@@ -379,7 +382,7 @@ def _table(console, spec, named, result) -> None:
                 name,
                 which,
                 f"{s.objective:.4f}",
-                _f3(s.rmse),
+                _f3(s.rmse) + ("" if which == "training" or math.isnan(s.rmse_ci95[0]) else f" (+-{_f3(s.rmse_ci95)})"),
                 _f3(s.max_err),
                 _f3(s.tv),
                 f"{s.effort:.4f}",

@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sitl_iasmc.params import Params, load_params
-from sitl_iasmc.tune.objective import AXES, EFFORT, MAX, RMSE, TV, Score
+from sitl_iasmc.tune.objective import AXES, EFFORT, MAX, RMSE, RMSE_CI95, TV, Score
 
 HISTORY = "history.parquet"
 BEST = "best.toml"
@@ -46,7 +46,7 @@ def row(c, space) -> dict[str, Any]:
         "lost_control": s.lost_control,
         "flights": s.flights,
     }
-    for col, vals in ((RMSE, s.rmse), (MAX, s.max_err), (TV, s.tv)):
+    for col, vals in ((RMSE, s.rmse), (MAX, s.max_err), (TV, s.tv), (RMSE_CI95, s.rmse_ci95)):
         r.update({f"{col}.{a}": _nan_to_none(v) for a, v in zip(AXES, vals)})
     r[EFFORT] = _nan_to_none(s.effort)
     r.update({f"gain.{d}": c.values[d] for d in space.dims})
@@ -78,6 +78,7 @@ def score_of(r: dict[str, Any]) -> Score:
         axes(TV),
         f(r[EFFORT]),
         int(r.get("lost_control") or 0),  # (a history from before the rule: none counted)
+        tuple(f(r.get(f"{RMSE_CI95}.{a}")) for a in AXES),  # type: ignore[arg-type]
     )
 
 

@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from scipy.stats import t as student_t
 
 AXES = ("roll", "pitch", "yaw")
 INFEASIBLE = 100.0
@@ -38,6 +39,7 @@ RMSE, MAX, TV, EFFORT = (
     "torque.tv_nm_s",
     "torque.effort_mean_after_3s_nm",
 )
+RMSE_CI95 = "angles.rmse_after_2s_deg_ci95"  # history.parquet: the half-width of the mean's 95 % interval
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,7 @@ class Score:
     tv: tuple[float, float, float]
     effort: float
     lost_control: int = 0  # flights (the diverged ones included)
+    rmse_ci95: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # half-width of the mean's 95 % interval
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -62,6 +65,16 @@ class Score:
 
 def _axis_means(rows: list[dict[str, Any]], column: str) -> tuple[float, float, float]:
     return tuple(float(np.mean([r[f"{column}.{a}"] for r in rows])) for a in AXES)  # type: ignore[return-value]
+
+
+def _axis_ci95(rows: list[dict[str, Any]], column: str) -> tuple[float, float, float]:
+    """Per axis, the half-width of the 95 % interval of the mean over the rows (Student's t)."""
+    n = len(rows)
+    if n < 2:
+        return (math.nan,) * 3  # type: ignore[return-value]
+    t = float(student_t.ppf(0.975, n - 1))
+    sd = [float(np.std([r[f"{column}.{a}"] for r in rows], ddof=1)) for a in AXES]
+    return tuple(t * x / math.sqrt(n) for x in sd)  # type: ignore[return-value]
 
 
 def score(rows: list[dict[str, Any]], max_tv: tuple[float, float, float], extremes: list[dict[str, Any]] = ()) -> Score:
@@ -78,14 +91,14 @@ def score(rows: list[dict[str, Any]], max_tv: tuple[float, float, float], extrem
     rmse, mx, tv = (_axis_means(rows, c) for c in (RMSE, MAX, TV))
     effort = float(np.mean([r[EFFORT] for r in rows]))
     objective = float(np.mean(rmse))
+    ci = _axis_ci95(rows, RMSE)
     if lost:
-        return Score(
-            LOST_CONTROL * (1.0 + lost / flown) + objective, objective, False, 0, flown, rmse, mx, tv, effort, lost
-        )
+        score = LOST_CONTROL * (1.0 + lost / flown) + objective
+        return Score(score, objective, False, 0, flown, rmse, mx, tv, effort, lost, ci)
     excess = sum(max(0.0, t / lim - 1.0) for t, lim in zip(tv, max_tv))
     feasible = excess == 0.0
     s = objective if feasible else INFEASIBLE + objective + INFEASIBLE * excess
-    return Score(s, objective, feasible, 0, flown, rmse, mx, tv, effort)
+    return Score(s, objective, feasible, 0, flown, rmse, mx, tv, effort, 0, ci)
 
 
 def best_index(scores: list[Score]) -> int | None:

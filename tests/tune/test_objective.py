@@ -72,9 +72,9 @@ def test_the_lost_control_count_survives_the_history():
     s = O.score([row(), row(lost=True)], LIMIT)
     r = {"score": s.score, "objective": s.objective, "feasible": s.feasible, "diverged": s.diverged}
     r |= {"lost_control": s.lost_control, "flights": s.flights, O.EFFORT: s.effort}
-    for col, v in ((O.RMSE, s.rmse), (O.MAX, s.max_err), (O.TV, s.tv)):
+    for col, v in ((O.RMSE, s.rmse), (O.MAX, s.max_err), (O.TV, s.tv), (O.RMSE_CI95, s.rmse_ci95)):
         r.update({f"{col}.{a}": x for a, x in zip(O.AXES, v)})
-    assert history.score_of(r) == s
+    assert history.score_of(r) == s and s.rmse_ci95 == (0.0, 0.0, 0.0)  # two equal rows: no spread
     assert history.score_of({k: v for k, v in r.items() if k != "lost_control"}).lost_control == 0  # an old one
 
 
@@ -87,3 +87,9 @@ def test_an_extreme_of_the_uncertainty_set_that_loses_control_makes_the_candidat
     assert not lost.feasible and lost.lost_control == 1 and lost.rmse == kept.rmse
     assert O.LOST_CONTROL < lost.score < O.DIVERGED and diverged_at_an_end.diverged == 0
     assert not diverged_at_an_end.feasible and diverged_at_an_end.lost_control == 1
+
+
+def test_the_interval_of_the_mean_is_students_t():
+    rows = [row(rmse=(0.1, 0.2, 0.3)), row(rmse=(0.3, 0.2, 0.5)), row(rmse=(0.2, 0.2, 0.4))]
+    s = O.score(rows, LIMIT)
+    assert math.isclose(s.rmse_ci95[0], 4.302652729911275 * 0.1 / math.sqrt(3)) and s.rmse_ci95[1] < 1e-12
