@@ -211,16 +211,18 @@ def resolve(controller: str, gains_flag: str | None) -> Space:
     """The controller's space, narrowed by --gains (names, each optionally NAME=LO:HI)."""
     if controller not in GAINS:
         raise ParamError(f"--controller {controller!r}: tune knows {', '.join(GAINS)}")
-    table = {g.name: g for g in GAINS[controller]}
     if not gains_flag:
-        return Space(controller, tuple(table.values()))
+        return Space(controller, GAINS[controller])
+    # the outer loop's gains may be tuned with any controller (the IASMC's default space holds them)
+    table = {g.name: g for g in (*GAINS[controller], *OUTER)}
     chosen: dict[str, Gain] = {}
     for item in (s.strip() for s in gains_flag.split(",")):
         if not item:
             raise ParamError(f"--gains {gains_flag}: an empty name")
         name = item.split("=", 1)[0].strip()
         if name not in table:
-            close = difflib.get_close_matches(name, list(table), n=1, cutoff=0.4)
+            close = [n for n in table if n.lower() == name.lower()]  # `d` is D, not kd
+            close = close or difflib.get_close_matches(name, list(table), n=1, cutoff=0.4)
             close = close or difflib.get_close_matches(name.lower(), [n.lower() for n in table], n=1, cutoff=0.4)
             hint = f"did you mean {next(n for n in table if n.lower() == close[0].lower())}? " if close else ""
             raise ParamError(
