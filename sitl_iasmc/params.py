@@ -327,12 +327,13 @@ class UncertaintyParams:
         return self.enabled and bool(self.draws)
 
 
-def _flat(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """`{"airframe": {"mass_kg": 1}}` and `{"airframe.mass_kg": 1}` alike as dotted keys."""
+def flatten_keys(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """`{"airframe": {"mass_kg": 1}}` and `{"airframe.mass_kg": 1}` alike as dotted keys (TOML's dotted
+    and quoted keys, and nested tables, read the same)."""
     out = {}
     for key, v in values.items():
         if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{key}."))
+            out.update(flatten_keys(v, f"{prefix}{key}."))
         else:
             out[f"{prefix}{key}"] = v
     return out
@@ -353,7 +354,7 @@ def _plant_field(section: str, key: str, full: str, source: str) -> tuple[Any, d
 
 def _apply_truth(base: TruthParams, values: dict[str, Any], source: str) -> TruthParams:
     merged = dict(base.values)
-    for key, raw in _flat(values).items():
+    for key, raw in flatten_keys(values).items():
         full = f"truth.{key}"
         tp, f = _plant_field("truth", key, full, source)
         value = _coerce(raw, tp, full, source)
@@ -364,7 +365,7 @@ def _apply_truth(base: TruthParams, values: dict[str, Any], source: str) -> Trut
 
 def _apply_uncertainty(base: UncertaintyParams, values: dict[str, Any], source: str) -> UncertaintyParams:
     enabled, draws = base.enabled, dict(base.draws)
-    for key, raw in _flat(values).items():
+    for key, raw in flatten_keys(values).items():
         full = f"uncertainty.{key}"
         if key == "enabled":
             enabled = _coerce(raw, bool, full, source)
@@ -640,9 +641,9 @@ def uncertainty_items(source: str) -> list[str]:
                 f"--uncertainty {source}: neither a scenario ({known}) nor a readable file ({exc.strerror})"
             ) from None
     table = _read_toml(text, where).get("uncertainty")
-    if not isinstance(table, dict) or not _flat(table):
+    if not isinstance(table, dict) or not flatten_keys(table):
         raise ParamError(f"--uncertainty {source}: {where} has no [uncertainty] section")
-    return [f"uncertainty.{k}={json.dumps(v)}" for k, v in _flat(table).items()]
+    return [f"uncertainty.{k}={json.dumps(v)}" for k, v in flatten_keys(table).items()]
 
 
 def parse_set(item: str) -> tuple[str, str, Any]:

@@ -181,19 +181,13 @@ def run(args: argparse.Namespace) -> int:
 def _fly(args, m, console, after) -> None:
     from rich.progress import BarColumn, Progress, TextColumn
 
-    from sitl_iasmc.cli.sweep import _check_versions, _warm
+    from sitl_iasmc.cli.sweep import _warm, connected
     from sitl_iasmc.margins.runner import dask_fly
     from sitl_iasmc.sweep import cluster
 
     _warm(console)
     try:
-        with cluster.connect(args.workers, args.scheduler) as client:
-            workers = cluster.worker_count(client)
-            where = args.scheduler or "a local cluster on 127.0.0.1"
-            console.print(
-                f"dask: {workers} worker{'s' if workers != 1 else ''} ({where}); dashboard {cluster.dashboard(client)}"
-            )
-            _check_versions(client)
+        with connected(args, console) as (client, workers):
             columns = (
                 TextColumn("{task.description}"),
                 BarColumn(),

@@ -4,6 +4,7 @@ this machine's cores per worker by default)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import sys
@@ -174,13 +175,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
     this_run["status"] = "interrupted"  # until it is not
     _warm(console)
     try:
-        with cluster.connect(args.workers, args.scheduler) as client:
-            workers = cluster.worker_count(client)
-            where = args.scheduler or "a local cluster on 127.0.0.1"
-            console.print(
-                f"dask: {workers} worker{'s' if workers != 1 else ''} ({where}); dashboard {cluster.dashboard(client)}"
-            )
-            _check_versions(client)
+        with connected(args, console) as (client, workers):
             chunk = args.chunk or plan.default_chunk(left, sweep.steps_per_flight(), max(1, workers))
             chunks = sweep.chunks(todo, chunk)
             this_run.update(workers=workers, scheduler=args.scheduler, chunk_flights=len(chunks[0].flights))
@@ -249,6 +244,22 @@ def _warm(console) -> None:
             f"compiling the fleet engine (once per install and version, about 10 s; cached in {cache_dir()}) ..."
         )
         warm_up()
+
+
+@contextlib.contextmanager
+def connected(args, console):
+    """The Dask client of --workers / --scheduler, said where it runs and checked for its workers'
+    versions: what sweep, tune and margins fly on. Yields (client, workers)."""
+    from sitl_iasmc.sweep import cluster
+
+    with cluster.connect(args.workers, args.scheduler) as client:
+        workers = cluster.worker_count(client)
+        where = args.scheduler or "a local cluster on 127.0.0.1"
+        console.print(
+            f"dask: {workers} worker{'s' if workers != 1 else ''} ({where}); dashboard {cluster.dashboard(client)}"
+        )
+        _check_versions(client)
+        yield client, workers
 
 
 def _check_versions(client) -> None:

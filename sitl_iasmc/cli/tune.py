@@ -196,7 +196,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _tune(args, spec, out, rows, doc, this_run, console):
-    from sitl_iasmc.cli.sweep import _check_versions, _warm
+    from sitl_iasmc.cli.sweep import _warm, connected
     from sitl_iasmc.sweep import cluster
     from sitl_iasmc.tune import history
     from sitl_iasmc.tune.engine import TuneError, Tuner, dask_flyer
@@ -204,13 +204,7 @@ def _tune(args, spec, out, rows, doc, this_run, console):
     _warm(console)
     tuner = None
     try:
-        with cluster.connect(args.workers, args.scheduler) as client:
-            workers = cluster.worker_count(client)
-            where = args.scheduler or "a local cluster on 127.0.0.1"
-            console.print(
-                f"dask: {workers} worker{'s' if workers != 1 else ''} ({where}); dashboard {cluster.dashboard(client)}"
-            )
-            _check_versions(client)
+        with connected(args, console) as (client, workers):
             from sitl_iasmc.sweep.task import warm_up
 
             client.run(warm_up)  # each worker loads the compiled engine now: the rates then say what flying costs

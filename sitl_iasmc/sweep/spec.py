@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sitl_iasmc.params import MOVED_KEYS, Draw, ParamError, Params, load_params, parse_set
+from sitl_iasmc.params import MOVED_KEYS, Draw, ParamError, Params, flatten_keys, load_params, parse_set
 
 AXES = ("roll", "pitch", "yaw")
 SPEC_KEYS = ("scenario", "config", "controllers", "seed", "seeds", "set", "grid")
@@ -188,17 +188,6 @@ def spec_axis(key: str, values: Any, source: str) -> Axis:
 # --- the spec file ------------------------------------------------------------------------------------
 
 
-def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """TOML's dotted keys (`iasmc.gamma = ...` makes {"iasmc": {"gamma": ...}}) back to `iasmc.gamma`."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def read_spec_file(path: str | Path) -> dict[str, Any]:
     """A spec file's entries, checked for shape (the values are checked when the sweep resolves)."""
     p = Path(path)
@@ -222,8 +211,8 @@ def read_spec_file(path: str | Path) -> dict[str, Any]:
     out = dict(doc)
     if "config" in out:  # relative to the spec file, as a reader of the file expects
         out["config"] = str((p.parent / out["config"]) if not Path(out["config"]).is_absolute() else out["config"])
-    out["set"] = [f"{k}={_value_text(v)}" for k, v in _flatten(doc.get("set", {})).items()]
-    out["grid"] = [spec_axis(k, v, f"--spec {p} [grid] {k}") for k, v in _flatten(doc.get("grid", {})).items()]
+    out["set"] = [f"{k}={_value_text(v)}" for k, v in flatten_keys(doc.get("set", {})).items()]
+    out["grid"] = [spec_axis(k, v, f"--spec {p} [grid] {k}") for k, v in flatten_keys(doc.get("grid", {})).items()]
     return out
 
 

@@ -1,22 +1,13 @@
 """The search and the perturbations do no I/O and know no clock or cluster; only
 groundstation/margins_figures.py draws margins (matplotlib)."""
 
-import ast
 from pathlib import Path
+
+from tests.test_purity import imported_modules as imported
 
 ROOT = Path(__file__).resolve().parents[2]
 PURE = [ROOT / "sitl_iasmc" / "margins" / f"{name}.py" for name in ("search", "perturbations")]
 FORBIDDEN = {"socket", "matplotlib", "time", "datetime", "asyncio", "threading", "subprocess", "distributed", "dask"}
-
-
-def imported(path: Path) -> set[str]:
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            names.add(node.module.split(".")[0])
-    return names
 
 
 def test_the_search_and_the_perturbations_import_nothing_forbidden():
