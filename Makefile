@@ -24,7 +24,7 @@ run: venv
 	$(VENV)/bin/sitl-iasmc run --scenario paper-attitude --controller all --out out/paper-attitude
 
 test: venv dissector
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 
 # The unit tests only (no processes, no sockets): a minute at most, for while you work.
 test-fast: venv

@@ -89,7 +89,10 @@ def claims_table(spec: Spec, summaries: list[Summary]) -> Table:
     95% (Wilson) interval: one row per grid point and controller."""
     index = _index(summaries)
     names = [n for n in CLAIM_LABELS if any(f"claim:{n}" in by for by in index.values())]
-    t = Table(title="the paper's claims: % of flights where each holds, [95% interval]")
+    t = Table(
+        title="the paper's claims: % of flights where each holds, [95% interval]",
+        caption="a flight that lost control or diverged holds no claim (its column reads as not holding)",
+    )
     if spec.axes:
         t.add_column("grid point", no_wrap=True, min_width=min(40, max(len(p.label()) for p in spec.points)))
     t.add_column("controller")
