@@ -370,10 +370,10 @@ def _apply_uncertainty(base: UncertaintyParams, values: dict[str, Any], source: 
         if key == "enabled":
             enabled = _coerce(raw, bool, full, source)
             continue
+        tp, f = _plant_field("uncertainty", key, full, source)
         if isinstance(raw, str) and raw.strip().lower() == "none":
             draws.pop(key, None)  # `--set uncertainty.KEY=none` takes a key out of the set
             continue
-        tp, f = _plant_field("uncertainty", key, full, source)
         if tp is str or tp is bool or tp is int:
             raise ParamError(f"{full} in {source}: only numeric keys can be drawn")
         where = f"{full} in {source}"

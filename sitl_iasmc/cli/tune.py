@@ -173,8 +173,11 @@ def run(args: argparse.Namespace) -> int:
     if rows:
         console.print(f"resume: {max(int(r['generation']) for r in rows)} generations already in {out}")
     each = f"{spec.n_seeds} seeds" + (f" + {len(spec.extremes)} extremes of the set" if spec.extremes else "")
+    drawn = spec.start.uncertainty.draws if spec.start.uncertainty.active else ()
+    over = f", each seed's vehicle drawn from {len(drawn)} keys ({', '.join(k for k, _ in drawn)})" if drawn else ""
     console.print(
-        f"tune {spec.controller}: {len(spec.space.dims)} dimensions ({', '.join(spec.space.dims)}); "
+        f"tune {spec.controller} on {spec.scenario}{' + ' + spec.config if spec.config else ''}{over}: "
+        f"{len(spec.space.dims)} dimensions ({', '.join(spec.space.dims)}); "
         f"{spec.optimiser}, {spec.population} candidates x ({each}) per generation, "
         f"{spec.generations} generations ({spec.generations * spec.per_generation:,} of --budget {spec.budget:,} flights)"
     )

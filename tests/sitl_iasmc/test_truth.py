@@ -133,6 +133,7 @@ def test_toml_sections_and_a_resolved_config_round_trip(tmp_path):
         ("uncertainty.airframe.mass_kg=loguniform(0, 2)", "loguniform needs bounds > 0"),
         ("uncertainty.airframe.frame=uniform(0, 1)", "[uncertainty] takes the plant-side keys"),
         ("truht.actuator.delay_s=0.01", "did you mean [truth]"),
+        ("uncertainty.actuator.dlay_s=none", "did you mean uncertainty.actuator.delay_s"),
     ],
 )
 def test_bad_truth_and_uncertainty_are_one_line_naming_the_key(item, words):
