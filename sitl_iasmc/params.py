@@ -255,7 +255,7 @@ DISTRIBUTIONS = ("uniform", "loguniform", "normal")
 @dataclass(frozen=True)
 class Draw:
     """One distribution of [uncertainty]: `uniform(a, b)`, `loguniform(a, b)` (log-uniform on [a, b]) or
-    `normal(mean, sd)` (truncated at 3 sd); `... * nominal` multiplies the key's nominal (believed) value."""
+    `normal(mean, sd)` (clipped at 3 sd); `... * nominal` multiplies the key's nominal (believed) value."""
 
     dist: str
     a: float

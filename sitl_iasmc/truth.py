@@ -25,7 +25,6 @@ import numpy as np
 from sitl_iasmc.params import Draw, Params
 
 UNCERTAINTY_STREAM = 0x7472757468  # "truth": the spawn key that sets these streams apart from the noise's
-AXES = ("roll", "pitch", "yaw")
 
 
 def _stream(seed: int, key: str) -> np.random.Generator:
@@ -39,7 +38,7 @@ def _sample(draw: Draw, u: float, z: float) -> float:
         return draw.a + (draw.b - draw.a) * u
     if draw.dist == "loguniform":
         return math.exp(math.log(draw.a) + (math.log(draw.b) - math.log(draw.a)) * u)
-    return draw.a + draw.b * max(-3.0, min(3.0, z))  # normal, truncated at 3 sd
+    return draw.a + draw.b * max(-3.0, min(3.0, z))  # normal, clipped at 3 sd (a draw beyond is set to the bound)
 
 
 def nominal(params: Params, key: str) -> Any:

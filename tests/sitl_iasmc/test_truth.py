@@ -142,7 +142,7 @@ def test_bad_truth_and_uncertainty_are_one_line_naming_the_key(item, words):
     assert words in str(err.value) and "\n" not in str(err.value)
 
 
-def test_normal_draws_are_truncated_at_three_sigma():
+def test_normal_draws_are_clipped_at_three_sigma():
     p = load_params("paper-attitude", overrides=["uncertainty.airframe.mass_kg=normal(1, 0.1) * nominal"])
     m = np.array([truth.values(p, s)["airframe.mass_kg"] for s in range(3000)])
     assert m.min() >= 0.7 - 1e-12 and m.max() <= 1.3 + 1e-12
