@@ -14,6 +14,7 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -26,9 +27,10 @@ class ParamError(ValueError):
     """A parameter that cannot be used; the message names the key and where it came from."""
 
 
-def _spec(default: Any, *, check: str = "", choices: tuple[str, ...] = (), doc: str = "") -> Any:
-    """A field with a range check ('positive', 'nonneg', 'unit', 'positive_int') or a set of choices."""
-    return field(default=default, metadata={"check": check, "choices": choices, "doc": doc})
+def _spec(default: Any, *, check: str = "", choices: tuple[str, ...] = (), doc: str = "", unit: str = "") -> Any:
+    """A field with a range check ('positive', 'nonneg', 'unit', 'positive_int') or a set of choices, its
+    doc and its unit (where the name's suffix does not say it; `sitl-iasmc params` shows both)."""
+    return field(default=default, metadata={"check": check, "choices": choices, "doc": doc, "unit": unit})
 
 
 @dataclass(frozen=True)
@@ -142,71 +144,6 @@ class OuterLoopParams:
     # How the inner loop gets w_dot_d (an open choice of the paper): `analytic` from the reference's
     # derivatives, or `numeric` differencing of w_d. It feeds every rate loop, so it lives here.
     rate_sp_dot: str = _spec("analytic", choices=("analytic", "numeric"))
-
-
-@dataclass(frozen=True)
-class IasmcParams:
-    lambda_per_s: Vec3 = _spec((8.0, 8.0, 10.0), check="positive")
-    boundary_rad_s: Vec3 = _spec((0.03, 0.03, 0.05), check="positive")
-    gamma: Vec3 = _spec((4.0, 4.0, 6.0), check="nonneg")
-    rho: Vec3 = _spec((1.0, 1.0, 1.0), check="nonneg")
-    k_max: Vec3 = _spec((2.0, 2.0, 3.0), check="nonneg")
-    k_init: Vec3 = _spec((0.2, 0.2, 0.3), check="nonneg")
-    # Open choices of the paper (docs/architecture.md); the defaults are the resolved ones.
-    surface: str = _spec("integral", choices=("integral", "proportional"))
-    k_unit: str = _spec("rad_s2", choices=("rad_s2", "nm"))
-
-
-@dataclass(frozen=True)
-class SmcParams:
-    """Classical sliding mode, the paper's baseline: the IASMC's surface and equivalent control with a
-    fixed switching gain k and the sign function (a boundary layer phi > 0 replaces it by sat(s/phi))."""
-
-    lambda_per_s: Vec3 = _spec((8.0, 8.0, 10.0), check="positive")
-    k: Vec3 = _spec((2.0, 2.0, 3.0), check="nonneg")  # the paper's k_max, applied all the time
-    boundary_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")  # 0: sign(s), as the paper
-    surface: str = _spec("integral", choices=("integral", "proportional"))
-    k_unit: str = _spec("rad_s2", choices=("rad_s2", "nm"))
-
-
-@dataclass(frozen=True)
-class PidParams:
-    """PX4-style rate loop; gains in angular-acceleration units (multiplied by J to give N m)."""
-
-    kp_per_s: Vec3 = _spec((30.0, 30.0, 20.0), check="nonneg")
-    ki_per_s2: Vec3 = _spec((60.0, 60.0, 40.0), check="nonneg")
-    kd: Vec3 = _spec((0.3, 0.3, 0.0), check="nonneg")
-    integrator_limit_rad_s2: Vec3 = _spec((40.0, 40.0, 30.0), check="nonneg")
-    d_cutoff_hz: float = _spec(30.0, check="positive")
-
-
-@dataclass(frozen=True)
-class EsmcParams:
-    """Sliding mode with an extended state observer and a delay predictor (ours, sitl_iasmc/control/esmc.py):
-    the IASMC's integral surface and adaptive switching on the rate predicted for when the command acts,
-    with the observer's estimate of the total disturbance fed forward. Defaults: tuned by CMA-ES on seeds 1-50
-    of paper-attitude (its outer loop; a calibrated gyro), k fixed (gamma = rho = 0), rounded."""
-
-    lambda_per_s: Vec3 = _spec((17.0, 17.0, 18.0), check="positive", doc="sliding surface lambda (1/s)")
-    boundary_rad_s: Vec3 = _spec((0.064, 0.064, 0.071), check="positive", doc="boundary layer phi (rad/s)")
-    gamma: Vec3 = _spec(
-        (0.0, 0.0, 0.0), check="nonneg", doc="adaptation rate gamma in k_dot = gamma |s| - rho k (1/s^2); 0: k fixed"
-    )
-    rho: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg", doc="decay of k (1/s)")
-    k_max: Vec3 = _spec((0.58, 0.58, 0.63), check="nonneg", doc="bound of the switching gain k (rad/s^2)")
-    k_init: Vec3 = _spec(
-        (0.58, 0.58, 0.63),
-        check="nonneg",
-        doc="switching gain k at the start (rad/s^2); the fixed k while gamma = rho = 0",
-    )
-    observer_bandwidth_rad_s: Vec3 = _spec(
-        (140.0, 140.0, 72.0),
-        check="positive",
-        doc="extended state observer bandwidth (rad/s): both poles at exp(-w dt)",
-    )
-    model_delay_s: float = _spec(
-        0.008, check="nonneg", doc="actuator delay the observer and predictor assume (s); the paper's is 0.008"
-    )
 
 
 @dataclass(frozen=True)
@@ -399,7 +336,9 @@ def _apply_uncertainty(base: UncertaintyParams, values: dict[str, Any], source: 
     return UncertaintyParams(enabled, tuple(sorted(draws.items())))
 
 
-SECTIONS: dict[str, type] = {
+# The sections every run has; each controller's own section ([iasmc], [pid], ... and any a user adds) comes
+# from its spec (sitl_iasmc/control/registry.py) and sits between outer_loop and lost_control.
+BASE_SECTIONS: dict[str, type] = {
     "scenario": ScenarioParams,
     "reference": ReferenceParams,
     "airframe": AirframeParams,
@@ -410,12 +349,44 @@ SECTIONS: dict[str, type] = {
     "initial": InitialParams,
     "ekf": EkfParams,
     "outer_loop": OuterLoopParams,
-    "iasmc": IasmcParams,
-    "smc": SmcParams,
-    "pid": PidParams,
-    "esmc": EsmcParams,
     "lost_control": LostControlParams,
 }
+
+
+def _controller_specs() -> dict[str, Any]:
+    from sitl_iasmc.control import registry  # (the controllers' modules import this one)
+
+    return registry.controllers()
+
+
+class _Sections(Mapping):
+    """Every section by name, in the order files and `params` list them: the base sections with the
+    controllers' between outer_loop and lost_control."""
+
+    def _all(self) -> dict[str, type]:
+        out = {k: v for k, v in BASE_SECTIONS.items() if k != "lost_control"}
+        out.update({name: spec.params for name, spec in _controller_specs().items()})
+        out["lost_control"] = LostControlParams
+        return out
+
+    def __getitem__(self, key: str) -> type:
+        return self._all()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+
+SECTIONS: Mapping[str, type] = _Sections()
+_DEFAULTS: dict[type, Any] = {}
+
+
+def _default(cls: type) -> Any:
+    if cls not in _DEFAULTS:
+        _DEFAULTS[cls] = cls()
+    return _DEFAULTS[cls]
 
 
 @dataclass(frozen=True)
@@ -430,19 +401,40 @@ class Params:
     initial: InitialParams = InitialParams()
     ekf: EkfParams = EkfParams()
     outer_loop: OuterLoopParams = OuterLoopParams()
-    iasmc: IasmcParams = IasmcParams()
-    smc: SmcParams = SmcParams()
-    pid: PidParams = PidParams()
-    esmc: EsmcParams = EsmcParams()
     lost_control: LostControlParams = LostControlParams()
+    # Each controller's section where it differs from its defaults, (name, section) sorted: read them as
+    # params.NAME (params.iasmc), change them with params.replace(NAME=...).
+    controllers: tuple[tuple[str, Any], ...] = ()
     truth: TruthParams = TruthParams()
     uncertainty: UncertaintyParams = UncertaintyParams()
     # What loading had to say (deprecated keys, torque limits beyond the rotors' authority): printed
     # once by the command line, one line each. Not a parameter: never compared, never saved.
     notes: tuple[str, ...] = field(default=(), compare=False)
 
+    def __getattr__(self, name: str) -> Any:
+        # only for names that are not fields: a controller's section
+        if name.startswith("__"):
+            raise AttributeError(name)
+        for n, section in object.__getattribute__(self, "__dict__").get("controllers", ()):
+            if n == name:
+                return section
+        spec = _controller_specs().get(name)
+        if spec is None:
+            raise AttributeError(f"no parameter section {name!r}")
+        return _default(spec.params)
+
     def replace(self, **sections: Any) -> Params:
-        return dataclasses.replace(self, **sections)
+        own = {k: v for k, v in sections.items() if k in _FIELDS}
+        ctl = dict(self.controllers)
+        specs = _controller_specs()
+        for name, section in sections.items():
+            if name in _FIELDS:
+                continue
+            if name not in specs:
+                raise TypeError(f"no parameter section {name!r}")
+            ctl[name] = section
+        kept = tuple(sorted((n, v) for n, v in ctl.items() if v != _default(specs[n].params)))
+        return dataclasses.replace(self, **own, controllers=kept)
 
     def value(self, dotted: str) -> Any:
         """The value of `section.key`; `truth.section.key` is the truth where set, else the believed value."""
@@ -535,13 +527,10 @@ def _apply_section(base: Any, section: str, values: dict[str, Any], source: str)
 
 
 def _check_section(section: str, obj: Any, source: str) -> None:
-    """Rules between the keys of one section."""
-    if section in ("iasmc", "esmc"):
-        for i, (k0, kmax) in enumerate(zip(obj.k_init, obj.k_max)):
-            if k0 > kmax:
-                raise ParamError(
-                    f"{section}.k_init[{i}] ({k0}) must not exceed {section}.k_max[{i}] ({kmax}) in {source}"
-                )
+    """Rules between the keys of one section (a controller's spec declares its own)."""
+    spec = _controller_specs().get(section) if section not in BASE_SECTIONS else None
+    if spec is not None and spec.check is not None:
+        spec.check(obj, source)
 
 
 def update_section(obj: Any, section: str, changes: dict[str, Any], source: str) -> Any:
@@ -605,6 +594,9 @@ def apply_layer(params: Params, layer: dict[str, Any], source: str, notes: list[
             raise ParamError(f"{section} in {source}: expected a [{section}] table of keys")
         updates[section] = _apply_section(getattr(params, section), section, values, source)
     return params.replace(**updates)
+
+
+_FIELDS = frozenset(f.name for f in dataclasses.fields(Params))
 
 
 def _read_toml(text: str, source: str) -> dict[str, Any]:

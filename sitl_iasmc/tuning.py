@@ -7,7 +7,17 @@ The vehicle's own (COM_OF_LOSS_T, stream rates) are in vehicle/parameters.py.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Iterator, Mapping
+from typing import get_origin, get_type_hints
+
 from sitl_iasmc.param_server import Param
+
+
+def _hints(cls: type):
+    hints = get_type_hints(cls)
+    return [(f, hints[f.name]) for f in dataclasses.fields(cls)]
+
 
 AXES = ("R", "P", "Y")  # roll, pitch, yaw (outer loop, torque limits)
 RATES = ("P", "Q", "R")  # body rates p, q, r (inner loop)
@@ -31,35 +41,34 @@ def _gain(fc, section: str, field: str, index: int | None, name: str, lo: float,
     return Param(name, get, put, lo, hi, doc)
 
 
-# Per controller section: (parameter prefix, field, lo, hi, doc). Names are at most 16 characters.
-RATE_LOOP_PARAMS = {
-    "iasmc": [
-        ("SM_LAM", "lambda_per_s", 0.01, 200.0, "sliding surface lambda (1/s)"),
-        ("SM_PHI", "boundary_rad_s", 1e-4, 10.0, "boundary layer phi (rad/s)"),
-        ("SM_GAM", "gamma", 0.0, 1000.0, "adaptation rate gamma"),
-        ("SM_RHO", "rho", 0.0, 1000.0, "gain decay rho"),
-        ("SM_KMAX", "k_max", 0.0, 1000.0, "gain bound k_max"),
-    ],
-    "smc": [  # the classical SMC under the same names: its surface, its boundary (0: sign) and fixed gain
-        ("SM_LAM", "lambda_per_s", 0.01, 200.0, "sliding surface lambda (1/s)"),
-        ("SM_PHI", "boundary_rad_s", 0.0, 10.0, "boundary layer phi (rad/s); 0: sign(s)"),
-        ("SM_KMAX", "k", 0.0, 1000.0, "fixed switching gain k"),
-    ],
-    "pid": [
-        ("PID_P", "kp_per_s", 0.0, 1000.0, "rate P (1/s)"),
-        ("PID_I", "ki_per_s2", 0.0, 10000.0, "rate I (1/s^2)"),
-        ("PID_D", "kd", 0.0, 10.0, "rate D"),
-    ],
-    "esmc": [  # the IASMC's surface and adaptive gain, and the extended state observer
-        ("ES_LAM", "lambda_per_s", 0.01, 200.0, "sliding surface lambda (1/s)"),
-        ("ES_PHI", "boundary_rad_s", 1e-4, 10.0, "boundary layer phi (rad/s)"),
-        ("ES_GAM", "gamma", 0.0, 1000.0, "adaptation rate gamma"),
-        ("ES_RHO", "rho", 0.0, 1000.0, "gain decay rho (1/s)"),
-        ("ES_KMAX", "k_max", 0.0, 1000.0, "gain bound k_max (rad/s^2)"),
-        ("ES_K0", "k_init", 0.0, 1000.0, "gain at start k_init (rad/s^2); the fixed k if gamma = rho = 0"),
-        ("ES_WO", "observer_bandwidth_rad_s", 0.1, 2000.0, "observer bandwidth (rad/s)"),
-    ],
-}
+class _RateLoopParams(Mapping):
+    """Per controller section: (parameter prefix, field, lo, hi, doc), from its spec's `gain(param=...)`."""
+
+    def __getitem__(self, section: str) -> list[tuple[str, str, float, float, str]]:
+        from sitl_iasmc.control import registry
+
+        spec = registry.get(section)
+        out = []
+        for f in dataclasses.fields(spec.params):
+            p = f.metadata.get("param")
+            if p is not None:
+                unit = f.metadata.get("unit", "")
+                doc = f.metadata.get("doc", "") + (f" ({unit})" if unit else "")
+                out.append((p.prefix, f.name, p.lo, p.hi, doc))
+        return out
+
+    def __iter__(self) -> Iterator[str]:
+        from sitl_iasmc.control import registry
+
+        return iter(registry.names())
+
+    def __len__(self) -> int:
+        from sitl_iasmc.control import registry
+
+        return len(registry.names())
+
+
+RATE_LOOP_PARAMS: Mapping[str, list[tuple[str, str, float, float, str]]] = _RateLoopParams()
 
 
 def controller_params(fc) -> list[Param]:
@@ -74,7 +83,11 @@ def controller_params(fc) -> list[Param]:
         )
     )
     section = fc.rate_loop.section
-    for prefix, field, lo, hi, doc in RATE_LOOP_PARAMS.get(section, []):
+    vectors = {f.name: get_origin(t) is tuple for f, t in _hints(fc.rate_loop.spec.params)}
+    for prefix, field, lo, hi, doc in RATE_LOOP_PARAMS[section]:
+        if not vectors[field]:
+            params.append(_gain(fc, section, field, None, prefix, lo, hi, doc))
+            continue
         for i, r in enumerate(RATES):
             params.append(_gain(fc, section, field, i, f"{prefix}_{r}", lo, hi, doc))
     for i, a in enumerate(AXES):

@@ -12,8 +12,7 @@ from __future__ import annotations
 import dataclasses
 
 from sitl_iasmc.allocation import Mixer
-from sitl_iasmc.control.pid import RatePID
-from sitl_iasmc.control.pipeline import FlightController
+from sitl_iasmc.control.pipeline import FlightController, make_rate_loop
 from sitl_iasmc.link import wire
 from sitl_iasmc.params import Params
 from sitl_iasmc.samples import ActuatorCommand, ImuSample, RateTarget, TruthState
@@ -25,7 +24,7 @@ class Onboard:
     def __init__(self, params: Params, mixer: Mixer):
         self.params, self.mixer = params, mixer
         self.dt_s = params.scenario.control_dt_s
-        self.rate_loop = RatePID(params.pid, params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
+        self.rate_loop = make_rate_loop("pid", params)  # the autopilot's own rate loop: PX4's PID
         self.failsafe_fc = _failsafe_controller(params)
         self.rate_target: RateTarget | None = None
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 
 
 def register(sub) -> None:
@@ -27,7 +27,14 @@ def register(sub) -> None:
         metavar="URL|none",
         help=f"ground station (default: {common.VEHICLE_GCS_URL})",
     )
-    p.add_argument("--controller", default="iasmc", choices=CONTROLLERS, help="inner rate loop (default: iasmc)")
+    p.add_argument(
+        "--controller",
+        default="iasmc",
+        type=registry.argument,
+        metavar="NAME",
+        help="inner rate loop: a controller's name (`sitl-iasmc params --controllers` lists them) or "
+        "module.path:Name (default: iasmc)",
+    )
     p.add_argument(
         "--output",
         default="motors",

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from sitl_iasmc.cli.outputs import OutputFolder, figures, run_info, write_json
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 from sitl_iasmc.params import ParamError, Params
 
 
@@ -17,8 +17,10 @@ def add_flight_args(p: argparse.ArgumentParser, all_flies: str) -> None:
     p.add_argument(
         "--controller",
         default="iasmc",
-        choices=(*CONTROLLERS, "all"),
-        help=f"inner rate loop; `all` flies {all_flies} ({', '.join(CONTROLLERS)}) on identical noise (default: iasmc)",
+        type=registry.argument_or_all,
+        metavar="NAME|all",
+        help=f"inner rate loop: a controller's name ({', '.join(registry.names())}) or module.path:Name for one "
+        f"on PYTHONPATH; `all` flies {all_flies} (every controller) on identical noise (default: iasmc)",
     )
     p.add_argument("--seeds", type=int, default=1, metavar="N", help="fly N consecutive seeds from --seed (default: 1)")
 
@@ -36,7 +38,7 @@ def plan(args: argparse.Namespace, params: Params) -> list[tuple[str, int]]:
     """(controller, seed) of each flight, seed by seed: `all` flies every controller on each seed in turn."""
     if args.seeds < 1:
         raise ParamError(f"--seeds must be >= 1 (got {args.seeds})")
-    controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    controllers = list(registry.names()) if args.controller == "all" else [args.controller]
     first = params.scenario.seed
     return [(c, s) for s in range(first, first + args.seeds) for c in controllers]
 
@@ -50,7 +52,7 @@ def _warn_unflown_sections(config: str | None, flown: set[str]) -> None:
 
     with open(config, "rb") as fh:  # already read and checked by the parameter loader
         sections = tomllib.load(fh)
-    unflown = [c for c in CONTROLLERS if c in sections and c not in flown]
+    unflown = [c for c in registry.names() if c in sections and c not in flown]
     if unflown:
         names = ", ".join(f"[{c}]" for c in unflown)
         print(

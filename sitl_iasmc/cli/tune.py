@@ -15,6 +15,7 @@ from typing import Any
 
 from sitl_iasmc.cli import common
 from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, resumed, write_json
+from sitl_iasmc.control import registry
 from sitl_iasmc.params import ParamError
 
 TUNE_JSON = "tune.json"
@@ -41,7 +42,13 @@ def register(sub) -> None:
         "the fleet engine on a Dask cluster. Then the best on the validation seeds. Gains and bounds: " + _gains_help(),
     )
     common.add_param_args(p)
-    p.add_argument("--controller", required=True, metavar="NAME", help="iasmc, smc, pid or esmc")
+    p.add_argument(
+        "--controller",
+        required=True,
+        type=registry.argument,
+        metavar="NAME",
+        help="a controller's name (iasmc, smc, pid, esmc, or an installed one) or module.path:Name",
+    )
     p.add_argument("--seeds", type=int, metavar="N", help=f"training seeds from --seed (default: {S.SEEDS})")
     p.add_argument("--validate-seed", type=int, metavar="S", help=f"first validation seed (default: {S.VALIDATE_SEED})")
     p.add_argument(

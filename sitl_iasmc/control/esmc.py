@@ -54,9 +54,11 @@ Sources:
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-from sitl_iasmc.control.iasmc import adapt_gain, sliding_mode_channel
-from sitl_iasmc.control.rate import RateLoop, RateStatus, Vec3
+from sitl_iasmc.control.iasmc import adapt_gain, check, sliding_mode_channel
+from sitl_iasmc.control.rate import Vec3
+from sitl_iasmc.control.spec import Controller, blocks, gain
 from sitl_iasmc.laws import law
 
 HISTORY = 8  # commands kept per axis: the predictor reaches back HISTORY - 1 steps
@@ -159,62 +161,173 @@ def esmc_channel(
     return torque, s, w_hat, a_hat, integral, saturated, held, pushed(history, torque)
 
 
-class ESMC(RateLoop):
-    section = "esmc"
+@dataclass(frozen=True)
+class EsmcParams:
+    """Sliding mode with an extended state observer and a delay predictor (ours, sitl_iasmc/control/esmc.py):
+    the IASMC's integral surface and adaptive switching on the rate predicted for when the command acts,
+    with the observer's estimate of the total disturbance fed forward. Defaults: tuned by CMA-ES on seeds 1-50
+    of paper-attitude (its outer loop; a calibrated gyro), k fixed (gamma = rho = 0), rounded."""
 
-    def _derive(self) -> None:
-        g = self.gains
-        if hasattr(self, "k"):  # a lowered k_max takes effect at once; so does k_init where k does not adapt
-            self.k = [
-                k0 if gam == 0.0 and rho == 0.0 else min(k, km)
-                for k, k0, km, gam, rho in zip(self.k, g.k_init, g.k_max, g.gamma, g.rho)
-            ]
+    lambda_per_s: Vec3 = gain(
+        (17.0, 17.0, 18.0),
+        unit="1/s",
+        check="positive",
+        doc="sliding surface lambda",
+        param=("ES_LAM", 0.01, 200.0),
+        tune=("lambda", 0.5, 200.0),
+    )
+    boundary_rad_s: Vec3 = gain(
+        (0.064, 0.064, 0.071),
+        unit="rad/s",
+        check="positive",
+        doc="boundary layer phi",
+        param=("ES_PHI", 1e-4, 10.0),
+        tune=("phi", 1e-3, 1.0),
+    )
+    gamma: Vec3 = gain(
+        (0.0, 0.0, 0.0),
+        unit="1/s^2",
+        check="nonneg",
+        doc="adaptation rate gamma in k_dot = gamma |s| - rho k; 0: k fixed",
+        param=("ES_GAM", 0.0, 1000.0),
+    )
+    rho: Vec3 = gain((0.0, 0.0, 0.0), unit="1/s", check="nonneg", doc="decay of k", param=("ES_RHO", 0.0, 1000.0))
+    k_max: Vec3 = gain(
+        (0.58, 0.58, 0.63),
+        unit="rad/s^2",
+        check="nonneg",
+        doc="bound of the switching gain k",
+        param=("ES_KMAX", 0.0, 1000.0),
+    )
+    k_init: Vec3 = gain(
+        (0.58, 0.58, 0.63),
+        unit="rad/s^2",
+        check="nonneg",
+        doc="switching gain k at the start; the fixed k while gamma = rho = 0",
+        param=("ES_K0", 0.0, 1000.0),
+        tune=("k", 1e-3, 50.0, "log", 0.0, "k_fixed"),
+    )
+    observer_bandwidth_rad_s: Vec3 = gain(
+        (140.0, 140.0, 72.0),
+        unit="rad/s",
+        check="positive",
+        doc="extended state observer bandwidth: both poles at exp(-w dt)",
+        param=("ES_WO", 0.1, 2000.0),
+        tune=("observer", 5.0, 1000.0),
+    )
+    # the delay its predictor assumes: over an uncertain delay the best guess need not be the nominal
+    model_delay_s: float = gain(
+        0.008,
+        unit="s",
+        check="nonneg",
+        doc="actuator delay the observer and predictor assume; the paper's is 0.008",
+        tune=("delay", 0.0, 0.03, "linear"),
+    )
 
-    def reset(self) -> None:
-        super().reset()
-        self.started = False
-        self.w_hat = [0.0, 0.0, 0.0]
-        self.a_hat = [0.0, 0.0, 0.0]
-        self.error_integral = [0.0, 0.0, 0.0]
-        self.history: list[History] = [EMPTY_HISTORY, EMPTY_HISTORY, EMPTY_HISTORY]
-        self.k = list(self.gains.k_init)
-        self._status = RateStatus((0.0, 0.0, 0.0), tuple(self.k), (0.0, 0.0, 0.0), (False, False, False))  # type: ignore[arg-type]
 
-    @property
-    def disturbance_nm(self) -> Vec3:
-        """The observer's total disturbance, as a torque (N m)."""
-        return tuple(j * a for j, a in zip(self.inertia, self.a_hat))  # type: ignore[return-value]
+LAM, PHI, GAM, RHO, KMAX, BW, DELAY = (
+    v[0]
+    for v in blocks(
+        ("lambda", 3), ("phi", 3), ("gamma", 3), ("rho", 3), ("k_max", 3), ("bandwidth", 3), ("delay", 1)
+    ).values()
+)
+W_HAT, A_HAT, INTEGRAL, K, HIST, STARTED = (
+    v[0]
+    for v in blocks(
+        ("w_hat", 3), ("a_hat", 3), ("error_integral", 3), ("k", 3), ("history", 3 * HISTORY), ("started", 1)
+    ).values()
+)
 
-    def update(self, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, dt: float) -> Vec3:
-        g = self.gains
-        if not self.started:  # the observer starts at the measured rate, no disturbance
-            self.w_hat = list(rate)
-            self.started = True
-        torque, sliding, saturated = [0.0] * 3, [0.0] * 3, [False] * 3
-        for i in range(3):
-            l1, l2 = observer_gains(g.observer_bandwidth_rad_s[i], dt)
-            tau, s, self.w_hat[i], self.a_hat[i], self.error_integral[i], saturated[i], held, self.history[i] = (
-                esmc_channel(
-                    rate[i],
-                    rate_sp[i],
-                    rate_sp_dot[i],
-                    self.w_hat[i],
-                    self.a_hat[i],
-                    self.error_integral[i],
-                    self.k[i],
-                    self.history[i],
-                    g.lambda_per_s[i],
-                    g.boundary_rad_s[i],
-                    self.inertia[i],
-                    self.limit[i],
-                    dt,
-                    g.model_delay_s,
-                    l1,
-                    l2,
-                    self.saturation[i],
-                )
-            )
-            self.k[i] = adapt_gain(self.k[i], s, g.gamma[i], g.rho[i], g.k_max[i], dt, held)
-            torque[i], sliding[i] = tau, s
-        self._status = RateStatus(tuple(sliding), tuple(self.k), tuple(torque), tuple(saturated))  # type: ignore[arg-type]
-        return tuple(torque)  # type: ignore[return-value]
+
+def constants(g: EsmcParams, inertia: Vec3) -> list[float]:  # noqa: ARG001 - J comes with each step
+    return [
+        *g.lambda_per_s,
+        *g.boundary_rad_s,
+        *g.gamma,
+        *g.rho,
+        *g.k_max,
+        *g.observer_bandwidth_rad_s,
+        g.model_delay_s,
+    ]
+
+
+def initial(g: EsmcParams) -> list[float]:
+    return [0.0] * 9 + [*g.k_init] + [0.0] * (3 * HISTORY + 1)
+
+
+def retune(g: EsmcParams, state: list) -> None:
+    """A lowered k_max takes effect at once; so does k_init where k does not adapt."""
+    for j in range(3):
+        k = state[K + j]
+        state[K + j] = g.k_init[j] if g.gamma[j] == 0.0 and g.rho[j] == 0.0 else min(k, g.k_max[j])
+
+
+@law
+def esmc_axis(
+    c,
+    s,
+    j: int,
+    rate: float,
+    rate_sp: float,
+    rate_sp_dot: float,
+    inertia: float,
+    limit: float,
+    dt: float,
+    saturation: float,
+) -> tuple[float, float, bool]:
+    l1, l2 = observer_gains(c[BW + j], dt)
+    h = HIST + HISTORY * j
+    history = (s[h], s[h + 1], s[h + 2], s[h + 3], s[h + 4], s[h + 5], s[h + 6], s[h + 7])
+    tau, sv, w_hat, a_hat, integral, saturated, held, history = esmc_channel(
+        rate,
+        rate_sp,
+        rate_sp_dot,
+        s[W_HAT + j],
+        s[A_HAT + j],
+        s[INTEGRAL + j],
+        s[K + j],
+        history,
+        c[LAM + j],
+        c[PHI + j],
+        inertia,
+        limit,
+        dt,
+        c[DELAY],
+        l1,
+        l2,
+        saturation,
+    )
+    s[W_HAT + j], s[A_HAT + j], s[INTEGRAL + j] = w_hat, a_hat, integral
+    for m in range(HISTORY):
+        s[h + m] = history[m]
+    s[K + j] = adapt_gain(s[K + j], sv, c[GAM + j], c[RHO + j], c[KMAX + j], dt, held)
+    return tau, sv, saturated
+
+
+@law
+def esmc_step(
+    c, s, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, inertia: Vec3, limit: Vec3, dt: float, saturation: Vec3
+) -> tuple[Vec3, Vec3, tuple[bool, bool, bool]]:
+    if s[STARTED] == 0.0:  # the observer starts at the measured rate, no disturbance
+        s[W_HAT], s[W_HAT + 1], s[W_HAT + 2] = rate[0], rate[1], rate[2]
+        s[STARTED] = 1.0
+    t0, s0, x0 = esmc_axis(c, s, 0, rate[0], rate_sp[0], rate_sp_dot[0], inertia[0], limit[0], dt, saturation[0])
+    t1, s1, x1 = esmc_axis(c, s, 1, rate[1], rate_sp[1], rate_sp_dot[1], inertia[1], limit[1], dt, saturation[1])
+    t2, s2, x2 = esmc_axis(c, s, 2, rate[2], rate_sp[2], rate_sp_dot[2], inertia[2], limit[2], dt, saturation[2])
+    return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
+
+
+CONTROLLER = Controller(
+    name="esmc",
+    params=EsmcParams,
+    state=(("w_hat", 3), ("a_hat", 3), ("error_integral", 3), ("k", 3), ("history", 3 * HISTORY), ("started", 1)),
+    constants=constants,
+    initial=initial,
+    step=esmc_step,
+    summary="ours: sliding mode on the predicted rate with an extended state observer",
+    sliding="s on the predicted rate error (rad/s)",
+    gain_block="k",
+    gain_bound_key="k_max",
+    check=lambda g, source: check(g, source, "esmc"),
+    retune=retune,
+)

@@ -33,8 +33,12 @@ Resolved open choices (the paper leaves them open; docs/architecture.md lists th
 
 from __future__ import annotations
 
-from sitl_iasmc.control.rate import RateLoop, RateStatus, Vec3, clamp, gyroscopic, winding_up
+from dataclasses import dataclass
+
+from sitl_iasmc.control.rate import Vec3, clamp, gyroscopic, winding_up
+from sitl_iasmc.control.spec import Controller, blocks, gain
 from sitl_iasmc.laws import law
+from sitl_iasmc.params import ParamError
 
 
 @law
@@ -80,44 +84,167 @@ def adapt_gain(k: float, s: float, gamma: float, rho: float, k_max: float, dt: f
     return 0.0 if k < 0.0 else k_max if k > k_max else k
 
 
-class IASMC(RateLoop):
-    section = "iasmc"
+@dataclass(frozen=True)
+class IasmcParams:
+    """[iasmc]: the paper's IASMC (eqs. 30-33); the defaults are the paper's, where it gives them."""
 
-    def _derive(self) -> None:
-        g = self.gains
-        self.integral_surface = g.surface != "proportional"
-        # The switching torque per unit of k: J for k in rad/s^2, 1 for k in N m.
-        self.k_scale = self.inertia if g.k_unit == "rad_s2" else (1.0, 1.0, 1.0)
-        if hasattr(self, "k"):  # a lowered k_max takes effect at once
-            self.k = [min(k, km) for k, km in zip(self.k, g.k_max)]
+    lambda_per_s: Vec3 = gain(
+        (8.0, 8.0, 10.0),
+        unit="1/s",
+        check="positive",
+        doc="sliding surface lambda",
+        param=("SM_LAM", 0.01, 200.0),
+        tune=("lambda", 0.5, 200.0),
+    )
+    boundary_rad_s: Vec3 = gain(
+        (0.03, 0.03, 0.05),
+        unit="rad/s",
+        check="positive",
+        doc="boundary layer phi of sat(s / phi)",
+        param=("SM_PHI", 1e-4, 10.0),
+        tune=("phi", 1e-3, 1.0),
+    )
+    gamma: Vec3 = gain(
+        (4.0, 4.0, 6.0),
+        unit="1/s^2",
+        check="nonneg",
+        doc="adaptation rate gamma in k_dot = gamma |s| - rho k",
+        param=("SM_GAM", 0.0, 1000.0),
+        tune=("gamma", 0.01, 1000.0),
+    )
+    rho: Vec3 = gain(
+        (1.0, 1.0, 1.0),
+        unit="1/s",
+        check="nonneg",
+        doc="decay rho of the switching gain",
+        param=("SM_RHO", 0.0, 1000.0),
+        tune=("rho", 0.01, 100.0),
+    )
+    k_max: Vec3 = gain(
+        (2.0, 2.0, 3.0),
+        unit="rad/s^2",
+        check="nonneg",
+        doc="bound of the switching gain k",
+        param=("SM_KMAX", 0.0, 1000.0),
+        tune=("k_max", 0.01, 100.0),
+    )
+    k_init: Vec3 = gain(
+        (0.2, 0.2, 0.3),
+        unit="rad/s^2",
+        check="nonneg",
+        doc="switching gain k at the start (at most k_max)",
+        tune=("k_init", 1e-3, 1.0, "log", 0.0, "k_fraction"),
+    )
+    # Open choices of the paper (docs/architecture.md); the defaults are the resolved ones.
+    surface: str = gain(
+        "integral", choices=("integral", "proportional"), doc="s = e + lambda int(e) (integral) or s = e (proportional)"
+    )
+    k_unit: str = gain("rad_s2", choices=("rad_s2", "nm"), doc="unit of k: rad/s^2 (times J) or N m")
 
-    def reset(self) -> None:
-        super().reset()
-        self.error_integral = [0.0, 0.0, 0.0]
-        self.k = list(self.gains.k_init)
-        self._status = RateStatus((0.0, 0.0, 0.0), tuple(self.k), (0.0, 0.0, 0.0), (False, False, False))  # type: ignore[arg-type]
 
-    def update(self, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, dt: float) -> Vec3:
-        g = self.gains
-        gyro = gyroscopic(self.inertia, rate)
-        torque, sliding, saturated = [0.0] * 3, [0.0] * 3, [False] * 3
-        for i in range(3):
-            tau, s, self.error_integral[i], saturated[i], held = sliding_mode_channel(
-                rate_sp[i] - rate[i],
-                rate_sp_dot[i],
-                gyro[i],
-                self.error_integral[i],
-                self.k[i],
-                g.lambda_per_s[i],
-                self.inertia[i],
-                self.k_scale[i],
-                g.boundary_rad_s[i],
-                self.limit[i],
-                dt,
-                self.integral_surface,
-                self.saturation[i],
-            )
-            self.k[i] = adapt_gain(self.k[i], s, g.gamma[i], g.rho[i], g.k_max[i], dt, held)
-            torque[i], sliding[i] = tau, s
-        self._status = RateStatus(tuple(sliding), tuple(self.k), tuple(torque), tuple(saturated))  # type: ignore[arg-type]
-        return tuple(torque)  # type: ignore[return-value]
+LAM, PHI, GAM, RHO, KMAX, KSCALE, SURFACE = (
+    v[0]
+    for v in blocks(
+        ("lambda", 3), ("phi", 3), ("gamma", 3), ("rho", 3), ("k_max", 3), ("k_scale", 3), ("surface", 1)
+    ).values()
+)
+INTEGRAL, K = 0, 3  # the state: error integral, switching gain
+
+
+def constants(g: IasmcParams, inertia: Vec3) -> list[float]:
+    # The switching torque per unit of k: J for k in rad/s^2, 1 for k in N m.
+    k_scale = inertia if g.k_unit == "rad_s2" else (1.0, 1.0, 1.0)
+    return [
+        *g.lambda_per_s,
+        *g.boundary_rad_s,
+        *g.gamma,
+        *g.rho,
+        *g.k_max,
+        *k_scale,
+        float(g.surface != "proportional"),
+    ]
+
+
+def initial(g: IasmcParams) -> list[float]:
+    return [0.0, 0.0, 0.0, *g.k_init]
+
+
+def retune(g: IasmcParams, state: list) -> None:
+    """A lowered k_max takes effect at once."""
+    for j in range(3):
+        state[K + j] = min(state[K + j], g.k_max[j])
+
+
+def check(g: IasmcParams, source: str, section: str = "iasmc") -> None:
+    for i, (k0, kmax) in enumerate(zip(g.k_init, g.k_max)):
+        if k0 > kmax:
+            raise ParamError(f"{section}.k_init[{i}] ({k0}) must not exceed {section}.k_max[{i}] ({kmax}) in {source}")
+
+
+@law
+def iasmc_axis(
+    c,
+    s,
+    j: int,
+    e: float,
+    rate_sp_dot: float,
+    gyro: float,
+    inertia: float,
+    limit: float,
+    dt: float,
+    saturation: float,
+    adaptive: bool,
+) -> tuple[float, float, bool]:
+    """One channel of the sliding-mode loops on the state s (integral, k): (torque, s, saturated)."""
+    tau, sv, integral, saturated, held = sliding_mode_channel(
+        e,
+        rate_sp_dot,
+        gyro,
+        s[INTEGRAL + j],
+        s[K + j],
+        c[LAM + j],
+        inertia,
+        c[KSCALE + j],
+        c[PHI + j],
+        limit,
+        dt,
+        c[SURFACE] == 1.0,
+        saturation,
+    )
+    s[INTEGRAL + j] = integral
+    if adaptive:
+        s[K + j] = adapt_gain(s[K + j], sv, c[GAM + j], c[RHO + j], c[KMAX + j], dt, held)
+    return tau, sv, saturated
+
+
+@law
+def iasmc_step(
+    c, s, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, inertia: Vec3, limit: Vec3, dt: float, saturation: Vec3
+) -> tuple[Vec3, Vec3, tuple[bool, bool, bool]]:
+    g = gyroscopic(inertia, rate)
+    t0, s0, x0 = iasmc_axis(
+        c, s, 0, rate_sp[0] - rate[0], rate_sp_dot[0], g[0], inertia[0], limit[0], dt, saturation[0], True
+    )
+    t1, s1, x1 = iasmc_axis(
+        c, s, 1, rate_sp[1] - rate[1], rate_sp_dot[1], g[1], inertia[1], limit[1], dt, saturation[1], True
+    )
+    t2, s2, x2 = iasmc_axis(
+        c, s, 2, rate_sp[2] - rate[2], rate_sp_dot[2], g[2], inertia[2], limit[2], dt, saturation[2], True
+    )
+    return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
+
+
+CONTROLLER = Controller(
+    name="iasmc",
+    params=IasmcParams,
+    state=(("error_integral", 3), ("k", 3)),
+    constants=constants,
+    initial=initial,
+    step=iasmc_step,
+    summary="the paper's improved adaptive sliding mode (integral surface, adaptive k sat(s/phi))",
+    gain_block="k",
+    gain_bound_key="k_max",
+    check=check,
+    retune=retune,
+    tunes_outer_loop=True,
+)

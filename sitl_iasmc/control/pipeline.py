@@ -15,13 +15,10 @@ import math
 from dataclasses import dataclass
 
 from sitl_iasmc.allocation import Mixer
-from sitl_iasmc.control.esmc import ESMC
-from sitl_iasmc.control.iasmc import IASMC
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 from sitl_iasmc.control.outer import AttitudePD
-from sitl_iasmc.control.pid import RatePID
 from sitl_iasmc.control.rate import RateStatus
-from sitl_iasmc.control.smc import ClassicalSMC
+from sitl_iasmc.control.spec import RateLoop
 from sitl_iasmc.estimation.ekf import AttitudeEKF
 from sitl_iasmc.estimation.gyro_only import GyroIntegrator
 from sitl_iasmc.frames import Vec3
@@ -30,17 +27,13 @@ from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.reference import AttitudeSetpoint, HarmonicReference
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample
 
-RATE_LOOPS = {"iasmc": IASMC, "smc": ClassicalSMC, "pid": RatePID, "esmc": ESMC}
-assert tuple(RATE_LOOPS) == CONTROLLERS, "every controller name has its rate loop"
-__all__ = ["CONTROLLERS", "RATE_LOOPS", "FlightController", "make_rate_loop"]
+__all__ = ["FlightController", "make_rate_loop"]
 
 
-def make_rate_loop(name: str, params: Params):
-    """The inner loop `name` with its own section's gains ([iasmc], [smc], [pid], [esmc])."""
-    cls = RATE_LOOPS.get(name)
-    if cls is None:
-        raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
-    return cls(getattr(params, cls.section), params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
+def make_rate_loop(name: str, params: Params) -> RateLoop:
+    """The inner loop `name` (sitl_iasmc/control/registry.py) with its own section's gains."""
+    spec = registry.get(name)
+    return RateLoop(spec, getattr(params, spec.section), params.airframe.inertia_kg_m2, params.actuator.torque_limit_nm)
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,7 +70,7 @@ class FlightController:
         if output not in ("motors", "torques"):
             raise ValueError(f"unknown output {output!r} (known: motors, torques)")
         self.params = params
-        self.name = controller
+        self.name = registry.canonical(controller)
         self.output = output
         self.reference = HarmonicReference(params.reference)
         self.ekf = AttitudeEKF(params.ekf, params.sensors, params.scenario.control_dt_s)  # one IMU sample a step

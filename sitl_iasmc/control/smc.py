@@ -6,43 +6,90 @@ step the sign of s flips, which is the chattering the paper sets out to remove. 
 
 from __future__ import annotations
 
-from sitl_iasmc.control.iasmc import sliding_mode_channel
-from sitl_iasmc.control.rate import RateLoop, RateStatus, Vec3, gyroscopic
+from dataclasses import dataclass
+
+from sitl_iasmc.control.iasmc import K, iasmc_axis
+from sitl_iasmc.control.rate import Vec3, gyroscopic
+from sitl_iasmc.control.spec import Controller, gain
+from sitl_iasmc.laws import law
 
 
-class ClassicalSMC(RateLoop):
-    section = "smc"
+@dataclass(frozen=True)
+class SmcParams:
+    """Classical sliding mode, the paper's baseline: the IASMC's surface and equivalent control with a
+    fixed switching gain k and the sign function (a boundary layer phi > 0 replaces it by sat(s/phi))."""
 
-    def _derive(self) -> None:
-        g = self.gains
-        self.integral_surface = g.surface != "proportional"
-        self.k_scale = self.inertia if g.k_unit == "rad_s2" else (1.0, 1.0, 1.0)
-        self.k = list(g.k)  # fixed: a new k takes effect at the next update
+    lambda_per_s: Vec3 = gain(
+        (8.0, 8.0, 10.0),
+        unit="1/s",
+        check="positive",
+        doc="sliding surface lambda",
+        param=("SM_LAM", 0.01, 200.0),
+        tune=("lambda", 0.5, 200.0),
+    )
+    k: Vec3 = gain(  # the paper's k_max, applied all the time
+        (2.0, 2.0, 3.0),
+        unit="rad/s^2",
+        check="nonneg",
+        doc="fixed switching gain k (the paper's k_max)",
+        param=("SM_KMAX", 0.0, 1000.0),
+        tune=("k", 0.01, 100.0, "log", 0.0, "value", 1),
+    )
+    boundary_rad_s: Vec3 = gain(  # 0: sign(s), as the paper
+        (0.0, 0.0, 0.0),
+        unit="rad/s",
+        check="nonneg",
+        doc="boundary layer phi; 0: sign(s), as the paper",
+        param=("SM_PHI", 0.0, 10.0),
+        tune=("phi", 0.0, 1.0, "log0", 1e-3),
+    )
+    surface: str = gain(
+        "integral", choices=("integral", "proportional"), doc="s = e + lambda int(e) (integral) or s = e (proportional)"
+    )
+    k_unit: str = gain("rad_s2", choices=("rad_s2", "nm"), doc="unit of k: rad/s^2 (times J) or N m")
 
-    def reset(self) -> None:
-        super().reset()
-        self.error_integral = [0.0, 0.0, 0.0]
-        self._status = RateStatus((0.0, 0.0, 0.0), tuple(self.k), (0.0, 0.0, 0.0), (False, False, False))  # type: ignore[arg-type]
 
-    def update(self, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, dt: float) -> Vec3:
-        g = self.gains
-        gyro = gyroscopic(self.inertia, rate)
-        torque, sliding, saturated = [0.0] * 3, [0.0] * 3, [False] * 3
-        for i in range(3):
-            torque[i], sliding[i], self.error_integral[i], saturated[i], _ = sliding_mode_channel(
-                rate_sp[i] - rate[i],
-                rate_sp_dot[i],
-                gyro[i],
-                self.error_integral[i],
-                self.k[i],
-                g.lambda_per_s[i],
-                self.inertia[i],
-                self.k_scale[i],
-                g.boundary_rad_s[i],
-                self.limit[i],
-                dt,
-                self.integral_surface,
-                self.saturation[i],
-            )
-        self._status = RateStatus(tuple(sliding), tuple(self.k), tuple(torque), tuple(saturated))  # type: ignore[arg-type]
-        return tuple(torque)  # type: ignore[return-value]
+def constants(g: SmcParams, inertia: Vec3) -> list[float]:
+    """The IASMC's layout (sitl_iasmc/control/iasmc.py) with no adaptation."""
+    k_scale = inertia if g.k_unit == "rad_s2" else (1.0, 1.0, 1.0)
+    zeros = (0.0, 0.0, 0.0)
+    return [*g.lambda_per_s, *g.boundary_rad_s, *zeros, *zeros, *g.k, *k_scale, float(g.surface != "proportional")]
+
+
+def initial(g: SmcParams) -> list[float]:
+    return [0.0, 0.0, 0.0, *g.k]
+
+
+def retune(g: SmcParams, state: list) -> None:
+    """A new k takes effect at the next update."""
+    state[K : K + 3] = list(g.k)
+
+
+@law
+def smc_step(
+    c, s, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, inertia: Vec3, limit: Vec3, dt: float, saturation: Vec3
+) -> tuple[Vec3, Vec3, tuple[bool, bool, bool]]:
+    g = gyroscopic(inertia, rate)
+    t0, s0, x0 = iasmc_axis(
+        c, s, 0, rate_sp[0] - rate[0], rate_sp_dot[0], g[0], inertia[0], limit[0], dt, saturation[0], False
+    )
+    t1, s1, x1 = iasmc_axis(
+        c, s, 1, rate_sp[1] - rate[1], rate_sp_dot[1], g[1], inertia[1], limit[1], dt, saturation[1], False
+    )
+    t2, s2, x2 = iasmc_axis(
+        c, s, 2, rate_sp[2] - rate[2], rate_sp_dot[2], g[2], inertia[2], limit[2], dt, saturation[2], False
+    )
+    return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
+
+
+CONTROLLER = Controller(
+    name="smc",
+    params=SmcParams,
+    state=(("error_integral", 3), ("k", 3)),
+    constants=constants,
+    initial=initial,
+    step=smc_step,
+    summary="classical sliding mode, the paper's baseline (fixed k, sign(s))",
+    gain_block="k",
+    retune=retune,
+)

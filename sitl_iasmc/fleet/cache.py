@@ -1,9 +1,11 @@
 """Where the fleet engine's compiled kernel is cached, without importing numba.
 
-Compiled code is cached on disk, keyed by a hash of every source file the kernel compiles (numba itself
-does not notice a change in a function called from another file), under $SITL_IASMC_CACHE_DIR, else
-$NUMBA_CACHE_DIR, else $XDG_CACHE_HOME/sitl-iasmc (~/.cache/sitl-iasmc): never next to the installed
-sources, so a read-only install caches too.
+Compiled code is cached on disk, keyed by a hash of the sources the kernel may compile: every Python file
+of the `sitl_iasmc` and `vehicle` packages (numba itself does not notice a change in a function called
+from another file; hashing the whole tree needs no list of modules to keep up to date), plus the module
+of every controller from outside the tree that the kernel flies. The folder is $SITL_IASMC_CACHE_DIR,
+else $NUMBA_CACHE_DIR, else $XDG_CACHE_HOME/sitl-iasmc (~/.cache/sitl-iasmc): never next to the
+installed sources, so a read-only install caches too.
 """
 
 from __future__ import annotations
@@ -14,37 +16,35 @@ import os
 import sys
 from pathlib import Path
 
-# Every module that defines laws (importing them fills laws.REGISTRY; fleet/jit.py does).
-LAW_MODULES = (
-    "sitl_iasmc.frames",
-    "sitl_iasmc.allocation",
-    "sitl_iasmc.reference",
-    "sitl_iasmc.control.rate",
-    "sitl_iasmc.control.outer",
-    "sitl_iasmc.control.iasmc",
-    "sitl_iasmc.control.esmc",
-    "sitl_iasmc.control.pid",
-    "sitl_iasmc.control.pipeline",
-    "sitl_iasmc.divergence",
-    "sitl_iasmc.estimation.model",
-    "sitl_iasmc.estimation.gyro_only",
-    "vehicle.plant",
-    "vehicle.rotors",
-    "vehicle.disturbance",
-    "vehicle.sensors",
-)
-FROZEN = ("sitl_iasmc.layout", "sitl_iasmc.samples", "sitl_iasmc.laws")  # constants compiled into the kernel
+TREES = ("sitl_iasmc", "vehicle")
 
 
-def _file(module: str) -> Path:
-    spec = importlib.util.find_spec(module)
-    assert spec is not None and spec.origin, module
-    return Path(spec.origin)
+def _tree(package: str) -> list[Path]:
+    spec = importlib.util.find_spec(package)
+    assert spec is not None and spec.submodule_search_locations, package
+    root = Path(next(iter(spec.submodule_search_locations)))
+    return sorted(root.rglob("*.py"))
 
 
-def source_hash() -> str:
-    here = Path(__file__).parent
-    files = sorted({_file(m) for m in (*LAW_MODULES, *FROZEN)} | set(here.glob("*.py")))
+def _outside(controllers: tuple[str, ...]) -> list[Path]:
+    """The source files of the controllers not in the tree (and of the laws they call)."""
+    if not controllers:
+        return []
+    from sitl_iasmc import laws
+    from sitl_iasmc.control import registry
+
+    modules = {registry.get(name).step.__module__ for name in controllers}
+    modules |= {fn.__module__ for fn in laws.REGISTRY}
+    files = set()
+    for name in modules:
+        module = sys.modules.get(name)
+        path = getattr(module, "__file__", None)
+        if path and not any(f"{os.sep}{t}{os.sep}" in path for t in TREES):
+            files.add(Path(path))
+    return sorted(files)
+
+
+def source_hash(controllers: tuple[str, ...] = ()) -> str:
     h = hashlib.sha256(f"{sys.version}".encode())
     try:
         import importlib.metadata as md
@@ -52,18 +52,21 @@ def source_hash() -> str:
         h.update(md.version("numba").encode())
     except Exception:  # noqa: BLE001 - no metadata: the hash of the sources alone
         pass
-    for f in files:
+    h.update(",".join(controllers).encode())
+    for f in [p for t in TREES for p in _tree(t)] + _outside(controllers):
+        h.update(str(f.name).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
 
 
-def cache_dir() -> Path:
+def cache_dir(controllers: tuple[str, ...] = ()) -> Path:
+    """The cache of the kernel of the built-in controllers, or of those plus `controllers`."""
     base = os.environ.get("SITL_IASMC_CACHE_DIR") or os.environ.get("NUMBA_CACHE_DIR")
     root = Path(base) if base else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "sitl-iasmc"
-    return root / f"fleet-{source_hash()}"
+    return root / f"fleet-{source_hash(controllers)}"
 
 
-def compiled_before() -> bool:
+def compiled_before(controllers: tuple[str, ...] = ()) -> bool:
     """Whether this machine already holds the compiled kernel (else the first fleet run compiles it)."""
-    d = cache_dir()
+    d = cache_dir(controllers)
     return d.is_dir() and any(d.rglob("*.nbi"))

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from sitl_iasmc.control.pipeline import RATE_LOOPS, FlightController
+from sitl_iasmc.control.pipeline import FlightController
+from sitl_iasmc.control.spec import MAX_CONSTANTS, MAX_STATE
 from sitl_iasmc.params import Params
 from vehicle.model import VehicleModel
 
-CONTROLLER_KINDS = {"iasmc": 0, "smc": 1, "pid": 2, "esmc": 3}
 DISTURBANCE_KINDS = {"gauss-markov": 0, "white": 1, "none": 2}
 
 
@@ -56,12 +56,9 @@ C_REF = _c.take("reference", 27)  # axis-major: 3 harmonics x (amplitude rad, fr
 C_EKF_R, C_EKF_ANGLE_VAR0, C_EKF_BIAS_VAR0 = _c.take("ekf_r", 3), _c.take("ekf_angle_var0", 3), _c.take("ekf_bias_var0")
 C_EKF_GYRO_SIGMA, C_EKF_WALK = _c.take("ekf_gyro_sigma", 3), _c.take("ekf_walk", 3)
 C_KP, C_KD, C_RATE_LIMIT = _c.take("kp", 3), _c.take("kd", 3), _c.take("rate_limit")
-C_LIMIT, C_LAMBDA, C_BOUNDARY = _c.take("torque_limit", 3), _c.take("lambda", 3), _c.take("boundary", 3)
-C_GAMMA, C_RHO, C_K_MAX, C_K0, C_K_SCALE = (_c.take(n, 3) for n in ("gamma", "rho", "k_max", "k0", "k_scale"))
-C_PID_KP, C_PID_KI, C_PID_KD, C_PID_ILIM = (_c.take(n, 3) for n in ("pid_kp", "pid_ki", "pid_kd", "pid_ilim"))
-C_PID_CUTOFF = _c.take("pid_cutoff")
-# esmc (besides lambda, boundary, gamma, rho, k_max, k0): observer bandwidth, model delay
-C_ESO_BANDWIDTH, C_ESO_DELAY = _c.take("eso_bandwidth", 3), _c.take("eso_delay")
+C_LIMIT = _c.take("torque_limit", 3)
+# the rate loop's own (sitl_iasmc/control/spec.py): its constants, and its state at the start
+C_RL, C_RL0 = _c.take("rate_loop_constants", MAX_CONSTANTS), _c.take("rate_loop_state0", MAX_STATE)
 # the EKF's initial bias variance per axis (ekf.gyro_calibration_s); the engine starts P with the scalar
 # C_EKF_BIAS_VAR0, but the first attitude measurement (at t = 0, always) resets the filter with these
 C_EKF_BIAS_VAR0_AXES = _c.take("ekf_bias_var0_axes", 3)
@@ -72,8 +69,10 @@ C_PLANT_FORWARD = _c.take("plant_forward", 16)
 C_PLANT_SQ_MIN, C_PLANT_SQ_MAX = _c.take("plant_sq_min"), _c.take("plant_sq_max")
 N_FLOATS = _c.width
 
-I_CONTROLLER, I_INTEGRAL_SURFACE, I_FEEDFORWARD, I_NUMERIC_RATE_SP_DOT = (
-    _i.take(n) for n in ("controller", "integral_surface", "feedforward", "numeric_rate_sp_dot")
+# I_CONTROLLER: the rate loop's index in the kernel's dispatch (fleet/compose.py); I_GAIN_AT: where its
+# state holds the telemetry's gain (-1: none)
+I_CONTROLLER, I_GAIN_AT, I_FEEDFORWARD, I_NUMERIC_RATE_SP_DOT = (
+    _i.take(n) for n in ("controller", "gain_at", "feedforward", "numeric_rate_sp_dot")
 )
 I_USE_TRUTH, I_DISTURBANCE, I_DELAY_US, I_ATT_PERIOD_US = (
     _i.take(n) for n in ("use_truth", "disturbance", "delay_us", "att_period_us")
@@ -92,11 +91,13 @@ def time_grid(params: Params) -> tuple[int, int, int, float, float]:
     return dt_us, substeps, steps, sc.physics_dt_s, sc.control_dt_s
 
 
-def constants_row(params: Params, controller: str, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def constants_row(
+    params: Params, controller: str, seed: int = 0, kinds: tuple[str, ...] = ()
+) -> tuple[np.ndarray, np.ndarray]:
     """(floats, ints) of one vehicle + controller pair, read off the scalar engine's objects. The seed
-    matters only where the vehicle is drawn per flight ([uncertainty]); the fleet draws its own noise."""
-    if controller not in CONTROLLER_KINDS:
-        raise ValueError(f"the fleet engine has no controller {controller!r} (known: {', '.join(CONTROLLER_KINDS)})")
+    matters only where the vehicle is drawn per flight ([uncertainty]); the fleet draws its own noise.
+    `kinds`: the controllers of the kernel that flies it, in its dispatch order (fleet/compose.py)."""
+    kinds = kinds or (controller,)
     v = VehicleModel(params, seed)
     fc = FlightController(params, controller)
     c, i = np.zeros(N_FLOATS), np.zeros(N_INTS, dtype=np.int64)
@@ -137,29 +138,13 @@ def constants_row(params: Params, controller: str, seed: int = 0) -> tuple[np.nd
     c[C_KP : C_KP + 3], c[C_KD : C_KD + 3], c[C_RATE_LIMIT] = outer.kp, outer.kd, outer.rate_limit
     loop = fc.rate_loop
     c[C_LIMIT : C_LIMIT + 3] = loop.limit
-    g = loop.gains
-    if controller in ("iasmc", "smc"):
-        c[C_LAMBDA : C_LAMBDA + 3] = g.lambda_per_s
-        c[C_BOUNDARY : C_BOUNDARY + 3] = g.boundary_rad_s
-        c[C_K_SCALE : C_K_SCALE + 3] = loop.k_scale
-        i[I_INTEGRAL_SURFACE] = int(loop.integral_surface)
-    if controller == "iasmc":
-        c[C_GAMMA : C_GAMMA + 3], c[C_RHO : C_RHO + 3] = g.gamma, g.rho
-        c[C_K_MAX : C_K_MAX + 3], c[C_K0 : C_K0 + 3] = g.k_max, g.k_init
-    elif controller == "smc":
-        c[C_K0 : C_K0 + 3] = loop.k
-    elif controller == "esmc":
-        c[C_LAMBDA : C_LAMBDA + 3] = g.lambda_per_s
-        c[C_BOUNDARY : C_BOUNDARY + 3] = g.boundary_rad_s
-        c[C_GAMMA : C_GAMMA + 3], c[C_RHO : C_RHO + 3] = g.gamma, g.rho
-        c[C_K_MAX : C_K_MAX + 3], c[C_K0 : C_K0 + 3] = g.k_max, g.k_init
-        c[C_ESO_BANDWIDTH : C_ESO_BANDWIDTH + 3] = g.observer_bandwidth_rad_s
-        c[C_ESO_DELAY] = g.model_delay_s
-    else:
-        c[C_PID_KP : C_PID_KP + 3], c[C_PID_KI : C_PID_KI + 3] = g.kp_per_s, g.ki_per_s2
-        c[C_PID_KD : C_PID_KD + 3], c[C_PID_ILIM : C_PID_ILIM + 3] = g.kd, g.integrator_limit_rad_s2
-        c[C_PID_CUTOFF] = g.d_cutoff_hz
-    i[I_CONTROLLER] = CONTROLLER_KINDS[controller]
+    spec = loop.spec
+    if len(loop.constants) > MAX_CONSTANTS:
+        raise ValueError(f"controller {spec.name} has {len(loop.constants)} constants; the fleet takes {MAX_CONSTANTS}")
+    c[C_RL : C_RL + len(loop.constants)] = loop.constants
+    c[C_RL0 : C_RL0 + len(loop.state)] = loop.state
+    i[I_CONTROLLER] = kinds.index(spec.name)
+    i[I_GAIN_AT] = spec.state_blocks[spec.gain_block][0] if spec.gain_block else -1
     i[I_FEEDFORWARD] = int(outer.feedforward)
     i[I_NUMERIC_RATE_SP_DOT] = int(outer.rate_sp_dot_mode == "numeric")
     i[I_USE_TRUTH] = int(fc.use_truth)
@@ -167,5 +152,4 @@ def constants_row(params: Params, controller: str, seed: int = 0) -> tuple[np.nd
     i[I_DELAY_US] = v.rotors.delay_us
     i[I_ATT_PERIOD_US] = v.attitude_sensor.period_us
     i[I_MOTOR_LAG] = int(v.rotors.time_constant_s > 0.0)
-    assert set(CONTROLLER_KINDS) == set(RATE_LOOPS), "a rate loop the fleet kernel does not know"
     return c, i

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from sitl_iasmc import metrics
+from sitl_iasmc.control.spec import MAX_STATE
+from sitl_iasmc.fleet import compose, kernel
 from sitl_iasmc.fleet import constants as K
-from sitl_iasmc.fleet import kernel
 from sitl_iasmc.params import Params
 from sitl_iasmc.record import FlightRecord
 from sitl_iasmc.truth import group as truth_group
@@ -48,6 +50,8 @@ class _Batch:
     flights: list[tuple[int, Flight]]  # (index in the caller's list, flight)
     grid: tuple[int, int, int, float, float]
     records: set[int] = field(default_factory=set)  # positions in this batch to record
+    kinds: tuple[str, ...] = ()  # the kernel's controllers (fleet/compose.py)
+    kernel: Any = kernel  # the module whose fly_chunk flies them
 
 
 def fly(
@@ -59,6 +63,8 @@ def fly(
     """Fly every flight; one result per flight, in order. `records`: indices of flights whose per-step
     record to keep. `progress(n)` is called as n more flights finish."""
     wanted = set(records)
+    kinds = compose.kinds_for({f.controller for f in flights})
+    fleet_kernel = compose.kernel_for(kinds)
     groups: dict[tuple, list[tuple[int, Flight]]] = {}
     for n, f in enumerate(flights):
         groups.setdefault((K.time_grid(f.params), f.params.lost_control), []).append((n, f))
@@ -67,7 +73,7 @@ def fly(
     for (grid, _), members in groups.items():
         for start in range(0, len(members), batch_vehicles):
             part = members[start : start + batch_vehicles]
-            batch = _Batch(part, grid, {j for j, (n, _) in enumerate(part) if n in wanted})
+            batch = _Batch(part, grid, {j for j, (n, _) in enumerate(part) if n in wanted}, kinds, fleet_kernel)
             for (n, _), result in zip(part, _fly_batch(batch, cache)):
                 results[n] = result
             if progress:
@@ -82,7 +88,7 @@ def _rows(batch: _Batch, cache: dict) -> tuple[np.ndarray, np.ndarray]:
         # (a flight whose vehicle is drawn per seed has constants of its own)
         key = (f.params, f.controller, f.seed if perturbed(f.params) else None)
         if key not in cache:
-            cache[key] = K.constants_row(f.params, f.controller, f.seed)
+            cache[key] = K.constants_row(f.params, f.controller, f.seed, batch.kinds)
         C[j], I[j] = cache[key]
     return C, I
 
@@ -123,7 +129,7 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
     QT = np.zeros((n, q_cap), dtype=np.int64)
     QSQ = np.zeros((n, q_cap, 4))
     CS = np.zeros((n, kernel.N_CS))
-    CS[:, kernel.CS_K : kernel.CS_K + 3] = C[:, K.C_K0 : K.C_K0 + 3]
+    CS[:, kernel.CS_RL : kernel.CS_RL + MAX_STATE] = C[:, K.C_RL0 : K.C_RL0 + MAX_STATE]
     CI = np.zeros((n, kernel.N_CI), dtype=np.int64)
     CI[:, kernel.CI_LAST_US] = -1
     P = np.zeros((n, 6, 6))
@@ -157,8 +163,8 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
             nz_at[:] = 0
             for step0 in range(block0, block0 + nb, chunk):
                 k = min(chunk, block0 + nb - step0)
-                kernel.fly_chunk(
-                    C, I, step0, k, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, P, noise, nz_at, out
+                _fly_chunk(
+                    batch, C, I, step0, k, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, P, noise, nz_at, out
                 )
                 rows = out[:k]
                 acc.add(_columns(rows), np.arange(step0, step0 + k, dtype=np.int64) * dt_us * 1e-6)
@@ -202,6 +208,16 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
             )
         results.append(FlightResult(run, record))
     return results
+
+
+def _fly_chunk(batch: _Batch, *args: Any) -> None:
+    """The kernel's step over a chunk; numba's error compiling a controller as one line naming it."""
+    try:
+        batch.kernel.fly_chunk(*args)
+    except Exception as exc:
+        if type(exc).__module__.startswith("numba"):
+            raise compose.compile_error(exc, batch.kinds) from None
+        raise
 
 
 def _columns(rows: np.ndarray) -> dict[str, np.ndarray]:

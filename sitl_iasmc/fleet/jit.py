@@ -1,28 +1,28 @@
-"""numba for the fleet engine: every law registered for compilation, and the cache set (fleet/cache.py).
-
-Every law (sitl_iasmc/laws.py) is registered with numba's `register_jitable`: Python callers keep the
-plain function, and the kernel compiles the same source.
+"""numba for the fleet engine, set before anything compiles: the C library's math (not SVML) and the
+cache folder of the kernel being imported (fleet/cache.py). The laws are registered with numba by
+fleet/dispatch.py as the kernel is built: Python callers keep the plain functions.
 """
 
 from __future__ import annotations
 
-import importlib
 import os
 
 # Intel's SVML would vectorise sin/cos differently from the C library the scalar engine uses.
 os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
 
 import numba  # noqa: E402
-from numba.extending import register_jitable  # noqa: E402
 
-from sitl_iasmc import laws  # noqa: E402
-from sitl_iasmc.fleet.cache import LAW_MODULES, cache_dir  # noqa: E402
-
-for _name in LAW_MODULES:
-    importlib.import_module(_name)
-for _fn in laws.REGISTRY:
-    register_jitable(_fn)
+from sitl_iasmc.control import registry  # noqa: E402
+from sitl_iasmc.fleet import dispatch  # noqa: E402
+from sitl_iasmc.fleet.cache import cache_dir  # noqa: E402
 
 
-CACHE_DIR = cache_dir()
-numba.config.CACHE_DIR = str(CACHE_DIR)  # read when a cached dispatcher is created (kernel.py)
+def use_cache_of(kinds: tuple[str, ...]) -> str:
+    """Point numba's cache at the folder of the kernel of `kinds`; read as its dispatchers are created."""
+    extra = tuple(k for k in kinds if k not in registry.built_in())
+    folder = str(cache_dir(extra))
+    numba.config.CACHE_DIR = folder
+    return folder
+
+
+CACHE_DIR = use_cache_of(dispatch.composing())

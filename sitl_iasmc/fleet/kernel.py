@@ -23,19 +23,18 @@ import numpy as np
 
 from sitl_iasmc import layout
 from sitl_iasmc.allocation import allocate, apply4, saturation_direction
-from sitl_iasmc.control.esmc import esmc_channel, observer_gains
-from sitl_iasmc.control.iasmc import adapt_gain, sliding_mode_channel
 from sitl_iasmc.control.outer import attitude_pd, rate_sp_difference
-from sitl_iasmc.control.pid import low_pass, pid_channel, rate_filter_alpha
 from sitl_iasmc.control.pipeline import MAX_GAP_S, tilt_compensated_thrust
-from sitl_iasmc.control.rate import gyroscopic
+from sitl_iasmc.control.spec import MAX_CONSTANTS, MAX_STATE
 from sitl_iasmc.divergence import lost
 from sitl_iasmc.estimation.gyro_only import gyro_integration
 from sitl_iasmc.estimation.model import prediction
-from sitl_iasmc.fleet import jit  # noqa: F401 - registers the laws and the cache before anything compiles
+from sitl_iasmc.fleet import (
+    dispatch,
+    jit,  # noqa: F401 - registers the laws and the cache before anything compiles
+)
 from sitl_iasmc.fleet.constants import (
     C_ATT_SIGMA,
-    C_BOUNDARY,
     C_CTL_INERTIA,
     C_DIST_SIGMA,
     C_DRAG,
@@ -43,10 +42,7 @@ from sitl_iasmc.fleet.constants import (
     C_EKF_GYRO_SIGMA,
     C_EKF_R,
     C_EKF_WALK,
-    C_ESO_BANDWIDTH,
-    C_ESO_DELAY,
     C_FORWARD,
-    C_GAMMA,
     C_GM_A,
     C_GM_B,
     C_GRAVITY,
@@ -55,26 +51,18 @@ from sitl_iasmc.fleet.constants import (
     C_HOVER_N,
     C_INERTIA,
     C_INVERSE,
-    C_K_MAX,
-    C_K_SCALE,
     C_KD,
     C_KP,
-    C_LAMBDA,
     C_LIMIT,
     C_MASS,
     C_MOTOR_TAU,
     C_NOMINAL_DT,
-    C_PID_CUTOFF,
-    C_PID_ILIM,
-    C_PID_KD,
-    C_PID_KI,
-    C_PID_KP,
     C_PLANT_FORWARD,
     C_PLANT_SQ_MAX,
     C_PLANT_SQ_MIN,
     C_RATE_LIMIT,
     C_REF,
-    C_RHO,
+    C_RL,
     C_SQ_MAX,
     C_SQ_MIN,
     C_WALK_STEP,
@@ -83,7 +71,7 @@ from sitl_iasmc.fleet.constants import (
     I_DELAY_US,
     I_DISTURBANCE,
     I_FEEDFORWARD,
-    I_INTEGRAL_SURFACE,
+    I_GAIN_AT,
     I_MOTOR_LAG,
     I_NUMERIC_RATE_SP_DOT,
     I_USE_TRUTH,
@@ -97,18 +85,22 @@ from vehicle.sensors import add3, attitude_reading, gyro_reading, noisy3
 
 jit_options = {"cache": True, "nogil": True, "error_model": "numpy"}
 
+# The rate loops this kernel flies, in the order of their I_CONTROLLER index, and the one function that
+# steps any of them (fleet/dispatch.py): the kernel of the built-in controllers unless fleet/compose.py
+# is building one for another set.
+KINDS = dispatch.composing()
+rate_step = dispatch.rate_step(KINDS)
+
 # --- state layouts -----------------------------------------------------------------------------------
 # vehicle floats: plant state, applied wrench, rotor target and speeds, disturbance, gyro drift
 VS_X, VS_WRENCH, VS_TARGET, VS_SPEEDS, VS_DIST, VS_DRIFT, N_VS = 0, 13, 17, 21, 25, 28, 31
 # vehicle ints: next attitude sample (us), rotor queue head and length, diverged at step (-1: never)
 VI_ATT_NEXT, VI_Q_HEAD, VI_Q_LEN, VI_DIVERGED, N_VI = 0, 1, 2, 3, 4
-# controller floats: EKF state, gyro-only attitude, integral, gain, saturation, filtered rate, last w_d
-CS_EKF_X, CS_GYRO, CS_INTEGRAL, CS_K, CS_SAT, CS_RATE_F, CS_LAST_SP = 0, 6, 9, 12, 15, 18, 21
-# esmc: observer rate and disturbance, 8 past commands per axis (axis-major)
-CS_W_HAT, CS_A_HAT, CS_HISTORY, N_CS = 24, 27, 30, 54
-# controller ints: EKF initialised, gyro-only initialised, last sample time (-1: none), filtered rate
-# started, last w_d present, esmc observer started
-CI_EKF_INIT, CI_GYRO_INIT, CI_LAST_US, CI_RATE_F, CI_LAST_SP, CI_ESO, N_CI = 0, 1, 2, 3, 4, 5, 6
+# controller floats: EKF state, gyro-only attitude, saturation, last w_d, the rate loop's state
+CS_EKF_X, CS_GYRO, CS_SAT, CS_LAST_SP, CS_RL = 0, 6, 9, 12, 15
+N_CS = CS_RL + MAX_STATE
+# controller ints: EKF initialised, gyro-only initialised, last sample time (-1: none), last w_d present
+CI_EKF_INIT, CI_GYRO_INIT, CI_LAST_US, CI_LAST_SP, N_CI = 0, 1, 2, 3, 4
 # noise streams drawn by the kernel (each vehicle's read position per stream)
 NZ_DIST, NZ_GYRO, NZ_WALK, NZ_ATT, N_NZ = 0, 1, 2, 3, 4
 
@@ -279,7 +271,6 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
     P2 = np.empty((6, 6))
     K = np.empty((6, 3))
     IKH = np.empty((6, 6))
-    tq, sl, sat_own = np.empty(3), np.empty(3), np.empty(3)  # per channel: torque, s (or e), own saturation
     dist_nz, gyro_nz, walk_nz, att_nz = noise
     for i in range(n_vehicles):
         if VI[i, VI_DIVERGED] >= 0:
@@ -293,7 +284,8 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
         sq_lo, sq_hi = c[C_SQ_MIN], c[C_SQ_MAX]
         plant_forward = m4(c, C_PLANT_FORWARD)  # the rotors' physics
         p_lo, p_hi = c[C_PLANT_SQ_MIN], c[C_PLANT_SQ_MAX]
-        kind = ic[I_CONTROLLER]
+        kind, gain_at = ic[I_CONTROLLER], ic[I_GAIN_AT]
+        rl_c, rl_s = c[C_RL : C_RL + MAX_CONSTANTS], cs[CS_RL : CS_RL + MAX_STATE]
         dist_kind = ic[I_DISTURBANCE]
         r_ekf = v3(c, C_EKF_R)
         x = (vs[0], vs[1], vs[2], vs[3], vs[4], vs[5], vs[6], vs[7], vs[8], vs[9], vs[10], vs[11], vs[12])
@@ -390,95 +382,10 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
                 rate_sp_dot = rate_sp_difference(rate_sp, v3(cs, CS_LAST_SP), dt)
             put3(cs, CS_LAST_SP, rate_sp)
             CI[i, CI_LAST_SP] = 1
-            # the rate loop, per channel, with the allocator's saturation of the last step
-            if kind == 2:  # PID
-                alpha = rate_filter_alpha(dt, c[C_PID_CUTOFF])
-                if CI[i, CI_RATE_F] == 0:
-                    put3(cs, CS_RATE_F, rate_meas)
-                    CI[i, CI_RATE_F] = 1
-            elif kind == 3:  # esmc: the observer starts at the measured rate
-                alpha = 0.0
-                if CI[i, CI_ESO] == 0:
-                    put3(cs, CS_W_HAT, rate_meas)
-                    CI[i, CI_ESO] = 1
-            else:
-                alpha = 0.0
-                gyro_terms = gyroscopic(inertia, rate_meas)
-            for j in range(3):
-                e = rate_sp[j] - rate_meas[j]
-                if kind == 2:
-                    prev = cs[CS_RATE_F + j]
-                    filtered = low_pass(prev, rate_meas[j], alpha)
-                    cs[CS_RATE_F + j] = filtered
-                    tau, integral, saturated = pid_channel(
-                        e,
-                        prev,
-                        filtered,
-                        cs[CS_INTEGRAL + j],
-                        c[C_PID_KP + j],
-                        c[C_PID_KI + j],
-                        c[C_PID_KD + j],
-                        c[C_PID_ILIM + j],
-                        inertia[j],
-                        c[C_LIMIT + j],
-                        dt,
-                        cs[CS_SAT + j],
-                    )
-                    cs[CS_INTEGRAL + j] = integral
-                    sl[j] = e
-                elif kind == 3:
-                    l1, l2 = observer_gains(c[C_ESO_BANDWIDTH + j], dt)
-                    h = CS_HISTORY + 8 * j
-                    history = (cs[h], cs[h + 1], cs[h + 2], cs[h + 3], cs[h + 4], cs[h + 5], cs[h + 6], cs[h + 7])
-                    tau, s, w_hat, a_hat, integral, saturated, held, history = esmc_channel(
-                        rate_meas[j],
-                        rate_sp[j],
-                        rate_sp_dot[j],
-                        cs[CS_W_HAT + j],
-                        cs[CS_A_HAT + j],
-                        cs[CS_INTEGRAL + j],
-                        cs[CS_K + j],
-                        history,
-                        c[C_LAMBDA + j],
-                        c[C_BOUNDARY + j],
-                        inertia[j],
-                        c[C_LIMIT + j],
-                        dt,
-                        c[C_ESO_DELAY],
-                        l1,
-                        l2,
-                        cs[CS_SAT + j],
-                    )
-                    cs[CS_W_HAT + j], cs[CS_A_HAT + j], cs[CS_INTEGRAL + j] = w_hat, a_hat, integral
-                    for m in range(8):
-                        cs[h + m] = history[m]
-                    cs[CS_K + j] = adapt_gain(cs[CS_K + j], s, c[C_GAMMA + j], c[C_RHO + j], c[C_K_MAX + j], dt, held)
-                    sl[j] = s
-                else:
-                    tau, s, integral, saturated, held = sliding_mode_channel(
-                        e,
-                        rate_sp_dot[j],
-                        gyro_terms[j],
-                        cs[CS_INTEGRAL + j],
-                        cs[CS_K + j],
-                        c[C_LAMBDA + j],
-                        inertia[j],
-                        c[C_K_SCALE + j],
-                        c[C_BOUNDARY + j],
-                        c[C_LIMIT + j],
-                        dt,
-                        ic[I_INTEGRAL_SURFACE] == 1,
-                        cs[CS_SAT + j],
-                    )
-                    cs[CS_INTEGRAL + j] = integral
-                    if kind == 0:
-                        cs[CS_K + j] = adapt_gain(
-                            cs[CS_K + j], s, c[C_GAMMA + j], c[C_RHO + j], c[C_K_MAX + j], dt, held
-                        )
-                    sl[j] = s
-                tq[j] = tau
-                sat_own[j] = 1.0 if saturated else 0.0
-            torque = (tq[0], tq[1], tq[2])
+            # the rate loop (its spec's step), with the allocator's saturation of the last step
+            torque, sliding, saturated = rate_step(
+                kind, rl_c, rl_s, rate_meas, rate_sp, rate_sp_dot, inertia, v3(c, C_LIMIT), dt, v3(cs, CS_SAT)
+            )
             thrust = tilt_compensated_thrust(c[C_HOVER_N], euler[0], euler[1])
             wanted = (thrust, torque[0], torque[1], torque[2])
             sq = allocate(inverse, wanted, sq_lo, sq_hi)
@@ -555,12 +462,13 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
             put3(row, O_RATE_D, rate_sp)
             put3(row, O_RATE_MEAS, gyro)
             put3(row, O_TORQUE_CMD, torque)
-            put3(row, O_SLIDING, (sl[0], sl[1], sl[2]))
-            if kind == 2:
-                put3(row, O_GAIN, (0.0, 0.0, 0.0))
-            else:
-                put3(row, O_GAIN, v3(cs, CS_K))
-            put3(row, O_SATURATED, (sat_own[0], sat_own[1], sat_own[2]))
+            put3(row, O_SLIDING, sliding)
+            put3(row, O_GAIN, (0.0, 0.0, 0.0) if gain_at < 0 else v3(rl_s, gain_at))
+            put3(
+                row,
+                O_SATURATED,
+                (1.0 if saturated[0] else 0.0, 1.0 if saturated[1] else 0.0, 1.0 if saturated[2] else 0.0),
+            )
             if not finite13(x) or lost(
                 rates_true, (ekf_x[0], ekf_x[1], ekf_x[2], ekf_x[3], ekf_x[4], ekf_x[5]), torque
             ):

@@ -220,12 +220,13 @@ def read_spec_file(path: str | Path) -> dict[str, Any]:
 
 
 def controllers_of(names: str | list[str], source: str) -> tuple[str, ...]:
-    from sitl_iasmc.control.pipeline import CONTROLLERS
+    from sitl_iasmc.control import registry
 
-    wanted = list(CONTROLLERS) if names == "all" else [names] if isinstance(names, str) else list(names)
-    for c in wanted:
-        if c not in CONTROLLERS:
-            raise ParamError(f"{source}: unknown controller {c!r} (known: {', '.join(CONTROLLERS)}, all)")
+    wanted = list(registry.names()) if names == "all" else [names] if isinstance(names, str) else list(names)
+    try:
+        wanted = [registry.canonical(c) for c in wanted]
+    except ParamError as exc:
+        raise ParamError(f"{source}: {exc}") from None
     if not wanted:
         raise ParamError(f"{source}: no controllers")
     return tuple(dict.fromkeys(wanted))

@@ -17,8 +17,9 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, get_origin, get_type_hints
 
 from sitl_iasmc.params import ParamError, Params, update_section
 
@@ -77,38 +78,51 @@ OUTER = (
     _g("kp", "outer_loop", "kp", 0.5, 60.0, "1/s", "outer loop (attitude) P"),
     _g("kd", "outer_loop", "kd", 0.01, 10.0, "", "outer loop D"),
 )
-_SM = (  # the sliding-mode surface and boundary layer, shared by the IASMC and the ESMC
-    ("lambda", "lambda_per_s", 0.5, 200.0, "1/s", "sliding surface lambda"),
-    ("phi", "boundary_rad_s", 1e-3, 1.0, "rad/s", "boundary layer phi"),
-)
-GAINS: dict[str, tuple[Gain, ...]] = {
-    "iasmc": (
-        *(_g(n, "iasmc", k, lo, hi, u, d) for n, k, lo, hi, u, d in _SM),
-        _g("gamma", "iasmc", "gamma", 0.01, 1000.0, "", "adaptation rate gamma"),
-        _g("rho", "iasmc", "rho", 0.01, 100.0, "1/s", "gain decay rho"),
-        _g("k_max", "iasmc", "k_max", 0.01, 100.0, "rad/s^2", "bound of the switching gain"),
-        _g("k_init", "iasmc", "k_init", 1e-3, 1.0, "x k_max", "k_init as a fraction of k_max", kind="k_fraction"),
-        *OUTER,
-    ),
-    "smc": (
-        _g("lambda", "smc", "lambda_per_s", 0.5, 200.0, "1/s", "sliding surface lambda"),
-        _g("phi", "smc", "boundary_rad_s", 0.0, 1.0, "rad/s", "boundary layer (0: sign(s))", "log0", 1e-3),
-        _g("k", "smc", "k", 0.01, 100.0, "rad/s^2", "fixed switching gain"),
-    ),
-    "pid": (
-        _g("P", "pid", "kp_per_s", 0.5, 500.0, "1/s", "rate P"),
-        _g("I", "pid", "ki_per_s2", 0.0, 5000.0, "1/s^2", "rate I", "log0", 1.0),
-        _g("D", "pid", "kd", 0.0, 3.0, "", "rate D", "log0", 1e-3),
-        _g("D_cutoff", "pid", "d_cutoff_hz", 2.0, 100.0, "Hz", "D-term low-pass cutoff", per_axis=False),
-    ),
-    "esmc": (
-        *(_g(n, "esmc", k, lo, hi, u, d) for n, k, lo, hi, u, d in _SM),
-        _g("k", "esmc", "k_init", 1e-3, 50.0, "rad/s^2", "switching gain (k_init = k_max; k fixed)", kind="k_fixed"),
-        _g("observer", "esmc", "observer_bandwidth_rad_s", 5.0, 1000.0, "rad/s", "observer bandwidth"),
-        # the delay its predictor assumes: over an uncertain delay the best guess need not be the nominal
-        _g("delay", "esmc", "model_delay_s", 0.0, 0.03, "s", "delay the predictor assumes", "linear", per_axis=False),
-    ),
-}
+
+
+def gains_of(controller: str) -> tuple[Gain, ...]:
+    """The gains `tune --controller NAME` searches: every key of its section with tuning bounds (its spec's
+    `gain(..., tune=...)`), then the outer loop's where the spec says it tunes them by default."""
+    from sitl_iasmc.control import registry
+
+    spec = registry.get(controller)
+    hints = get_type_hints(spec.params)
+    out = []
+    for f in sorted(
+        dataclasses.fields(spec.params), key=lambda f: f.metadata["tune"].order if "tune" in f.metadata else 0
+    ):
+        t = f.metadata.get("tune")
+        if t is None:
+            continue
+        per_axis = get_origin(hints[f.name]) is tuple
+        doc = f.metadata.get("doc", "")
+        unit = "x k_max" if t.kind == "k_fraction" else f.metadata.get("unit", "")
+        out.append(Gain(t.name, spec.section, f.name, t.lo, t.hi, t.scale, t.knee, unit, doc, per_axis, t.kind))
+    return (*out, *OUTER) if spec.tunes_outer_loop else tuple(out)
+
+
+class _Gains(Mapping):
+    """controller -> its gains (gains_of), for every controller there is."""
+
+    def __getitem__(self, controller: str) -> tuple[Gain, ...]:
+        from sitl_iasmc.control import registry
+
+        if controller not in registry.names():
+            raise KeyError(controller)
+        return gains_of(controller)
+
+    def __iter__(self) -> Iterator[str]:
+        from sitl_iasmc.control import registry
+
+        return iter(registry.names())
+
+    def __len__(self) -> int:
+        from sitl_iasmc.control import registry
+
+        return len(registry.names())
+
+
+GAINS: Mapping[str, tuple[Gain, ...]] = _Gains()
 
 
 @dataclass(frozen=True)
@@ -174,7 +188,7 @@ class Space:
             s: update_section(getattr(params, s), s, c, f"the {self.controller} tuner's candidate")
             for s, c in changes.items()
         }
-        return dataclasses.replace(params, **updates)
+        return params.replace(**updates)
 
     def tuned_keys(self) -> list[tuple[str, str]]:
         keys = []
@@ -209,12 +223,16 @@ def _parse_bounds(item: str, gain: Gain) -> Gain:
 
 def resolve(controller: str, gains_flag: str | None) -> Space:
     """The controller's space, narrowed by --gains (names, each optionally NAME=LO:HI)."""
-    if controller not in GAINS:
-        raise ParamError(f"--controller {controller!r}: tune knows {', '.join(GAINS)}")
+    from sitl_iasmc.control import registry
+
+    controller = registry.canonical(controller)
+    own = gains_of(controller)
     if not gains_flag:
-        return Space(controller, GAINS[controller])
+        if not own:
+            raise ParamError(f"--controller {controller}: its section declares no tuning bounds (gain(..., tune=...))")
+        return Space(controller, own)
     # the outer loop's gains may be tuned with any controller (the IASMC's default space holds them)
-    table = {g.name: g for g in (*GAINS[controller], *OUTER)}
+    table = {g.name: g for g in (*own, *OUTER)}
     chosen: dict[str, Gain] = {}
     for item in (s.strip() for s in gains_flag.split(",")):
         if not item:

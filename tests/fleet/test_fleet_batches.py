@@ -1,9 +1,11 @@
 """A flight's metrics are the same bits whichever fleet it flies in: alone, in a batch of 7, in the
 middle of 40 others, or in a different order. (Sweeps and tuners cut their work into tasks of any size.)"""
 
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 from sitl_iasmc.fleet import Flight, fly
 from sitl_iasmc.params import load_params
+
+CONTROLLERS = registry.names()
 
 
 def test_the_same_flight_gives_the_same_bits_in_any_batch():

@@ -5,8 +5,10 @@ import math
 import subprocess
 import sys
 
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 from tests.fleet.test_fleet_equals_scalar import GROUPS
+
+CONTROLLERS = registry.names()
 
 
 def sim(*args):

@@ -7,10 +7,12 @@ import math
 
 import pytest
 
-from sitl_iasmc.control.pipeline import CONTROLLERS
+from sitl_iasmc.control import registry
 from sitl_iasmc.metrics import run_metrics
 from sitl_iasmc.params import load_params
 from sitl_iasmc.sim import flight_group, simulate
+
+CONTROLLERS = registry.names()
 
 fleet = pytest.importorskip("sitl_iasmc.fleet")
 

@@ -11,9 +11,11 @@ from pathlib import Path
 import pytest
 
 from sitl_iasmc import __version__
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 from sitl_iasmc.metrics import SCHEMA
 from tests.integration.peers import interruptible
+
+CONTROLLERS = registry.names()
 
 
 def run(*args, timeout=300):

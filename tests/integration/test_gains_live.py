@@ -4,7 +4,8 @@ so a parameter set mid-flight is `--set` from that step on. For every controller
 
 import pytest
 
-from sitl_iasmc.control.pipeline import CONTROLLERS, FlightController
+from sitl_iasmc.control import registry
+from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.link import codec, wire
 from sitl_iasmc.link.endpoint import Endpoint
 from sitl_iasmc.mavconst import CONTROLLER_COMPID, MAV_AUTOPILOT_PX4, MAV_TYPE_QUADROTOR, VEHICLE_COMPID, VEHICLE_SYSID
@@ -14,6 +15,9 @@ from sitl_iasmc.params import load_params
 from sitl_iasmc.tuning import RATE_LOOP_PARAMS, controller_params
 from tests.integration.peers import processes
 from vehicle.model import VehicleModel
+
+CONTROLLERS = registry.names()
+
 
 pytestmark = pytest.mark.timeout(180)
 SET_AT = 40  # the step before which the parameter is set

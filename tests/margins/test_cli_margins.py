@@ -129,7 +129,10 @@ def test_ctrl_c_says_what_was_flown_and_keeps_the_brackets(capsys, tmp_path, in_
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--controller", "lqr"], "--controller: unknown controller 'lqr' (known: iasmc, smc, pid, esmc, all)"),
+        (
+            ["--controller", "lqr"],
+            "--controller: unknown controller 'lqr' (known: iasmc, smc, pid, esmc; or module.path:Name",
+        ),
         (["--controller", "iasmc", "--seeds", "0"], "--seeds must be >= 1 (got 0)"),
         (["--controller", "iasmc", "--bound", "1"], "--bound must be > 1 (got 1)"),
         (["--controller", "iasmc", "--bound", "0.5"], "--bound must be > 1 (got 0.5)"),

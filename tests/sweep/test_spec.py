@@ -99,7 +99,9 @@ def test_seeds_below_one_duplicate_keys_and_unknown_controllers_get_one_line():
         resolve("iasmc.gamma=1", "iasmc.gamma=2")
     with pytest.raises(ParamError, match=r"--controller: unknown controller 'lqr' \(known: iasmc, smc, pid"):
         S.controllers_of("lqr", "--controller")
-    from sitl_iasmc.control.pipeline import CONTROLLERS
+    from sitl_iasmc.control import registry
+
+    CONTROLLERS = registry.names()
 
     assert S.controllers_of("all", "--controller") == tuple(CONTROLLERS)
 

@@ -5,9 +5,11 @@ gains lose control (16 ms of delay, 20 ms of motor lag), every robust controller
 import pytest
 
 from sitl_iasmc import truth
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 from sitl_iasmc.fleet import Flight, fly
 from sitl_iasmc.params import load_params
+
+CONTROLLERS = registry.names()
 
 SAME = ("reference", "airframe", "rotor", "actuator", "disturbance", "sensors", "initial")
 SEEDS = tuple(range(8001, 8009))  # seeds no tuner saw (training 1-100, validation 1001-1500)

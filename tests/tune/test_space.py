@@ -70,7 +70,7 @@ def test_gains_narrow_the_space_in_the_table_order_and_take_bounds():
         ("iasmc", "kp=-1:5", "0 <= LO < HI"),
         ("iasmc", "k_init=0.1:2", "HI must be <= 1"),
         ("iasmc", "kp,", "an empty name"),
-        ("nope", None, "tune knows iasmc, smc, pid, esmc"),
+        ("nope", None, "unknown controller 'nope' (known: iasmc, smc, pid, esmc"),
     ],
 )
 def test_bad_gains_are_one_line(controller, flag, needle):

@@ -7,9 +7,11 @@ import dataclasses
 
 import pytest
 
-from sitl_iasmc.control.names import CONTROLLERS
+from sitl_iasmc.control import registry
 from sitl_iasmc.fleet import Flight, fly
 from sitl_iasmc.params import load_params, scenario_names
+
+CONTROLLERS = registry.names()
 
 SAME = ("reference", "airframe", "rotor", "actuator", "disturbance", "sensors", "initial")
 TUNED = ("outer_loop", "iasmc", "smc", "pid", "esmc")

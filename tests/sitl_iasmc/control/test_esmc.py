@@ -11,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sitl_iasmc.control.esmc import (
+    CONTROLLER,
     EMPTY_HISTORY,
-    ESMC,
     applied_torque_integral,
     esmc_channel,
     model_horizon,
@@ -27,6 +27,8 @@ from sitl_iasmc.metrics import run_metrics
 from sitl_iasmc.params import ParamError, load_params
 from sitl_iasmc.sim import simulate
 from vehicle.model import VehicleModel
+
+ESMC = CONTROLLER.loop
 
 P = load_params("paper-attitude")
 J, LIM = P.airframe.inertia_kg_m2, P.actuator.torque_limit_nm
@@ -124,7 +126,7 @@ def test_one_step_by_hand():
         sat = max(-1.0, min(1.0, s / g.boundary_rad_s[i]))
         expected = J[i] * (sp_dot[i] + g.lambda_per_s[i] * e) + J[i] * g.k_init[i] * sat
         assert tau[i] == pytest.approx(expected, rel=1e-12)
-        assert c.history[i] == (tau[i], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        assert tuple(c.history[8 * i : 8 * i + 8]) == (tau[i], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         assert c.status().sliding[i] == pytest.approx(s, rel=1e-12)
     assert c.w_hat == list(rate) and c.a_hat == [0.0, 0.0, 0.0]
     # the next step: the first command is still in flight (it acts 8 ms after it was given)
@@ -136,7 +138,7 @@ def test_one_step_by_hand():
     w_p = predicted_rate(c.w_hat[0], c.a_hat[0], (tau[0], *EMPTY_HISTORY[:7]), J[0], DT, 0.008)
     assert w_p == pytest.approx(c.w_hat[0] + 0.005 * tau[0] / J[0] + 0.008 * c.a_hat[0], rel=1e-12)
     c.reset()
-    assert c.history[0] == EMPTY_HISTORY and c.k == list(g.k_init) and not c.started
+    assert tuple(c.history[:8]) == EMPTY_HISTORY and c.k == list(g.k_init) and c.started == [0.0]
 
 
 r = st.floats(-10.0, 10.0, allow_nan=False)
@@ -209,7 +211,7 @@ def simulate_axis(loop: ESMC, torque_nm, seconds, delay=0.008, physics_dt=0.001)
 def test_a_constant_disturbance_torque_is_estimated_and_rejected():
     loop = ESMC(P.esmc, J, LIM)
     rates = simulate_axis(loop, lambda t: 0.02 if t >= 0.1 else 0.0, 2.0)
-    assert loop.disturbance_nm[0] == pytest.approx(0.02, rel=1e-3)
+    assert (J[0] * loop.a_hat[0]) == pytest.approx(0.02, rel=1e-3)
     assert abs(rates[-40:]).max() < 1e-5  # rad/s, the last 0.2 s
     # unopposed, 2.5 rad/s^2 builds 0.033 rad/s over the 13 ms before any answer can act: caught soon after
     assert abs(rates).max() < 0.02 / J[0] * 0.03
@@ -239,7 +241,7 @@ def fly_with_disturbance(params, seed):
         cmd = wire.command(fc.step(wire.imu(imu), wire.attitude(attitude) if attitude else None, feedback))
         vehicle.actuate(cmd)
         truth.append(vehicle.disturbance.value)
-        estimate.append(fc.rate_loop.disturbance_nm)
+        estimate.append(tuple(j * a for j, a in zip(fc.rate_loop.inertia, fc.rate_loop.a_hat)))
         vehicle.advance()
     return np.array(truth), np.array(estimate)
 

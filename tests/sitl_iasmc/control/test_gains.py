@@ -2,11 +2,15 @@
 
 import pytest
 
-from sitl_iasmc.control.pipeline import CONTROLLERS, FlightController
+from sitl_iasmc.control import registry
+from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.link import wire
 from sitl_iasmc.params import ParamError, load_params
 from sitl_iasmc.tuning import controller_params
 from vehicle.model import VehicleModel
+
+CONTROLLERS = registry.names()
+
 
 # one key per controller section, and the outer loop's, each with a value unlike the default
 CHANGES = {

@@ -4,10 +4,10 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sitl_iasmc.control.iasmc import IASMC
-from sitl_iasmc.control.pid import RatePID
-from sitl_iasmc.control.smc import ClassicalSMC
+from sitl_iasmc.control import esmc, iasmc, pid, smc
 from sitl_iasmc.params import load_params
+
+IASMC, RatePID, ClassicalSMC, ESMC = (m.CONTROLLER.loop for m in (iasmc, pid, smc, esmc))
 
 P = load_params("paper-attitude")
 J, LIM = P.airframe.inertia_kg_m2, P.actuator.torque_limit_nm
