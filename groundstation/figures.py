@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from sitl_iasmc.control import registry  # noqa: E402
 from sitl_iasmc.metrics import wrap  # noqa: E402
 from sitl_iasmc.record import FlightRecord  # noqa: E402
 
@@ -138,7 +139,7 @@ def flight_figures(rec: FlightRecord, out: Path, tag: str = "", k_max: Sequence[
     ax.plot(t, np.linalg.norm(rec.sliding, axis=1), lw=0.8)
     paths.append(_save(fig, out / f"fig9_sliding{sfx}.png"))
 
-    if rec.controller == "pid":
+    if not registry.shows_gain(rec.controller):
         return paths  # no adaptive gain to show
     fig, ax = _one(f"Adaptive gains k_i(t) ({name})", "k [rad/s^2]")
     for i in range(3):

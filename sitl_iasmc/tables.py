@@ -9,6 +9,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from sitl_iasmc.claims import Claim
+from sitl_iasmc.control import registry
 from sitl_iasmc.metrics import stack, value
 
 VERDICT_STYLE = {"reproduced": "green", "contradicted": "red", "n/a": "dim"}
@@ -51,8 +52,10 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
     for label, group, key, digits in ROWS:
         width = next((len(v) for r in runs if isinstance(v := value(r, group, key), list)), 1)
         cells = [
-            "n/a" if group == "gains" and c == "pid" else _v(stack(groups[c], group, key, width).mean(axis=0), digits)
-            for c in controllers  # PID has no adaptive gain
+            "n/a"
+            if group == "gains" and not registry.shows_gain(c)
+            else _v(stack(groups[c], group, key, width).mean(axis=0), digits)
+            for c in controllers  # a PID has no adaptive gain
         ]
         table.add_row(escape(label), *cells)  # a label's [deg] is text, not rich markup
     if any("timing" in r for r in runs):

@@ -185,7 +185,7 @@ def _fly(args, m, console, after) -> None:
     from sitl_iasmc.margins.runner import dask_fly
     from sitl_iasmc.sweep import cluster
 
-    _warm(console)
+    _warm(console, m.controllers)
     try:
         with connected(args, console) as (client, workers):
             columns = (

@@ -20,6 +20,7 @@ from typing import Any
 
 from sitl_iasmc import __version__
 from sitl_iasmc.cli.common import OutputDirError
+from sitl_iasmc.control import registry
 from sitl_iasmc.params import ParamError, Params
 
 OUTPUT_LIST = ".sitl-iasmc-outputs"  # one path a line, relative to the folder; a folder ends in /
@@ -178,7 +179,7 @@ def figures(records: list, out: Path, params: Params | None = None) -> list[Path
 
     paths = []
     for rec in records:
-        k_max = params.iasmc.k_max if params is not None and rec.controller == "iasmc" else None
+        k_max = registry.gain_bound(rec.controller, params)
         paths += figures.flight_figures(rec, out, rec.controller if len(records) > 1 else "", k_max=k_max)
     ekf_rec = next((r for r in records if r.controller == "iasmc"), records[0])
     paths += figures.ekf_figures(ekf_rec, out)

@@ -37,18 +37,20 @@ def register(sub) -> None:
     p.set_defaults(func=run, stop_on_sigterm=True)
 
 
-def choose_engine(asked: str, vehicle_s: float) -> str:
+def choose_engine(asked: str, vehicle_s: float, controllers: tuple[str, ...] = ()) -> str:
     if asked != "auto":
         return asked
     from sitl_iasmc.fleet.cache import compiled_before
 
-    return "fleet" if vehicle_s >= FLEET_FROM_VEHICLE_S["compiled" if compiled_before() else "cold"] else "scalar"
+    compiled = compiled_before(controllers)
+    return "fleet" if vehicle_s >= FLEET_FROM_VEHICLE_S["compiled" if compiled else "cold"] else "scalar"
 
 
 def run(args: argparse.Namespace) -> int:
     batch = flights.Flights(args, common.load(args), "sim")
     console = common.console()
-    engine = choose_engine(args.engine, len(batch.jobs) * batch.params.scenario.duration_s)
+    controllers = tuple(dict.fromkeys(c for c, _ in batch.jobs))
+    engine = choose_engine(args.engine, len(batch.jobs) * batch.params.scenario.duration_s, controllers)
     fly = _fly_fleet if engine == "fleet" else _fly_scalar
     saved = fly(args, batch, console)
     try:
@@ -109,7 +111,7 @@ def _fly_fleet(args, batch, console) -> int:
 
     from sitl_iasmc.fleet.cache import compiled_before
 
-    if not compiled_before():
+    if not compiled_before(tuple(dict.fromkeys(c for c, _ in batch.jobs))):
         print(
             "sitl-iasmc sim: compiling the fleet engine (once per install and version, about 10 s) ...", file=sys.stderr
         )

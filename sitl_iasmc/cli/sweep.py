@@ -173,7 +173,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
     total, left = spec.n_flights, sum(len(b) for b in todo)
     flown = diverged = lost = 0
     this_run["status"] = "interrupted"  # until it is not
-    _warm(console)
+    _warm(console, spec.controllers)
     try:
         with connected(args, console) as (client, workers):
             chunk = args.chunk or plan.default_chunk(left, sweep.steps_per_flight(), max(1, workers))
@@ -234,16 +234,18 @@ def spec_token(doc: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(doc["spec"]["identity"], sort_keys=True).encode()).hexdigest()[:12]
 
 
-def _warm(console) -> None:
-    """Compile the fleet engine here, once, before any worker starts (else each would compile it)."""
+def _warm(console, controllers: tuple[str, ...] = ("iasmc",)) -> None:
+    """Compile the fleet engine here, once, before any worker starts (else each would compile it); a
+    controller numba cannot compile stops here, in one line."""
     from sitl_iasmc.fleet.cache import cache_dir, compiled_before
     from sitl_iasmc.sweep.task import warm_up
 
-    if not compiled_before():
+    if not compiled_before(controllers):
         console.print(
-            f"compiling the fleet engine (once per install and version, about 10 s; cached in {cache_dir()}) ..."
+            "compiling the fleet engine (once per install and version, about 10 s; cached in "
+            f"{cache_dir(controllers)}) ..."
         )
-        warm_up()
+        warm_up(tuple(controllers))
 
 
 @contextlib.contextmanager

@@ -211,7 +211,7 @@ def _tune(args, spec, out, rows, doc, this_run, console):
     from sitl_iasmc.tune import history
     from sitl_iasmc.tune.engine import TuneError, Tuner, dask_flyer
 
-    _warm(console)
+    _warm(console, (spec.controller,))
     tuner = None
     try:
         with connected(args, console) as (client, workers):

@@ -154,3 +154,17 @@ def argument(value: str) -> str:
 
 def argument_or_all(value: str) -> str:
     return "all" if value == "all" else argument(value)
+
+
+def shows_gain(name: str) -> bool:
+    """Whether the controller's telemetry has a gain (tables and figures show it); unknown names: yes."""
+    spec = controllers().get(name)
+    return spec is None or bool(spec.gain_block)
+
+
+def gain_bound(name: str, params) -> tuple[float, ...] | None:
+    """The bound of the controller's gain in these params (its spec's gain_bound_key), if it has one."""
+    spec = controllers().get(name)
+    if spec is None or not spec.gain_bound_key or params is None:
+        return None
+    return getattr(getattr(params, spec.section), spec.gain_bound_key)

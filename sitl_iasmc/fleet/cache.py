@@ -26,6 +26,15 @@ def _tree(package: str) -> list[Path]:
     return sorted(root.rglob("*.py"))
 
 
+def _extra(controllers: tuple[str, ...]) -> tuple[str, ...]:
+    """The controllers beyond the built-in ones (their kernel is another: fleet/compose.py)."""
+    if not controllers:
+        return ()
+    from sitl_iasmc.control import registry
+
+    return tuple(sorted({registry.canonical(c) for c in controllers} - set(registry.built_in())))
+
+
 def _outside(controllers: tuple[str, ...]) -> list[Path]:
     """The source files of the controllers not in the tree (and of the laws they call)."""
     if not controllers:
@@ -45,6 +54,7 @@ def _outside(controllers: tuple[str, ...]) -> list[Path]:
 
 
 def source_hash(controllers: tuple[str, ...] = ()) -> str:
+    controllers = _extra(controllers)
     h = hashlib.sha256(f"{sys.version}".encode())
     try:
         import importlib.metadata as md

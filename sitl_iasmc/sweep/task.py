@@ -55,8 +55,9 @@ def fly_chunk(chunk: Chunk) -> list[dict[str, Any]]:
     return rows
 
 
-def warm_up() -> str:
-    """Load (or compile) the fleet engine in this process; its version, for the client to compare."""
+def warm_up(controllers: tuple[str, ...] = ("iasmc",)) -> str:
+    """Load (or compile) the fleet engine of these controllers in this process; its version, for the
+    client to compare."""
     import dataclasses
 
     from sitl_iasmc import __version__
@@ -65,7 +66,7 @@ def warm_up() -> str:
 
     p = load_params("paper-attitude")
     p = p.replace(scenario=dataclasses.replace(p.scenario, duration_s=0.05))
-    fly([Flight(p, "iasmc", 1)])
+    fly([Flight(p, c, 1) for c in controllers])
     return __version__
 
 
