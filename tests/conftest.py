@@ -8,7 +8,13 @@ TESTS = Path(__file__).resolve().parent
 # A test's marker is its folder's: integration (real processes on loopback, or one whole engine held
 # against another: fleet/ flies ~100 flights in both engines and compiles in a fresh cache), interop
 # (third-party peers), docker (the image and compose files); everything else is a unit test (`make test-fast`).
-FOLDER_MARKERS = {"integration": "integration", "fleet": "integration", "interop": "interop", "docker": "docker"}
+FOLDER_MARKERS = {
+    "integration": "integration",
+    "fleet": "integration",
+    "examples": "integration",
+    "interop": "interop",
+    "docker": "docker",
+}
 
 
 def pytest_collection_modifyitems(config, items):
