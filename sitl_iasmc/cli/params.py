@@ -61,7 +61,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def unit(name: str) -> str:
+def unit(name: str, f: dataclasses.Field | None = None) -> str:
+    """The field's declared unit, else the one its name's suffix says."""
+    if f is not None and f.metadata.get("unit"):
+        return f.metadata["unit"]
     return next((u for suffix, u in UNITS.items() if name.endswith(suffix)), "")
 
 
@@ -115,7 +118,7 @@ def rows(params, only: str | None = None) -> list[dict[str, Any]]:
                     "key": f"{section}.{f.name}",
                     "value": getattr(getattr(params, section), f.name),
                     "default": default,
-                    "unit": unit(f.name),
+                    "unit": unit(f.name, f),
                     "allowed": allowed(f, hints[f.name]),
                     "doc": f.metadata.get("doc", "") or "",
                 }
@@ -171,7 +174,7 @@ def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> l
                 "key": f"truth.{key}",
                 "value": params.value(f"truth.{key}"),
                 "default": params.value(key),
-                "unit": unit(name),
+                "unit": unit(name, f),
                 "allowed": allowed(f, get_type_hints(SECTIONS[sec])[name]),
                 "doc": f"the vehicle's own; the controller keeps {key}"
                 + (
