@@ -39,7 +39,15 @@ class ScenarioParams:
     duration_s: float = _spec(12.0, check="positive")
     control_dt_s: float = _spec(0.005, check="positive")
     physics_dt_s: float = _spec(0.001, check="positive")
-    attitude_feedback: str = _spec("ekf", choices=("ekf", "truth"))
+    attitude_feedback: str = _spec(
+        "ekf",
+        choices=("ekf", "truth"),
+        doc="what the controller feeds back: its estimator's attitude (ekf) or the truth",
+    )
+    estimator: str = _spec(
+        "ekf",
+        doc="the attitude estimator the controller feeds back (`--estimator NAME`): ekf, gyro, mahony, or an installed one",
+    )
     seed: int = _spec(1, check="nonneg_int")
 
 
@@ -359,13 +367,22 @@ def _controller_specs() -> dict[str, Any]:
     return registry.controllers()
 
 
+def _plugin_sections() -> dict[str, type]:
+    """The sections the controllers and estimators bring: section name -> its dataclass."""
+    from sitl_iasmc.estimation import registry as estimators
+
+    out = {name: spec.params for name, spec in _controller_specs().items()}
+    out.update({s.section: s.params for s in estimators.estimators().values() if s.params is not None})
+    return out
+
+
 class _Sections(Mapping):
     """Every section by name, in the order files and `params` list them: the base sections with the
     controllers' between outer_loop and lost_control."""
 
     def _all(self) -> dict[str, type]:
         out = {k: v for k, v in BASE_SECTIONS.items() if k != "lost_control"}
-        out.update({name: spec.params for name, spec in _controller_specs().items()})
+        out.update(_plugin_sections())
         out["lost_control"] = LostControlParams
         return out
 
@@ -402,8 +419,8 @@ class Params:
     ekf: EkfParams = EkfParams()
     outer_loop: OuterLoopParams = OuterLoopParams()
     lost_control: LostControlParams = LostControlParams()
-    # Each controller's section where it differs from its defaults, (name, section) sorted: read them as
-    # params.NAME (params.iasmc), change them with params.replace(NAME=...).
+    # Each controller's and estimator's section where it differs from its defaults, (name, section)
+    # sorted: read them as params.NAME (params.iasmc), change them with params.replace(NAME=...).
     controllers: tuple[tuple[str, Any], ...] = ()
     truth: TruthParams = TruthParams()
     uncertainty: UncertaintyParams = UncertaintyParams()
@@ -418,22 +435,22 @@ class Params:
         for n, section in object.__getattribute__(self, "__dict__").get("controllers", ()):
             if n == name:
                 return section
-        spec = _controller_specs().get(name)
-        if spec is None:
+        cls = _plugin_sections().get(name)
+        if cls is None:
             raise AttributeError(f"no parameter section {name!r}")
-        return _default(spec.params)
+        return _default(cls)
 
     def replace(self, **sections: Any) -> Params:
         own = {k: v for k, v in sections.items() if k in _FIELDS}
         ctl = dict(self.controllers)
-        specs = _controller_specs()
+        specs = _plugin_sections()
         for name, section in sections.items():
             if name in _FIELDS:
                 continue
             if name not in specs:
                 raise TypeError(f"no parameter section {name!r}")
             ctl[name] = section
-        kept = tuple(sorted((n, v) for n, v in ctl.items() if v != _default(specs[n].params)))
+        kept = tuple(sorted((n, v) for n, v in ctl.items() if v != _default(specs[n])))
         return dataclasses.replace(self, **own, controllers=kept)
 
     def value(self, dotted: str) -> Any:
@@ -667,6 +684,12 @@ def _check_consistency(p: Params, source: str) -> None:
             f"scenario.control_dt_s ({s.control_dt_s}) must be a whole multiple of "
             f"scenario.physics_dt_s ({s.physics_dt_s}) in {source}"
         )
+    from sitl_iasmc.estimation import registry as estimators
+
+    try:
+        estimators.get(s.estimator)
+    except ParamError as exc:
+        raise ParamError(f"scenario.estimator in {source}: {exc}") from None
     if p.rotor.speed_min_rad_s >= p.rotor.speed_max_rad_s:
         raise ParamError(
             f"rotor.speed_min_rad_s ({p.rotor.speed_min_rad_s}) must be below "

@@ -51,7 +51,7 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
         vehicle.advance()
         vehicle_rows.append(VEHICLE.record_row(truth, bias_true, vehicle.applied_wrench))
         controller_rows.append(CONTROLLER.record_row(fc.last_status))
-        ekf = fc.ekf.euler + fc.ekf.bias
+        ekf = fc.estimator.euler + fc.estimator.bias
         if not all(math.isfinite(v) for v in vehicle.state) or lost(
             truth.rates_rad_s, ekf, fc.last_status.rate.torque_cmd_nm
         ):

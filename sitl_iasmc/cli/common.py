@@ -63,6 +63,27 @@ def add_param_args(p: argparse.ArgumentParser) -> None:
         help="override one parameter, e.g. --set actuator.delay_s=0.01 (repeatable; sitl-iasmc params lists them)",
     )
     p.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
+    p.add_argument(
+        "--estimator",
+        metavar="NAME",
+        action=_Estimator,
+        help="attitude estimator the controller feeds back: ekf (default), gyro, mahony, an installed one or "
+        "module.path:Name (the same as --set scenario.estimator=NAME)",
+    )
+
+
+class _Estimator(argparse.Action):
+    """--estimator NAME: checked, then one more --set scenario.estimator=NAME (so every command and every
+    child process it starts takes it as any other parameter)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # noqa: ARG002
+        from sitl_iasmc.estimation import registry
+
+        try:
+            name = registry.argument(values)
+        except argparse.ArgumentTypeError as exc:
+            parser.error(f"argument --estimator: {exc}")
+        namespace.overrides = [*getattr(namespace, "overrides", []), f"scenario.estimator={name}"]
 
 
 def param_argv(args: argparse.Namespace) -> list[str]:

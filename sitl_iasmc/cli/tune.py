@@ -15,7 +15,6 @@ from typing import Any
 
 from sitl_iasmc.cli import common
 from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, resumed, write_json
-from sitl_iasmc.control import registry
 from sitl_iasmc.params import ParamError
 
 TUNE_JSON = "tune.json"
@@ -45,7 +44,6 @@ def register(sub) -> None:
     p.add_argument(
         "--controller",
         required=True,
-        type=registry.argument,
         metavar="NAME",
         help="a controller's name (iasmc, smc, pid, esmc, or an installed one) or module.path:Name",
     )

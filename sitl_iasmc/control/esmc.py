@@ -317,7 +317,7 @@ def esmc_step(
     return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
 
 
-CONTROLLER = Controller(
+SPEC = CONTROLLER = Controller(
     name="esmc",
     params=EsmcParams,
     state=(("w_hat", 3), ("a_hat", 3), ("error_integral", 3), ("k", 3), ("history", 3 * HISTORY), ("started", 1)),

@@ -234,7 +234,7 @@ def iasmc_step(
     return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
 
 
-CONTROLLER = Controller(
+SPEC = CONTROLLER = Controller(
     name="iasmc",
     params=IasmcParams,
     state=(("error_integral", 3), ("k", 3)),

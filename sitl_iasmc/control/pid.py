@@ -143,7 +143,7 @@ def pid_step(
     return (t0, t1, t2), (e0, e1, e2), (x0, x1, x2)
 
 
-CONTROLLER = Controller(
+SPEC = CONTROLLER = Controller(
     name="pid",
     params=PidParams,
     state=(("integral", 3), ("rate_filtered", 3), ("started", 1)),

@@ -19,7 +19,8 @@ from sitl_iasmc.control import registry
 from sitl_iasmc.control.outer import AttitudePD
 from sitl_iasmc.control.rate import RateStatus
 from sitl_iasmc.control.spec import RateLoop
-from sitl_iasmc.estimation.ekf import AttitudeEKF
+from sitl_iasmc.estimation import registry as estimators
+from sitl_iasmc.estimation import spec as estimator_spec
 from sitl_iasmc.estimation.gyro_only import GyroIntegrator
 from sitl_iasmc.frames import Vec3
 from sitl_iasmc.laws import law
@@ -73,7 +74,9 @@ class FlightController:
         self.name = registry.canonical(controller)
         self.output = output
         self.reference = HarmonicReference(params.reference)
-        self.ekf = AttitudeEKF(params.ekf, params.sensors, params.scenario.control_dt_s)  # one IMU sample a step
+        # the estimator fed back (scenario.estimator: the EKF unless told); the gyro-only integrator runs
+        # beside it for comparison (the paper's baseline)
+        self.estimator = estimator_spec.make(estimators.get(params.scenario.estimator), params)
         self.gyro_only = GyroIntegrator()
         self.outer = AttitudePD(params.outer_loop)
         self.rate_loop = make_rate_loop(controller, params)
@@ -127,7 +130,7 @@ class FlightController:
 
     def reset(self) -> None:
         """Fresh estimator and controller state (a new flight, or a vehicle that rebooted)."""
-        self.ekf.reset()
+        self.estimator.reset()
         self.gyro_only = GyroIntegrator()
         self.outer.reset()
         self.rate_loop.reset()
@@ -150,16 +153,16 @@ class FlightController:
         self._last_usec = imu.time_usec
         gyro = imu.gyro_rad_s
         if not first:
-            self.ekf.predict(gyro, dt)
+            self.estimator.predict(gyro, dt)
             self.gyro_only.predict(gyro, dt)
         if attitude is not None:
-            self.ekf.update(attitude.euler_rad)
+            self.estimator.update(attitude.euler_rad)
             if not self.gyro_only.initialised:
                 self.gyro_only.reset(attitude.euler_rad)
 
-        bias = self.ekf.bias
+        bias = self.estimator.bias
         rate_meas = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
-        euler = truth_euler if (self.use_truth and truth_euler is not None) else self.ekf.euler
+        euler = truth_euler if (self.use_truth and truth_euler is not None) else self.estimator.euler
         sp = self.reference.at(imu.time_usec * 1e-6)
         rate_sp, rate_sp_dot = self.outer.update(euler, rate_meas, sp, dt)
         torque = self.rate_loop.update(rate_meas, rate_sp, rate_sp_dot, dt)
@@ -176,7 +179,7 @@ class FlightController:
             imu.time_usec,
             sp,
             euler,
-            self.ekf.euler,
+            self.estimator.euler,
             self.gyro_only.euler,
             bias,
             rate_meas,

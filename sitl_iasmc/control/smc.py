@@ -82,7 +82,7 @@ def smc_step(
     return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
 
 
-CONTROLLER = Controller(
+SPEC = CONTROLLER = Controller(
     name="smc",
     params=SmcParams,
     state=(("error_integral", 3), ("k", 3)),

@@ -26,23 +26,26 @@ def _tree(package: str) -> list[Path]:
     return sorted(root.rglob("*.py"))
 
 
-def _extra(controllers: tuple[str, ...]) -> tuple[str, ...]:
-    """The controllers beyond the built-in ones (their kernel is another: fleet/compose.py)."""
-    if not controllers:
-        return ()
+def _extra(controllers: tuple[str, ...], estimators_: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The controllers and estimators beyond the built-in ones (their kernel is another: fleet/compose.py)."""
     from sitl_iasmc.control import registry
+    from sitl_iasmc.estimation import registry as estimators
 
-    return tuple(sorted({registry.canonical(c) for c in controllers} - set(registry.built_in())))
+    ctl = tuple(sorted({registry.canonical(c) for c in controllers} - set(registry.built_in())))
+    est = tuple(sorted({estimators.canonical(e) for e in estimators_} - set(estimators.built_in())))
+    return ctl, est
 
 
-def _outside(controllers: tuple[str, ...]) -> list[Path]:
-    """The source files of the controllers not in the tree (and of the laws they call)."""
-    if not controllers:
+def _outside(extra: tuple[tuple[str, ...], tuple[str, ...]]) -> list[Path]:
+    """The source files of the controllers and estimators not in the tree (and of the laws they call)."""
+    if not (extra[0] or extra[1]):
         return []
     from sitl_iasmc import laws
     from sitl_iasmc.control import registry
+    from sitl_iasmc.estimation import registry as estimators
 
-    modules = {registry.get(name).step.__module__ for name in controllers}
+    modules = {registry.get(name).step.__module__ for name in extra[0]}
+    modules |= {estimators.get(name).update.__module__ for name in extra[1]}
     modules |= {fn.__module__ for fn in laws.REGISTRY}
     files = set()
     for name in modules:
@@ -53,8 +56,8 @@ def _outside(controllers: tuple[str, ...]) -> list[Path]:
     return sorted(files)
 
 
-def source_hash(controllers: tuple[str, ...] = ()) -> str:
-    controllers = _extra(controllers)
+def source_hash(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] = ()) -> str:
+    extra = _extra(controllers, estimators_)
     h = hashlib.sha256(f"{sys.version}".encode())
     try:
         import importlib.metadata as md
@@ -62,21 +65,21 @@ def source_hash(controllers: tuple[str, ...] = ()) -> str:
         h.update(md.version("numba").encode())
     except Exception:  # noqa: BLE001 - no metadata: the hash of the sources alone
         pass
-    h.update(",".join(controllers).encode())
-    for f in [p for t in TREES for p in _tree(t)] + _outside(controllers):
+    h.update(repr(extra).encode())
+    for f in [p for t in TREES for p in _tree(t)] + _outside(extra):
         h.update(str(f.name).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
 
 
-def cache_dir(controllers: tuple[str, ...] = ()) -> Path:
-    """The cache of the kernel of the built-in controllers, or of those plus `controllers`."""
+def cache_dir(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] = ()) -> Path:
+    """The cache of the kernel of the built-in controllers and estimators, or of those plus these."""
     base = os.environ.get("SITL_IASMC_CACHE_DIR") or os.environ.get("NUMBA_CACHE_DIR")
     root = Path(base) if base else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "sitl-iasmc"
-    return root / f"fleet-{source_hash(controllers)}"
+    return root / f"fleet-{source_hash(controllers, estimators_)}"
 
 
-def compiled_before(controllers: tuple[str, ...] = ()) -> bool:
+def compiled_before(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] = ()) -> bool:
     """Whether this machine already holds the compiled kernel (else the first fleet run compiles it)."""
-    d = cache_dir(controllers)
+    d = cache_dir(controllers, estimators_)
     return d.is_dir() and any(d.rglob("*.nbi"))

@@ -14,6 +14,9 @@ import numpy as np
 
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.control.spec import MAX_CONSTANTS, MAX_STATE
+from sitl_iasmc.estimation import registry as estimators
+from sitl_iasmc.estimation.spec import MAX_CONSTANTS as EST_CONSTANTS
+from sitl_iasmc.estimation.spec import MAX_STATE as EST_STATE
 from sitl_iasmc.params import Params
 from vehicle.model import VehicleModel
 
@@ -53,15 +56,12 @@ C_ATT_SIGMA = _c.take("att_sigma", 3)
 # controller: reference, EKF, outer loop, rate loop
 C_NOMINAL_DT = _c.take("nominal_dt")
 C_REF = _c.take("reference", 27)  # axis-major: 3 harmonics x (amplitude rad, frequency, phase)
-C_EKF_R, C_EKF_ANGLE_VAR0, C_EKF_BIAS_VAR0 = _c.take("ekf_r", 3), _c.take("ekf_angle_var0", 3), _c.take("ekf_bias_var0")
-C_EKF_GYRO_SIGMA, C_EKF_WALK = _c.take("ekf_gyro_sigma", 3), _c.take("ekf_walk", 3)
+# the estimator's own (sitl_iasmc/estimation/spec.py): its constants, and its state at the start
+C_EST, C_EST0 = _c.take("estimator_constants", EST_CONSTANTS), _c.take("estimator_state0", EST_STATE)
 C_KP, C_KD, C_RATE_LIMIT = _c.take("kp", 3), _c.take("kd", 3), _c.take("rate_limit")
 C_LIMIT = _c.take("torque_limit", 3)
 # the rate loop's own (sitl_iasmc/control/spec.py): its constants, and its state at the start
 C_RL, C_RL0 = _c.take("rate_loop_constants", MAX_CONSTANTS), _c.take("rate_loop_state0", MAX_STATE)
-# the EKF's initial bias variance per axis (ekf.gyro_calibration_s); the engine starts P with the scalar
-# C_EKF_BIAS_VAR0, but the first attitude measurement (at t = 0, always) resets the filter with these
-C_EKF_BIAS_VAR0_AXES = _c.take("ekf_bias_var0_axes", 3)
 # what the controller believes where the vehicle may differ ([truth], [uncertainty]): the inertia of its
 # rate loop, its mixer and rotor limits; C_INERTIA, C_PLANT_FORWARD and C_PLANT_SQ_* are the plant's
 C_CTL_INERTIA = _c.take("controller_inertia", 3)
@@ -77,7 +77,7 @@ I_CONTROLLER, I_GAIN_AT, I_FEEDFORWARD, I_NUMERIC_RATE_SP_DOT = (
 I_USE_TRUTH, I_DISTURBANCE, I_DELAY_US, I_ATT_PERIOD_US = (
     _i.take(n) for n in ("use_truth", "disturbance", "delay_us", "att_period_us")
 )
-I_MOTOR_LAG = _i.take("motor_lag")
+I_MOTOR_LAG, I_ESTIMATOR = _i.take("motor_lag"), _i.take("estimator")
 N_INTS = _i.width
 
 
@@ -92,12 +92,13 @@ def time_grid(params: Params) -> tuple[int, int, int, float, float]:
 
 
 def constants_row(
-    params: Params, controller: str, seed: int = 0, kinds: tuple[str, ...] = ()
+    params: Params, controller: str, seed: int = 0, kinds: tuple[tuple[str, ...], tuple[str, ...]] | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(floats, ints) of one vehicle + controller pair, read off the scalar engine's objects. The seed
     matters only where the vehicle is drawn per flight ([uncertainty]); the fleet draws its own noise.
-    `kinds`: the controllers of the kernel that flies it, in its dispatch order (fleet/compose.py)."""
-    kinds = kinds or (controller,)
+    `kinds`: the controllers and estimators of the kernel that flies it, in its dispatch order
+    (fleet/compose.py)."""
+    ctl_kinds, est_kinds = kinds or ((controller,), (params.scenario.estimator,))
     v = VehicleModel(params, seed)
     fc = FlightController(params, controller)
     c, i = np.zeros(N_FLOATS), np.zeros(N_INTS, dtype=np.int64)
@@ -126,14 +127,13 @@ def constants_row(
     c[C_ATT_SIGMA : C_ATT_SIGMA + 3] = v.attitude_sensor.sigma
     c[C_NOMINAL_DT] = fc.nominal_dt
     c[C_REF : C_REF + 27] = np.array(fc.reference.axes).ravel()
-    ekf = fc.ekf
-    c[C_EKF_R : C_EKF_R + 3] = np.diag(ekf.R)
-    p = ekf.params
-    c[C_EKF_ANGLE_VAR0 : C_EKF_ANGLE_VAR0 + 3] = np.square(np.radians([p.initial_angle_sigma_deg] * 3))
-    c[C_EKF_BIAS_VAR0] = p.initial_bias_sigma_rad_s**2
-    c[C_EKF_BIAS_VAR0_AXES : C_EKF_BIAS_VAR0_AXES + 3] = ekf.bias_var0
-    c[C_EKF_GYRO_SIGMA : C_EKF_GYRO_SIGMA + 3] = ekf.gyro_sigma
-    c[C_EKF_WALK : C_EKF_WALK + 3] = ekf.bias_walk
+    est = estimators.get(params.scenario.estimator)
+    est_c, est_s = list(est.constants(params)), list(est.initial(params))
+    if len(est_c) > EST_CONSTANTS:
+        raise ValueError(f"estimator {est.name} has {len(est_c)} constants; the fleet takes {EST_CONSTANTS}")
+    c[C_EST : C_EST + len(est_c)] = est_c
+    c[C_EST0 : C_EST0 + len(est_s)] = est_s
+    i[I_ESTIMATOR] = est_kinds.index(est.name)
     outer = fc.outer
     c[C_KP : C_KP + 3], c[C_KD : C_KD + 3], c[C_RATE_LIMIT] = outer.kp, outer.kd, outer.rate_limit
     loop = fc.rate_loop
@@ -143,7 +143,7 @@ def constants_row(
         raise ValueError(f"controller {spec.name} has {len(loop.constants)} constants; the fleet takes {MAX_CONSTANTS}")
     c[C_RL : C_RL + len(loop.constants)] = loop.constants
     c[C_RL0 : C_RL0 + len(loop.state)] = loop.state
-    i[I_CONTROLLER] = kinds.index(spec.name)
+    i[I_CONTROLLER] = ctl_kinds.index(spec.name)
     i[I_GAIN_AT] = spec.state_blocks[spec.gain_block][0] if spec.gain_block else -1
     i[I_FEEDFORWARD] = int(outer.feedforward)
     i[I_NUMERIC_RATE_SP_DOT] = int(outer.rate_sp_dot_mode == "numeric")

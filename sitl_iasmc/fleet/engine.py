@@ -15,6 +15,7 @@ import numpy as np
 
 from sitl_iasmc import metrics
 from sitl_iasmc.control.spec import MAX_STATE
+from sitl_iasmc.estimation.spec import MAX_STATE as EST_STATE
 from sitl_iasmc.fleet import compose, kernel
 from sitl_iasmc.fleet import constants as K
 from sitl_iasmc.params import Params
@@ -50,7 +51,7 @@ class _Batch:
     flights: list[tuple[int, Flight]]  # (index in the caller's list, flight)
     grid: tuple[int, int, int, float, float]
     records: set[int] = field(default_factory=set)  # positions in this batch to record
-    kinds: tuple[str, ...] = ()  # the kernel's controllers (fleet/compose.py)
+    kinds: tuple = ((), ())  # the kernel's controllers and estimators (fleet/compose.py)
     kernel: Any = kernel  # the module whose fly_chunk flies them
 
 
@@ -63,7 +64,7 @@ def fly(
     """Fly every flight; one result per flight, in order. `records`: indices of flights whose per-step
     record to keep. `progress(n)` is called as n more flights finish."""
     wanted = set(records)
-    kinds = compose.kinds_for({f.controller for f in flights})
+    kinds = compose.kinds_for({f.controller for f in flights}, {f.params.scenario.estimator for f in flights})
     fleet_kernel = compose.kernel_for(kinds)
     groups: dict[tuple, list[tuple[int, Flight]]] = {}
     for n, f in enumerate(flights):
@@ -132,10 +133,7 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
     CS[:, kernel.CS_RL : kernel.CS_RL + MAX_STATE] = C[:, K.C_RL0 : K.C_RL0 + MAX_STATE]
     CI = np.zeros((n, kernel.N_CI), dtype=np.int64)
     CI[:, kernel.CI_LAST_US] = -1
-    P = np.zeros((n, 6, 6))
-    for a in range(3):
-        P[:, a, a] = C[:, K.C_EKF_ANGLE_VAR0 + a]
-        P[:, 3 + a, 3 + a] = C[:, K.C_EKF_BIAS_VAR0]
+    CS[:, kernel.CS_EST : kernel.CS_EST + EST_STATE] = C[:, K.C_EST0 : K.C_EST0 + EST_STATE]
 
     block, chunk = _block_steps(n, substeps, steps)
     out = np.zeros((chunk, n, kernel.RECORD_WIDTH))
@@ -164,7 +162,7 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
             for step0 in range(block0, block0 + nb, chunk):
                 k = min(chunk, block0 + nb - step0)
                 _fly_chunk(
-                    batch, C, I, step0, k, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, P, noise, nz_at, out
+                    batch, C, I, step0, k, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, noise, nz_at, out
                 )
                 rows = out[:k]
                 acc.add(_columns(rows), np.arange(step0, step0 + k, dtype=np.int64) * dt_us * 1e-6)

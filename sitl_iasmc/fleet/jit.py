@@ -12,15 +12,13 @@ os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
 
 import numba  # noqa: E402
 
-from sitl_iasmc.control import registry  # noqa: E402
 from sitl_iasmc.fleet import dispatch  # noqa: E402
 from sitl_iasmc.fleet.cache import cache_dir  # noqa: E402
 
 
-def use_cache_of(kinds: tuple[str, ...]) -> str:
+def use_cache_of(kinds: tuple[tuple[str, ...], tuple[str, ...]]) -> str:
     """Point numba's cache at the folder of the kernel of `kinds`; read as its dispatchers are created."""
-    extra = tuple(k for k in kinds if k not in registry.built_in())
-    folder = str(cache_dir(extra))
+    folder = str(cache_dir(*kinds))
     numba.config.CACHE_DIR = folder
     return folder
 

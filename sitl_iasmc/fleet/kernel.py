@@ -28,7 +28,8 @@ from sitl_iasmc.control.pipeline import MAX_GAP_S, tilt_compensated_thrust
 from sitl_iasmc.control.spec import MAX_CONSTANTS, MAX_STATE
 from sitl_iasmc.divergence import lost
 from sitl_iasmc.estimation.gyro_only import gyro_integration
-from sitl_iasmc.estimation.model import prediction
+from sitl_iasmc.estimation.spec import MAX_SCRATCH
+from sitl_iasmc.estimation.spec import MAX_STATE as EST_STATE
 from sitl_iasmc.fleet import (
     dispatch,
     jit,  # noqa: F401 - registers the laws and the cache before anything compiles
@@ -38,10 +39,7 @@ from sitl_iasmc.fleet.constants import (
     C_CTL_INERTIA,
     C_DIST_SIGMA,
     C_DRAG,
-    C_EKF_BIAS_VAR0_AXES,
-    C_EKF_GYRO_SIGMA,
-    C_EKF_R,
-    C_EKF_WALK,
+    C_EST,
     C_FORWARD,
     C_GM_A,
     C_GM_B,
@@ -70,13 +68,14 @@ from sitl_iasmc.fleet.constants import (
     I_CONTROLLER,
     I_DELAY_US,
     I_DISTURBANCE,
+    I_ESTIMATOR,
     I_FEEDFORWARD,
     I_GAIN_AT,
     I_MOTOR_LAG,
     I_NUMERIC_RATE_SP_DOT,
     I_USE_TRUTH,
 )
-from sitl_iasmc.frames import body_rates_dot, quat_to_euler, wrap_pi
+from sitl_iasmc.frames import body_rates_dot, quat_to_euler
 from sitl_iasmc.reference import harmonic_axis
 from vehicle.disturbance import gauss_markov_step, scaled3
 from vehicle.plant import rk4_step
@@ -90,17 +89,19 @@ jit_options = {"cache": True, "nogil": True, "error_model": "numpy"}
 # is building one for another set.
 KINDS = dispatch.composing()
 rate_step = dispatch.rate_step(KINDS)
+est_predict, est_update, est_output = dispatch.estimator_steps(KINDS)
 
 # --- state layouts -----------------------------------------------------------------------------------
 # vehicle floats: plant state, applied wrench, rotor target and speeds, disturbance, gyro drift
 VS_X, VS_WRENCH, VS_TARGET, VS_SPEEDS, VS_DIST, VS_DRIFT, N_VS = 0, 13, 17, 21, 25, 28, 31
 # vehicle ints: next attitude sample (us), rotor queue head and length, diverged at step (-1: never)
 VI_ATT_NEXT, VI_Q_HEAD, VI_Q_LEN, VI_DIVERGED, N_VI = 0, 1, 2, 3, 4
-# controller floats: EKF state, gyro-only attitude, saturation, last w_d, the rate loop's state
-CS_EKF_X, CS_GYRO, CS_SAT, CS_LAST_SP, CS_RL = 0, 6, 9, 12, 15
-N_CS = CS_RL + MAX_STATE
-# controller ints: EKF initialised, gyro-only initialised, last sample time (-1: none), last w_d present
-CI_EKF_INIT, CI_GYRO_INIT, CI_LAST_US, CI_LAST_SP, N_CI = 0, 1, 2, 3, 4
+# controller floats: gyro-only attitude, saturation, last w_d, the rate loop's state, the estimator's
+CS_GYRO, CS_SAT, CS_LAST_SP, CS_RL = 0, 3, 6, 9
+CS_EST = CS_RL + MAX_STATE
+N_CS = CS_EST + EST_STATE
+# controller ints: gyro-only initialised, last sample time (-1: none), last w_d present
+CI_GYRO_INIT, CI_LAST_US, CI_LAST_SP, N_CI = 0, 1, 2, 3
 # noise streams drawn by the kernel (each vehicle's read position per stream)
 NZ_DIST, NZ_GYRO, NZ_WALK, NZ_ATT, N_NZ = 0, 1, 2, 3, 4
 
@@ -175,108 +176,24 @@ def put3(a, j, v):
     a[j], a[j + 1], a[j + 2] = v[0], v[1], v[2]
 
 
-# --- the EKF's algebra (filterpy's ExtendedKalmanFilter predict / update, as loops) -----------------
-
-
-@numba.njit(**jit_options)
-def ekf_reset(x, P, euler, angle_var, bias_var):
-    """filterpy state from the first measurement (its variances angle_var), zero bias (variances bias_var)."""
-    for r in range(6):
-        x[r] = 0.0
-        for c in range(6):
-            P[r, c] = 0.0
-    for j in range(3):
-        x[j] = euler[j]
-        P[j, j] = angle_var[j]
-        P[3 + j, 3 + j] = bias_var[j]
-
-
-@numba.njit(**jit_options)
-def ekf_predict(x, P, gyro, dt, gyro_sigma, walk, T):
-    """x = f(x); P = F P F^T + Q (the law `prediction` gives f, F and Q). F is [[A, B], [0, I]] (the bias
-    only walks), so only its top three rows multiply: half the products of a dense 6x6 sandwich."""
-    x_new, F, Q = prediction((x[0], x[1], x[2], x[3], x[4], x[5]), gyro, dt, gyro_sigma, walk)
-    for r in range(6):
-        x[r] = x_new[r]
-    for r in range(3):  # T = F P: the top rows mix, the bottom rows are P's own
-        for c in range(6):
-            s = 0.0
-            for k in range(6):
-                s += F[r][k] * P[k, c]
-            T[r, c] = s
-    for r in range(3, 6):
-        for c in range(6):
-            T[r, c] = P[r, c]
-    for r in range(6):  # P = T F^T + Q: the left columns mix, the right ones are T's own
-        for c in range(3):
-            s = 0.0
-            for k in range(6):
-                s += T[r, k] * F[c][k]
-            P[r, c] = s + Q[r][c]
-        for c in range(3, 6):
-            P[r, c] = T[r, c] + Q[r][c]
-
-
-@numba.njit(**jit_options)
-def ekf_update(x, P, z, R, K, IKH, T, P2):
-    """filterpy's update with H = [I 0], the yaw residual wrapped, Joseph form; then yaw wrapped."""
-    s00, s01, s02 = P[0, 0] + R[0], P[0, 1], P[0, 2]
-    s10, s11, s12 = P[1, 0], P[1, 1] + R[1], P[1, 2]
-    s20, s21, s22 = P[2, 0], P[2, 1], P[2, 2] + R[2]
-    det = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
-    i00, i01, i02 = (s11 * s22 - s12 * s21) / det, (s02 * s21 - s01 * s22) / det, (s01 * s12 - s02 * s11) / det
-    i10, i11, i12 = (s12 * s20 - s10 * s22) / det, (s00 * s22 - s02 * s20) / det, (s02 * s10 - s00 * s12) / det
-    i20, i21, i22 = (s10 * s21 - s11 * s20) / det, (s01 * s20 - s00 * s21) / det, (s00 * s11 - s01 * s10) / det
-    for r in range(6):  # K = P H^T S^-1
-        a, b, c = P[r, 0], P[r, 1], P[r, 2]
-        K[r, 0] = a * i00 + b * i10 + c * i20
-        K[r, 1] = a * i01 + b * i11 + c * i21
-        K[r, 2] = a * i02 + b * i12 + c * i22
-    y0, y1, y2 = z[0] - x[0], z[1] - x[1], wrap_pi(z[2] - x[2])
-    for r in range(6):
-        x[r] = x[r] + (K[r, 0] * y0 + K[r, 1] * y1 + K[r, 2] * y2)
-    for r in range(6):  # I - K H
-        for c in range(6):
-            IKH[r, c] = (1.0 if r == c else 0.0) - (K[r, c] if c < 3 else 0.0)
-    for r in range(6):  # T = (I - K H) P
-        for c in range(6):
-            s = 0.0
-            for k in range(6):
-                s += IKH[r, k] * P[k, c]
-            T[r, c] = s
-    for r in range(6):  # P = T (I - K H)^T + K R K^T
-        for c in range(6):
-            s = 0.0
-            for k in range(6):
-                s += T[r, k] * IKH[c, k]
-            P2[r, c] = s + (K[r, 0] * R[0] * K[c, 0] + K[r, 1] * R[1] * K[c, 1] + K[r, 2] * R[2] * K[c, 2])
-    for r in range(6):
-        for c in range(6):
-            P[r, c] = P2[r, c]
-    x[2] = wrap_pi(x[2])
-
-
 # --- the kernel --------------------------------------------------------------------------------------
 
 
 @numba.njit(**jit_options)
-def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, P, noise, nz_at, out):
+def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, noise, nz_at, out):
     """Fly control steps step0 .. step0 + steps - 1 of every vehicle not yet diverged.
 
-    C, I: per-vehicle constants (fleet/constants.py); VS, VI, QT, QSQ, CS, CI, P: state (updated);
+    C, I: per-vehicle constants (fleet/constants.py); VS, VI, QT, QSQ, CS, CI: state (updated);
     noise: one (N, n, 3) buffer per stream drawn here, nz_at their read positions (updated);
     out[k, i, :]: the record row of vehicle i at step step0 + k (fleet.kernel.RECORD_COLUMNS)."""
     n_vehicles = C.shape[0]
-    T = np.empty((6, 6))
-    P2 = np.empty((6, 6))
-    K = np.empty((6, 3))
-    IKH = np.empty((6, 6))
+    w = np.zeros(MAX_SCRATCH)  # the estimator's scratch
     dist_nz, gyro_nz, walk_nz, att_nz = noise
     for i in range(n_vehicles):
         if VI[i, VI_DIVERGED] >= 0:
             continue
         c, ic, vs, cs = C[i], I[i], VS[i], CS[i]
-        ekf_x, ekf_P = cs[CS_EKF_X : CS_EKF_X + 6], P[i]
+        ekind, est_c, est_s = ic[I_ESTIMATOR], c[C_EST : C_EST + EST_STATE], cs[CS_EST : CS_EST + EST_STATE]
         jx, jy, jz = c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2]  # the plant's (its truth)
         inertia = v3(c, C_CTL_INERTIA)  # what the controller believes
         mass, drag, grav = c[C_MASS], c[C_DRAG], c[C_GRAVITY]
@@ -287,7 +204,6 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
         kind, gain_at = ic[I_CONTROLLER], ic[I_GAIN_AT]
         rl_c, rl_s = c[C_RL : C_RL + MAX_CONSTANTS], cs[CS_RL : CS_RL + MAX_STATE]
         dist_kind = ic[I_DISTURBANCE]
-        r_ekf = v3(c, C_EKF_R)
         x = (vs[0], vs[1], vs[2], vs[3], vs[4], vs[5], vs[6], vs[7], vs[8], vs[9], vs[10], vs[11], vs[12])
         wrench = (vs[VS_WRENCH], vs[VS_WRENCH + 1], vs[VS_WRENCH + 2], vs[VS_WRENCH + 3])
         target = (vs[VS_TARGET], vs[VS_TARGET + 1], vs[VS_TARGET + 2], vs[VS_TARGET + 3])
@@ -326,20 +242,15 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
             dt = min(dt, MAX_GAP_S)
             CI[i, CI_LAST_US] = t_us
             if last_us >= 0:
-                ekf_predict(ekf_x, ekf_P, gyro, dt, v3(c, C_EKF_GYRO_SIGMA), v3(c, C_EKF_WALK), T)
+                est_predict(ekind, est_c, est_s, w, gyro, dt)
                 put3(cs, CS_GYRO, gyro_integration(v3(cs, CS_GYRO), gyro, dt))
             if has_att:
-                if CI[i, CI_EKF_INIT] == 1:
-                    ekf_update(ekf_x, ekf_P, att, r_ekf, K, IKH, T, P2)
-                else:
-                    ekf_reset(ekf_x, ekf_P, att, r_ekf, v3(c, C_EKF_BIAS_VAR0_AXES))
-                    CI[i, CI_EKF_INIT] = 1
+                est_update(ekind, est_c, est_s, w, att)
                 if CI[i, CI_GYRO_INIT] == 0:
                     put3(cs, CS_GYRO, att)
                     CI[i, CI_GYRO_INIT] = 1
-            bias = (ekf_x[3], ekf_x[4], ekf_x[5])
+            euler_ekf, bias = est_output(ekind, est_c, est_s)
             rate_meas = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
-            euler_ekf = (ekf_x[0], ekf_x[1], ekf_x[2])
             if ic[I_USE_TRUTH] == 1:
                 euler = quat_to_euler((f32(quat[0]), f32(quat[1]), f32(quat[2]), f32(quat[3])))
             else:
@@ -470,7 +381,7 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
                 (1.0 if saturated[0] else 0.0, 1.0 if saturated[1] else 0.0, 1.0 if saturated[2] else 0.0),
             )
             if not finite13(x) or lost(
-                rates_true, (ekf_x[0], ekf_x[1], ekf_x[2], ekf_x[3], ekf_x[4], ekf_x[5]), torque
+                rates_true, (euler_ekf[0], euler_ekf[1], euler_ekf[2], bias[0], bias[1], bias[2]), torque
             ):
                 VI[i, VI_DIVERGED] = step0 + k
                 break

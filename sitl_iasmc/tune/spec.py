@@ -186,7 +186,7 @@ def resolve(
         scenario,
         config,
         tuple(overrides),
-        controller,
+        sp.controller,
         sp,
         start,
         _defaults(sp, scenario, start),

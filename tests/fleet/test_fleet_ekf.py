@@ -1,13 +1,19 @@
 """The fleet's EKF algebra against filterpy's, step by step: the scalar engine and the processes keep
-filterpy's ExtendedKalmanFilter; the fleet kernel has its own loops over 6x6 arrays."""
+filterpy's ExtendedKalmanFilter; the fleet kernel runs the EKF spec's laws (estimation/ekf_spec.py), loops
+over a flat state, compiled by numba here as in the kernel."""
 
+import numba
 import numpy as np
 import pytest
 
+from sitl_iasmc.estimation import ekf_spec
 from sitl_iasmc.estimation.ekf import AttitudeEKF
+from sitl_iasmc.estimation.spec import MAX_SCRATCH
+from sitl_iasmc.fleet import dispatch
 from sitl_iasmc.params import load_params
 
-kernel = pytest.importorskip("sitl_iasmc.fleet.kernel")
+dispatch.register_laws()
+predict, update = numba.njit(ekf_spec.ekf_predict), numba.njit(ekf_spec.ekf_update)
 
 
 @pytest.mark.parametrize(
@@ -20,21 +26,21 @@ def test_predict_and_update_equal_filterpys_to_1e12(scenario, overrides):
     rng = np.random.default_rng(7)
     first = tuple(rng.normal(0.0, 0.2, 3).tolist())
     ekf.update(first)  # initialise from a measurement
-    x, P = np.zeros(6), np.zeros((6, 6))
-    R = tuple(np.diag(ekf.R).tolist())
-    kernel.ekf_reset(x, P, first, R, ekf.bias_var0)
-    scratch = [np.empty((6, 6)), np.empty((6, 3)), np.empty((6, 6)), np.empty((6, 6))]
+    c, s = np.array(ekf_spec.constants(p)), np.array(ekf_spec.initial(p))
+    w = np.zeros(MAX_SCRATCH)
+    update(c, s, w, first)  # the first measurement initialises
+    x, P = s[ekf_spec.X : ekf_spec.X + 6], s[ekf_spec.P : ekf_spec.P + 36].reshape(6, 6)  # views of the state
     worst = 0.0
     truth = np.array(first)
     for k in range(3000):
         gyro = tuple((rng.normal(0.0, 0.5, 3) + (0.02, -0.015, 0.01)).tolist())
         ekf.predict(gyro, 0.005)
-        kernel.ekf_predict(x, P, gyro, 0.005, ekf.gyro_sigma, ekf.bias_walk, scratch[0])
+        predict(c, s, w, gyro, 0.005)
         truth = truth + 0.005 * np.array(gyro)
         if k % 10 == 0:
             z = tuple((truth + rng.normal(0.0, 0.02, 3)).tolist())
             ekf.update(z)
-            kernel.ekf_update(x, P, z, R, scratch[1], scratch[2], scratch[0], scratch[3])
+            update(c, s, w, z)
         fx, fP = ekf.kf.x[:, 0], ekf.kf.P
         worst = max(
             worst, np.max(np.abs(x - fx) / np.maximum(np.abs(fx), 1e-3)), np.max(np.abs(P - fP) / np.max(np.abs(fP)))

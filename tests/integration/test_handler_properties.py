@@ -143,7 +143,7 @@ def test_the_controller_handles_anything_and_its_state_stays_finite(controller, 
     for m in msgs:
         controller._on_message(m, time.perf_counter())  # raises on a handler bug: the test fails
     fc = controller.fc
-    assert _finite(fc.ekf.euler) and _finite(fc.ekf.bias)
+    assert _finite(fc.estimator.euler) and _finite(fc.estimator.bias)
     k = fc.rate_loop.k if hasattr(fc.rate_loop, "k") else [0.0]
     assert _finite(k) and all(0.0 <= v <= km for v, km in zip(k, controller.params.iasmc.k_max))
     for p in controller.param_server.params:

@@ -45,7 +45,7 @@ def test_truth_reaches_the_plant_rotors_and_sensors_only():
     assert v.gyro.sigma == (0.004, 0.004, 0.004) and v.gyro.bias == (0.002, 0.0, -0.002)
     # the controller, its EKF and its mixer keep the believed values
     assert fc.rate_loop.inertia == (0.008, 0.008, 0.014)
-    assert fc.ekf.gyro_sigma == (0.001, 0.001, 0.002)
+    assert fc.estimator.gyro_sigma == (0.001, 0.001, 0.002)
     assert fc.mixer.speed_sq_max == v.autopilot_mixer.speed_sq_max
     assert p.airframe.mass_kg == 1.0 and p.actuator.delay_s == 0.008
     assert truth.group(p, 1)["airframe.inertia_kg_m2"] == [0.0104, 0.0104, 0.0104]

@@ -48,7 +48,7 @@ SHORT = ["--set", "scenario.duration_s=4"]
             "--population must be >= 2 for cma (got 1)",
         ),
         (["--controller", "smc", "--optimiser", "de", "--population", "4"], "--population must be >= 5 for de (got 4)"),
-        (["--controller", "nope"], "--controller: unknown controller 'nope' (known: iasmc, smc, pid, esmc"),
+        (["--controller", "nope"], "unknown controller 'nope' (known: iasmc, smc, pid, esmc"),
         (["--controller", "smc", "--workers", "0"], "--workers must be >= 1 (got 0)"),
         (["--controller", "smc", "--set", "smc.kk=1"], "unknown key smc.kk"),
         (

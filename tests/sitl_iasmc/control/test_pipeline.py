@@ -40,7 +40,7 @@ def test_the_first_sample_predicts_nothing_and_the_ekf_starts_from_the_attitude_
     cmd = fc.step(imu(2_000_000, gyro=(0.8, -0.6, 0.4)), att(2_000_000, e0))  # a fast gyro: a predict would show
     fresh = AttitudeEKF(P.ekf, P.sensors)
     fresh.reset(e0)  # the measurement's covariance, zero bias with its initial sigma
-    assert same_state(fc.ekf, fresh) and fc.ekf.euler == e0 and fc.ekf.bias == (0.0, 0.0, 0.0)
+    assert same_state(fc.estimator, fresh) and fc.estimator.euler == e0 and fc.estimator.bias == (0.0, 0.0, 0.0)
     assert fc.gyro_only.euler == e0  # the gyro-only baseline starts there too
     s = fc.last_status
     assert s.euler_est == s.euler_ekf == e0 and s.time_usec == cmd.time_usec == 2_000_000
@@ -51,10 +51,10 @@ def test_the_first_sample_predicts_nothing_and_the_ekf_starts_from_the_attitude_
     fc = FlightController(P, "iasmc")
     level = AttitudeEKF(P.ekf, P.sensors)
     fc.step(imu(1_000_000, gyro=(0.4, -0.2, 0.1)))
-    assert same_state(fc.ekf, level) and fc.ekf.euler == (0.0, 0.0, 0.0)
+    assert same_state(fc.estimator, level) and fc.estimator.euler == (0.0, 0.0, 0.0)
     fc.step(imu(1_005_000, gyro=(0.4, -0.2, 0.1)))
     level.predict((0.4, -0.2, 0.1), 0.005)
-    assert same_state(fc.ekf, level)
+    assert same_state(fc.estimator, level)
 
 
 def test_dt_comes_from_the_samples_times_and_a_gap_counts_as_at_most_a_tenth_of_a_second():
@@ -77,15 +77,17 @@ def test_dt_comes_from_the_samples_times_and_a_gap_counts_as_at_most_a_tenth_of_
             gyro_only = gyro_integration(gyro_only, gyro, dt)
         if euler:
             ekf.update(euler)
-        assert same_state(fc.ekf, ekf), k
+        assert same_state(fc.estimator, ekf), k
         assert fc.gyro_only.euler == gyro_only, k
         s = fc.last_status
-        assert s.bias_ekf == fc.ekf.bias and s.rate_meas == tuple(g - b for g, b in zip(gyro, fc.ekf.bias)), k
+        assert s.bias_ekf == fc.estimator.bias and s.rate_meas == tuple(
+            g - b for g, b in zip(gyro, fc.estimator.bias)
+        ), k
         loop.set_saturation(told)  # what the allocator said of the previous command
         assert loop.update(s.rate_meas, s.rate_sp, s.rate_sp_dot, dt) == s.rate.torque_cmd_nm, k
         assert loop.error_integral == fc.rate_loop.error_integral, k  # integrated over the same dt
         told = s.allocation_saturation
-    assert MAX_GAP_S == 0.1 and min(map(abs, fc.ekf.bias)) > 0.0  # (the loops got the gyro less a real bias)
+    assert MAX_GAP_S == 0.1 and min(map(abs, fc.estimator.bias)) > 0.0  # (the loops got the gyro less a real bias)
 
 
 @pytest.mark.parametrize("feedback", ["ekf", "truth"])
@@ -104,7 +106,7 @@ def test_truth_is_fed_back_only_when_the_scenario_says_so(feedback):
     assert other.last_status.rate_sp == s.rate_sp
     # with no truth given, even a truth scenario feeds the EKF back
     fc.step(imu(1_005_000), None, truth_euler=None)
-    assert fc.last_status.euler_est == fc.ekf.euler
+    assert fc.last_status.euler_est == fc.estimator.euler
 
 
 def test_thrust_is_m_g_over_cos_phi_cos_theta_from_the_fed_back_attitude_with_the_tilt_factor_kept_above_half():
@@ -208,6 +210,6 @@ def test_reset_makes_a_used_controller_answer_as_a_fresh_one():
     replay(used, flown_samples(yaw_beyond_authority(), 150, seed=2))  # yaw cut, k adapted, integrals wound
     assert used.rate_loop.saturation != (0.0, 0.0, 0.0) and used.rate_loop.k != list(p.iasmc.k_init)
     used.reset()
-    assert used.last_status is None and not used.ekf.initialised and not used.gyro_only.initialised
+    assert used.last_status is None and not used.estimator.initialised and not used.gyro_only.initialised
     assert used.rate_loop.saturation == (0.0, 0.0, 0.0) and used.rate_loop.k == list(p.iasmc.k_init)
     assert replay(used, samples) == want  # commands and statuses, bit for bit (its times start over too)

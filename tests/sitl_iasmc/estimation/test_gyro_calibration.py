@@ -30,7 +30,7 @@ def test_on_it_is_the_gyro_noise_over_the_samples_averaged_and_the_residual_a_ca
     assert bias_prior_variance(exact.ekf, exact.sensors, 0.005) == pytest.approx(
         (0.001**2 / 400, 0.001**2 / 400, 0.002**2 / 400), rel=1e-12
     )
-    ekf = FlightController(p, "esmc").ekf
+    ekf = FlightController(p, "esmc").estimator
     ekf.update((0.01, 0.02, 0.03))  # the first measurement starts the filter
     assert np.diag(ekf.kf.P)[3:] == pytest.approx(var, rel=1e-12)
     with pytest.raises(ValueError, match="needs the IMU sample period"):
