@@ -172,3 +172,40 @@ def test_an_unknown_or_broken_controller_is_one_line(tmp_path):
         env=env,
     )
     assert ok.returncode == 0, ok.stderr
+
+
+def test_an_estimator_from_pythonpath_flies_in_both_engines_alike(tmp_path):
+    (tmp_path / "my_estimator.py").write_text(
+        "import dataclasses\n"
+        "from sitl_iasmc.estimation.mahony import SPEC as _MAHONY\n"
+        "SPEC = dataclasses.replace(_MAHONY, name='mine', summary='Mahony under another name')\n"
+    )
+    runs = {}
+    for engine in ("scalar", "fleet"):
+        out = tmp_path / engine
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "sitl_iasmc",
+                "sim",
+                "--estimator",
+                "my_estimator:SPEC",
+                "--engine",
+                engine,
+                "--set",
+                "scenario.duration_s=3",
+                "--no-figures",
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env=_env(tmp_path),
+        )
+        assert r.returncode == 0, r.stderr
+        runs[engine] = json.loads((out / "metrics.json").read_text())["runs"][0]
+        assert json.loads((out / "params.json").read_text())["params"]["scenario"]["estimator"] == "mine"
+    for x, y in zip(runs["scalar"]["ekf"]["rmse_deg"], runs["fleet"]["ekf"]["rmse_deg"]):
+        assert y == pytest.approx(x, rel=1e-9)
