@@ -1,13 +1,14 @@
 """The paper's attitude EKF as an estimator spec (`--estimator ekf`, the default).
 
-The scalar engine and the processes run filterpy's filter (estimation/ekf.py, `scalar`); the laws here
-are the same algebra as loops over a flat state, for the fleet kernel (filterpy's ExtendedKalmanFilter
-predict / update: F P F^T + Q, then the Joseph form with H = [I 0] and the yaw residual wrapped). A
-test holds the two equal step by step to 1e-12 (tests/fleet/test_fleet_ekf.py): they differ in the
-last bits of a sum's order, as filterpy's products go through BLAS.
+The scalar engine and the processes run filterpy's filter (estimation/ekf.py, `scalar`). The fleet kernel
+runs `ekf_predict` and `ekf_update` below: filterpy's ExtendedKalmanFilter arithmetic in filterpy's order
+(F P F^T + Q; then K from scipy's inv, the Joseph form with H = [I 0], the yaw residual wrapped), through
+the BLAS and LAPACK calls numpy and scipy make (numba's np.dot and np.linalg.inv call the same routines),
+so the two give the same bits step for step (tests/fleet/test_fleet_ekf.py). Hand-written loops over 6x6
+arrays, as before, differ in a sum's order: 1e-12 per step, 2e-5 in a metric after 60 s of closed loop.
+They cost about a fifth of the kernel's time more (bench fleet).
 
 State: x = [phi, theta, psi, b_x, b_y, b_z] at 0, P (6x6, row-major) at 6, initialised at 42.
-Scratch: T (6x6) at 0, P2 (6x6) at 36, K (6x3) at 72, I - K H (6x6) at 90.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from sitl_iasmc.laws import law
 
 X, P, INIT = 0, 6, 42
 R, BIAS_VAR0, GYRO_SIGMA, WALK = 0, 3, 6, 9  # the constants
-T, P2, K, IKH = 0, 36, 72, 90  # the scratch
 
 
 def _filter(params) -> AttitudeEKF:
@@ -55,87 +55,73 @@ def ekf_reset(c, s, euler) -> None:
 
 
 @law
-def ekf_predict(c, s, w, gyro, dt: float) -> None:
-    """x = f(x); P = F P F^T + Q (the law `prediction` gives f, F and Q). F is [[A, B], [0, I]] (the bias
-    only walks), so only its top three rows multiply: half the products of a dense 6x6 sandwich."""
-    x_new, F, Q = prediction(
+def ekf_output(c, s):  # noqa: ARG001
+    return (s[X], s[X + 1], s[X + 2]), (s[X + 3], s[X + 4], s[X + 5])
+
+
+# --- the fleet's: filterpy's arithmetic in filterpy's order ------------------------------------------
+# Not laws (numpy's matrix products): compiled by numba into the kernel; in Python, np.linalg.inv would be
+# numpy's (LAPACK gesv), not scipy's, so the scalar engine runs filterpy's filter itself.
+
+_H = np.hstack((np.eye(3), np.zeros((3, 3))))
+_I6 = np.eye(6)
+_I3 = np.eye(3)
+
+
+def ekf_predict(c, s, w, gyro, dt: float) -> None:  # noqa: ARG001
+    x_new, F_t, Q_t = prediction(
         (s[X], s[X + 1], s[X + 2], s[X + 3], s[X + 4], s[X + 5]),
         gyro,
         dt,
         (c[GYRO_SIGMA], c[GYRO_SIGMA + 1], c[GYRO_SIGMA + 2]),
         (c[WALK], c[WALK + 1], c[WALK + 2]),
     )
+    F = np.empty((6, 6))
+    Q = np.empty((6, 6))
     for r in range(6):
         s[X + r] = x_new[r]
-    for r in range(3):  # T = F P: the top rows mix, the bottom rows are P's own
         for col in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += F[r][k] * s[P + 6 * k + col]
-            w[T + 6 * r + col] = acc
-    for r in range(3, 6):
-        for col in range(6):
-            w[T + 6 * r + col] = s[P + 6 * r + col]
-    for r in range(6):  # P = T F^T + Q: the left columns mix, the right ones are T's own
-        for col in range(3):
-            acc = 0.0
-            for k in range(6):
-                acc += w[T + 6 * r + k] * F[col][k]
-            s[P + 6 * r + col] = acc + Q[r][col]
-        for col in range(3, 6):
-            s[P + 6 * r + col] = w[T + 6 * r + col] + Q[r][col]
+            F[r, col] = F_t[r][col]
+            Q[r, col] = Q_t[r][col]
+    P = np.empty((6, 6))
+    for r in range(36):
+        P[r // 6, r % 6] = s[P_AT + r]
+    P = np.dot(np.dot(F, P), F.T) + Q
+    for r in range(36):
+        s[P_AT + r] = P[r // 6, r % 6]
 
 
-@law
-def ekf_update(c, s, w, z) -> None:
-    """filterpy's update with H = [I 0], the yaw residual wrapped, Joseph form; then yaw wrapped. The
-    first measurement initialises the filter instead."""
+def ekf_update(c, s, w, z) -> None:  # noqa: ARG001 - numpy allocates its own
     if s[INIT] == 0.0:
         ekf_reset(c, s, z)
         return
-    r0, r1, r2 = c[R], c[R + 1], c[R + 2]
-    s00, s01, s02 = s[P] + r0, s[P + 1], s[P + 2]
-    s10, s11, s12 = s[P + 6], s[P + 7] + r1, s[P + 8]
-    s20, s21, s22 = s[P + 12], s[P + 13], s[P + 14] + r2
-    det = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
-    i00, i01, i02 = (s11 * s22 - s12 * s21) / det, (s02 * s21 - s01 * s22) / det, (s01 * s12 - s02 * s11) / det
-    i10, i11, i12 = (s12 * s20 - s10 * s22) / det, (s00 * s22 - s02 * s20) / det, (s02 * s10 - s00 * s12) / det
-    i20, i21, i22 = (s10 * s21 - s11 * s20) / det, (s01 * s20 - s00 * s21) / det, (s00 * s11 - s01 * s10) / det
-    for r in range(6):  # K = P H^T S^-1
-        a, b, d = s[P + 6 * r], s[P + 6 * r + 1], s[P + 6 * r + 2]
-        w[K + 3 * r] = a * i00 + b * i10 + d * i20
-        w[K + 3 * r + 1] = a * i01 + b * i11 + d * i21
-        w[K + 3 * r + 2] = a * i02 + b * i12 + d * i22
-    y0, y1, y2 = z[0] - s[X], z[1] - s[X + 1], wrap_pi(z[2] - s[X + 2])
-    for r in range(6):
-        s[X + r] = s[X + r] + (w[K + 3 * r] * y0 + w[K + 3 * r + 1] * y1 + w[K + 3 * r + 2] * y2)
-    for r in range(6):  # I - K H
-        for col in range(6):
-            w[IKH + 6 * r + col] = (1.0 if r == col else 0.0) - (w[K + 3 * r + col] if col < 3 else 0.0)
-    for r in range(6):  # T = (I - K H) P
-        for col in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += w[IKH + 6 * r + k] * s[P + 6 * k + col]
-            w[T + 6 * r + col] = acc
-    for r in range(6):  # P = T (I - K H)^T + K R K^T
-        for col in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += w[T + 6 * r + k] * w[IKH + 6 * col + k]
-            w[P2 + 6 * r + col] = acc + (
-                w[K + 3 * r] * r0 * w[K + 3 * col]
-                + w[K + 3 * r + 1] * r1 * w[K + 3 * col + 1]
-                + w[K + 3 * r + 2] * r2 * w[K + 3 * col + 2]
-            )
+    P = np.empty((6, 6))
+    x = np.empty((6, 1))
     for r in range(36):
-        s[P + r] = w[P2 + r]
+        P[r // 6, r % 6] = s[P_AT + r]
+    for r in range(6):
+        x[r, 0] = s[X + r]
+    R = np.zeros((3, 3))
+    for j in range(3):
+        R[j, j] = c[R_AT + j]
+    H = _H
+    PHT = np.dot(P, H.T)
+    S = np.dot(H, PHT) + R
+    SI = np.linalg.inv(S)  # scipy.linalg.inv, as filterpy: LAPACK getrf + getri, which numba calls too
+    K = np.dot(PHT, SI)
+    y = np.empty((3, 1))
+    y[0, 0], y[1, 0], y[2, 0] = z[0] - x[0, 0], z[1] - x[1, 0], wrap_pi(z[2] - x[2, 0])
+    x = x + np.dot(K, y)
+    I_KH = _I6 - np.dot(K, H)
+    P = np.dot(np.dot(I_KH, P), I_KH.T) + np.dot(np.dot(K, R), K.T)
+    for r in range(6):
+        s[X + r] = x[r, 0]
+    for r in range(36):
+        s[P_AT + r] = P[r // 6, r % 6]
     s[X + 2] = wrap_pi(s[X + 2])
 
 
-@law
-def ekf_output(c, s):  # noqa: ARG001
-    return (s[X], s[X + 1], s[X + 2]), (s[X + 3], s[X + 4], s[X + 5])
+P_AT, R_AT = P, R
 
 
 SPEC = Estimator(

@@ -6,12 +6,11 @@ gyro-only integrator, reference, outer PD, rate loop, allocation), float32 round
 actuation behind the transport delay, and the physics substeps (rotor lag, mixer, disturbance, RK4).
 The arithmetic is the laws' (sitl_iasmc/laws.py), compiled from the same source the scalar engine runs.
 
-Two things are the fleet's own, and why:
-- The EKF update and covariance algebra (`ekf_predict`, `ekf_update`): the scalar engine's EKF is
-  filterpy's, whose matrix products go through BLAS; here they are loops over 6x6 arrays. A test holds
-  the two equal step by step to 1e-12 (they differ in the last bits of a sum's order).
-- The accelerometer and magnetometer are not simulated: nothing downstream reads them, and their noise
-  streams are their own, so leaving them out changes no other number.
+The rate loop and the estimator are their specs' own functions (sitl_iasmc/control/spec.py,
+sitl_iasmc/estimation/spec.py), called through fleet/dispatch.py. The EKF's are filterpy's arithmetic
+through the same BLAS and LAPACK routines (estimation/ekf_spec.py), so they give filterpy's bits.
+The accelerometer and magnetometer are not simulated: nothing downstream reads them, and their noise
+streams are their own, so leaving them out changes no other number.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""The fleet's EKF algebra against filterpy's, step by step: the scalar engine and the processes keep
-filterpy's ExtendedKalmanFilter; the fleet kernel runs the EKF spec's laws (estimation/ekf_spec.py), loops
-over a flat state, compiled by numba here as in the kernel."""
+"""The fleet's EKF against filterpy's, step by step: the scalar engine and the processes keep filterpy's
+ExtendedKalmanFilter; the fleet kernel runs estimation/ekf_spec.py's predict and update, filterpy's
+arithmetic through the same BLAS and LAPACK routines, compiled by numba here as in the kernel: the same bits."""
 
 import numba
 import numpy as np
@@ -20,7 +20,7 @@ predict, update = numba.njit(ekf_spec.ekf_predict), numba.njit(ekf_spec.ekf_upda
     ("scenario", "overrides"),
     [("paper-attitude", []), ("paper-ekf", []), ("paper-attitude", ["ekf.gyro_calibration_s=1"])],
 )
-def test_predict_and_update_equal_filterpys_to_1e12(scenario, overrides):
+def test_predict_and_update_give_filterpys_bits(scenario, overrides):
     p = load_params(scenario, overrides=overrides)
     ekf = AttitudeEKF(p.ekf, p.sensors, p.scenario.control_dt_s)
     rng = np.random.default_rng(7)
@@ -45,6 +45,6 @@ def test_predict_and_update_equal_filterpys_to_1e12(scenario, overrides):
         worst = max(
             worst, np.max(np.abs(x - fx) / np.maximum(np.abs(fx), 1e-3)), np.max(np.abs(P - fP) / np.max(np.abs(fP)))
         )
-        assert np.allclose(x, fx, rtol=1e-12, atol=1e-15), (k, x - fx)
-        assert np.allclose(P, fP, rtol=1e-12, atol=1e-12 * np.max(np.abs(fP))), (k, P - fP)
+        assert np.array_equal(x, fx), (k, x - fx)
+        assert np.array_equal(P, fP), (k, P - fP)
     print(f"measured: fleet EKF vs filterpy over 3000 steps, worst relative difference {worst:.1e}")

@@ -225,3 +225,14 @@ def test_both_engines_find_the_same_loss_of_control():
         record, _ = simulate(f.params, "iasmc", 7001)
         assert r.run["flight"] == flight_group(record, 800, f.params.lost_control)
         assert not differences(run_metrics(record), r.run), differences(run_metrics(record), r.run)
+
+
+@pytest.mark.parametrize("scenario", ["paper-attitude", "paper-ekf"])
+def test_60_s_flights_of_every_controller_stay_within_1e9(scenario):
+    """Long flights do not drift apart: the fleet's EKF is filterpy's arithmetic through the same BLAS and
+    LAPACK routines (before, hand-written loops drifted to 2e-5 after 60 s: the ESMC on paper-ekf)."""
+    params = load_params(scenario, overrides=["scenario.duration_s=60"])
+    flights = [fleet.Flight(params, c, 7) for c in CONTROLLERS]
+    for f, r in zip(flights, fleet.fly(flights)):
+        expected = scalar_run(params, f.controller, 7)
+        assert not differences(expected, r.run), (scenario, f.controller, differences(expected, r.run))
