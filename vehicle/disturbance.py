@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from sitl_iasmc.laws import law
 from sitl_iasmc.params import DisturbanceParams
@@ -38,15 +39,19 @@ def gauss_markov_step(value: Vec3, a: float, b: float, sigma: Vec3, n: Vec3) -> 
     )
 
 
+def start(model: str, sigma: Vec3, draw3: Callable[[], Vec3]) -> Vec3:
+    """The torque at t = 0: a Gauss-Markov process from its stationary distribution (one draw of its
+    stream), else zero. The fleet engine starts its vehicles with this too."""
+    return scaled3(sigma, draw3()) if model == "gauss-markov" else (0.0, 0.0, 0.0)
+
+
 class DisturbanceTorque:
     def __init__(self, params: DisturbanceParams, physics_dt_s: float, stream: GaussianStream):
         self.model = params.model
         self.sigma = params.sigma_nm
         self._stream = stream
         self._a, self._b = gauss_markov_coefficients(physics_dt_s, params.correlation_time_s)
-        self.value: Vec3 = (0.0, 0.0, 0.0)
-        if self.model == "gauss-markov":
-            self.value = scaled3(self.sigma, self._stream.next3())
+        self.value: Vec3 = start(self.model, self.sigma, self._stream.next3)
 
     def on_control_step(self) -> None:
         if self.model == "white":

@@ -18,8 +18,8 @@ class GaussianStream:
     `first_block` staggers the refills of streams drawn at the same rate, so they do not all refill on
     the same step; the sequence drawn is the same whatever the block sizes."""
 
-    def __init__(self, seed_sequence: np.random.SeedSequence, first_block: int = _BLOCK):
-        self._rng = np.random.Generator(np.random.PCG64(seed_sequence))
+    def __init__(self, rng: np.random.Generator, first_block: int = _BLOCK):
+        self._rng = rng
         self._block: list[list[float]] = []
         self._i = 0
         self._next_size = first_block
@@ -34,6 +34,12 @@ class GaussianStream:
         return (a, b, c)
 
 
-def streams(seed: int) -> dict[str, GaussianStream]:
+def generators(seed: int) -> dict[str, np.random.Generator]:
+    """Each source's generator for this seed: the one derivation of every noise stream (the scalar
+    engine's streams below, and the fleet engine's block draws)."""
     children = np.random.SeedSequence(seed).spawn(len(SOURCES))
-    return {name: GaussianStream(child, _BLOCK // 2 + 37 * i) for i, (name, child) in enumerate(zip(SOURCES, children))}
+    return {name: np.random.Generator(np.random.PCG64(child)) for name, child in zip(SOURCES, children)}
+
+
+def streams(seed: int) -> dict[str, GaussianStream]:
+    return {name: GaussianStream(rng, _BLOCK // 2 + 37 * i) for i, (name, rng) in enumerate(generators(seed).items())}

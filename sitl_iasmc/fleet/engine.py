@@ -22,8 +22,8 @@ from sitl_iasmc.params import Params
 from sitl_iasmc.record import FlightRecord
 from sitl_iasmc.truth import group as truth_group
 from sitl_iasmc.truth import perturbed
-from vehicle.disturbance import scaled3
-from vehicle.noise import SOURCES
+from vehicle.disturbance import start as disturbance_start
+from vehicle.noise import generators as noise_generators
 
 NOISE_BYTES = 128 << 20  # one block of noise, for the whole batch
 RECORD_CACHE_BYTES = 16 << 20  # one chunk of record rows, for the whole batch
@@ -112,18 +112,20 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
     C, I = _rows(batch, cache)
     gens = []
     for _, f in batch.flights:
-        children = np.random.SeedSequence(f.seed).spawn(len(SOURCES))
-        gens.append([np.random.Generator(np.random.PCG64(children[SOURCES.index(s)])) for s in _STREAMS])
+        g = noise_generators(f.seed)
+        gens.append([g[s] for s in _STREAMS])
 
     VS = np.zeros((n, kernel.N_VS))
     VS[:, kernel.VS_X : kernel.VS_X + 13] = C[:, K.C_X0 : K.C_X0 + 13]
     VS[:, kernel.VS_WRENCH : kernel.VS_WRENCH + 4] = C[:, K.C_WRENCH0 : K.C_WRENCH0 + 4]
     VS[:, kernel.VS_TARGET : kernel.VS_TARGET + 4] = C[:, K.C_TARGET0 : K.C_TARGET0 + 4]
     VS[:, kernel.VS_SPEEDS : kernel.VS_SPEEDS + 4] = C[:, K.C_SPEEDS0 : K.C_SPEEDS0 + 4]
-    for j in range(n):  # a Gauss-Markov torque starts from its stationary distribution: one draw
-        if I[j, K.I_DISTURBANCE] == K.DISTURBANCE_KINDS["gauss-markov"]:
-            draw = tuple(gens[j][0].standard_normal(3).tolist())
-            VS[j, kernel.VS_DIST : kernel.VS_DIST + 3] = scaled3(tuple(C[j, K.C_DIST_SIGMA : K.C_DIST_SIGMA + 3]), draw)
+    for j, (_, f) in enumerate(batch.flights):  # the disturbance at t = 0, as the scalar vehicle starts it
+        model = f.params.disturbance.model
+        draw = gens[j][0]
+        VS[j, kernel.VS_DIST : kernel.VS_DIST + 3] = disturbance_start(
+            model, tuple(C[j, K.C_DIST_SIGMA : K.C_DIST_SIGMA + 3]), lambda d=draw: tuple(d.standard_normal(3).tolist())
+        )
     VI = np.zeros((n, kernel.N_VI), dtype=np.int64)
     VI[:, kernel.VI_DIVERGED] = -1
     q_cap = int(I[:, K.I_DELAY_US].max()) // dt_us + 3
