@@ -35,10 +35,12 @@ def _spec(default: Any, *, check: str = "", choices: tuple[str, ...] = (), doc: 
 
 @dataclass(frozen=True)
 class ScenarioParams:
-    name: str = _spec("paper-attitude")
-    duration_s: float = _spec(12.0, check="positive")
-    control_dt_s: float = _spec(0.005, check="positive")
-    physics_dt_s: float = _spec(0.001, check="positive")
+    name: str = _spec("paper-attitude", doc="the scenario's name (set by the scenario file)")
+    duration_s: float = _spec(12.0, check="positive", doc="flight duration")
+    control_dt_s: float = _spec(0.005, check="positive", doc="control period: one IMU sample and one command per step")
+    physics_dt_s: float = _spec(
+        0.001, check="positive", doc="physics (RK4) step; control_dt_s must be a whole multiple of it"
+    )
     attitude_feedback: str = _spec(
         "ekf",
         choices=("ekf", "truth"),
@@ -48,83 +50,107 @@ class ScenarioParams:
         "ekf",
         doc="the attitude estimator the controller feeds back (`--estimator NAME`): ekf, gyro, mahony, or an installed one",
     )
-    seed: int = _spec(1, check="nonneg_int")
+    seed: int = _spec(1, check="nonneg_int", doc="noise seed: every noise stream derives from it")
 
 
 @dataclass(frozen=True)
 class ReferenceParams:
     """eta_d,i(t) = offset_i + sum_j amplitude_ij sin(freq_ij t + phase_ij); one harmonic per row."""
 
-    kind: str = _spec("sinusoid", choices=("sinusoid", "multi-harmonic"))
-    amplitude_deg: Vec3 = _spec((12.0, 10.0, 30.0))
-    freq_rad_s: Vec3 = _spec((0.6, 0.8, 0.35), check="nonneg")
-    phase_rad: Vec3 = _spec((0.0, 0.25, -0.4))
+    kind: str = _spec(
+        "sinusoid",
+        choices=("sinusoid", "multi-harmonic"),
+        doc="sinusoid (one harmonic per axis) or multi-harmonic (up to three)",
+    )
+    amplitude_deg: Vec3 = _spec((12.0, 10.0, 30.0), doc="amplitude of the first harmonic")
+    freq_rad_s: Vec3 = _spec((0.6, 0.8, 0.35), check="nonneg", doc="angular frequency of the first harmonic")
+    phase_rad: Vec3 = _spec((0.0, 0.25, -0.4), doc="phase of the first harmonic")
     # Extra harmonics of the multi-harmonic reference (paper-ekf); ignored by `sinusoid`.
-    amplitude2_deg: Vec3 = _spec((0.0, 0.0, 0.0))
-    freq2_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")
-    phase2_rad: Vec3 = _spec((0.0, 0.0, 0.0))
-    amplitude3_deg: Vec3 = _spec((0.0, 0.0, 0.0))
-    freq3_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")
-    phase3_rad: Vec3 = _spec((0.0, 0.0, 0.0))
+    amplitude2_deg: Vec3 = _spec((0.0, 0.0, 0.0), doc="amplitude of the second harmonic (multi-harmonic)")
+    freq2_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg", doc="angular frequency of the second harmonic")
+    phase2_rad: Vec3 = _spec((0.0, 0.0, 0.0), doc="phase of the second harmonic")
+    amplitude3_deg: Vec3 = _spec((0.0, 0.0, 0.0), doc="amplitude of the third harmonic (multi-harmonic)")
+    freq3_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg", doc="angular frequency of the third harmonic")
+    phase3_rad: Vec3 = _spec((0.0, 0.0, 0.0), doc="phase of the third harmonic")
 
 
 @dataclass(frozen=True)
 class AirframeParams:
-    mass_kg: float = _spec(1.0, check="positive")
-    inertia_kg_m2: Vec3 = _spec((0.008, 0.008, 0.014), check="positive")
-    arm_length_m: float = _spec(0.20, check="positive")
-    thrust_coeff_n_s2: float = _spec(1.0e-5, check="positive")
-    drag_coeff_nm_s2: float = _spec(2.0e-7, check="positive")
-    frame: str = _spec("plus", choices=("plus", "x"))
-    linear_drag_n_s_m: float = _spec(0.0, check="nonneg")
-    gravity_m_s2: float = _spec(9.81, check="positive")
+    mass_kg: float = _spec(1.0, check="positive", doc="vehicle mass")
+    inertia_kg_m2: Vec3 = _spec(
+        (0.008, 0.008, 0.014), check="positive", doc="principal moments of inertia Jx, Jy, Jz (body axes)"
+    )
+    arm_length_m: float = _spec(0.20, check="positive", doc="rotor arm length l (centre to rotor)")
+    thrust_coeff_n_s2: float = _spec(1.0e-5, check="positive", doc="rotor thrust coefficient b: thrust = b w^2")
+    drag_coeff_nm_s2: float = _spec(2.0e-7, check="positive", doc="rotor drag coefficient d: yaw torque = d w^2")
+    frame: str = _spec("plus", choices=("plus", "x"), doc="rotor layout: plus or x")
+    linear_drag_n_s_m: float = _spec(0.0, check="nonneg", doc="translational drag (force per unit velocity)")
+    gravity_m_s2: float = _spec(9.81, check="positive", doc="gravitational acceleration")
 
 
 @dataclass(frozen=True)
 class RotorParams:
-    speed_min_rad_s: float = _spec(100.0, check="nonneg")
-    speed_max_rad_s: float = _spec(900.0, check="positive")
-    motor_time_constant_s: float = _spec(0.0, check="nonneg")
+    speed_min_rad_s: float = _spec(100.0, check="nonneg", doc="lowest rotor speed (idle)")
+    speed_max_rad_s: float = _spec(900.0, check="positive", doc="highest rotor speed")
+    motor_time_constant_s: float = _spec(0.0, check="nonneg", doc="first-order motor lag of the rotor speed; 0: none")
 
 
 @dataclass(frozen=True)
 class ActuatorParams:
-    delay_s: float = _spec(0.008, check="nonneg")
-    torque_limit_nm: Vec3 = _spec((0.25, 0.25, 0.40), check="positive")
+    delay_s: float = _spec(0.008, check="nonneg", doc="transport delay between command and rotors")
+    torque_limit_nm: Vec3 = _spec(
+        (0.25, 0.25, 0.40),
+        check="positive",
+        doc="the controller's torque output limits (and the `torques` output's scale)",
+    )
 
 
 @dataclass(frozen=True)
 class DisturbanceParams:
-    model: str = _spec("gauss-markov", choices=("gauss-markov", "white", "none"))
-    sigma_nm: Vec3 = _spec((0.01, 0.01, 0.02), check="nonneg")
-    correlation_time_s: float = _spec(0.1, check="positive")
+    model: str = _spec(
+        "gauss-markov",
+        choices=("gauss-markov", "white", "none"),
+        doc="gauss-markov, white (a fresh sample per control step) or none",
+    )
+    sigma_nm: Vec3 = _spec((0.01, 0.01, 0.02), check="nonneg", doc="disturbance torque standard deviation per axis")
+    correlation_time_s: float = _spec(0.1, check="positive", doc="Gauss-Markov correlation time")
 
 
 @dataclass(frozen=True)
 class SensorParams:
-    gyro_noise_rad_s: Vec3 = _spec((0.001, 0.001, 0.002), check="nonneg")
-    gyro_bias_rad_s: Vec3 = _spec((0.0, 0.0, 0.0))
-    gyro_bias_walk_rad_s_sqrt_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg")
-    attitude_noise_deg: Vec3 = _spec((1.0, 1.0, 2.0), check="nonneg")
-    attitude_rate_hz: float = _spec(50.0, check="positive")
-    accel_noise_m_s2: Vec3 = _spec((0.02, 0.02, 0.02), check="nonneg")
-    mag_noise_gauss: Vec3 = _spec((0.002, 0.002, 0.002), check="nonneg")
-    mag_field_ned_gauss: Vec3 = _spec((0.21, 0.0, 0.43))
+    gyro_noise_rad_s: Vec3 = _spec((0.001, 0.001, 0.002), check="nonneg", doc="gyro white noise per sample (1 sigma)")
+    gyro_bias_rad_s: Vec3 = _spec((0.0, 0.0, 0.0), doc="constant gyro bias")
+    gyro_bias_walk_rad_s_sqrt_s: Vec3 = _spec((0.0, 0.0, 0.0), check="nonneg", doc="gyro bias random walk")
+    attitude_noise_deg: Vec3 = _spec((1.0, 1.0, 2.0), check="nonneg", doc="attitude measurement noise (1 sigma)")
+    attitude_rate_hz: float = _spec(50.0, check="positive", doc="attitude measurement rate")
+    accel_noise_m_s2: Vec3 = _spec(
+        (0.02, 0.02, 0.02), check="nonneg", doc="accelerometer noise (HIGHRES_IMU; nothing in the loop reads it)"
+    )
+    mag_noise_gauss: Vec3 = _spec(
+        (0.002, 0.002, 0.002), check="nonneg", doc="magnetometer noise (HIGHRES_IMU; nothing in the loop reads it)"
+    )
+    mag_field_ned_gauss: Vec3 = _spec((0.21, 0.0, 0.43), doc="the Earth's field in NED the magnetometer sees")
 
 
 @dataclass(frozen=True)
 class InitialParams:
-    attitude_deg: Vec3 = _spec((0.0, 0.0, 0.0))
-    rates_deg_s: Vec3 = _spec((0.0, 0.0, 0.0))
-    position_ned_m: Vec3 = _spec((0.0, 0.0, -10.0))
+    attitude_deg: Vec3 = _spec((0.0, 0.0, 0.0), doc="roll, pitch, yaw at t = 0")
+    rates_deg_s: Vec3 = _spec((0.0, 0.0, 0.0), doc="body rates at t = 0")
+    position_ned_m: Vec3 = _spec((0.0, 0.0, -10.0), doc="position at t = 0 (NED; -10: 10 m up)")
 
 
 @dataclass(frozen=True)
 class EkfParams:
-    initial_angle_sigma_deg: float = _spec(5.0, check="positive")
-    initial_bias_sigma_rad_s: float = _spec(0.02, check="positive")
+    initial_angle_sigma_deg: float = _spec(5.0, check="positive", doc="prior angle sigma before the first measurement")
+    initial_bias_sigma_rad_s: float = _spec(
+        0.02, check="positive", doc="prior gyro-bias sigma (the paper's; an uncalibrated gyro)"
+    )
     # Process noise of the bias random walk the filter assumes (it may differ from the simulated one).
-    bias_walk_rad_s_sqrt_s: Vec3 = _spec((1.0e-4, 1.0e-4, 1.0e-4), check="positive")
+    bias_walk_rad_s_sqrt_s: Vec3 = _spec(
+        (1.0e-4, 1.0e-4, 1.0e-4),
+        check="positive",
+        doc="bias random walk the filter assumes (may differ from the simulated one)",
+    )
     # Ours (not the paper's): the gyro was calibrated at rest for this long before the flight, as PX4 and
     # ArduPilot do at boot; 0 = not calibrated, the paper's prior initial_bias_sigma_rad_s.
     gyro_calibration_s: float = _spec(
@@ -145,13 +171,17 @@ class EkfParams:
 
 @dataclass(frozen=True)
 class OuterLoopParams:
-    kp: Vec3 = _spec((6.0, 6.0, 8.0), check="nonneg")
-    kd: Vec3 = _spec((2.0, 2.0, 2.5), check="nonneg")
-    rate_limit_deg_s: float = _spec(200.0, check="positive")
-    feedforward: bool = _spec(True)
+    kp: Vec3 = _spec((6.0, 6.0, 8.0), check="nonneg", doc="attitude P gain", unit="1/s")
+    kd: Vec3 = _spec((2.0, 2.0, 2.5), check="nonneg", doc="attitude D gain on the angle-rate error", unit="1")
+    rate_limit_deg_s: float = _spec(200.0, check="positive", doc="limit of each body-rate setpoint")
+    feedforward: bool = _spec(True, doc="feed the reference's angle rate forward")
     # How the inner loop gets w_dot_d (an open choice of the paper): `analytic` from the reference's
     # derivatives, or `numeric` differencing of w_d. It feeds every rate loop, so it lives here.
-    rate_sp_dot: str = _spec("analytic", choices=("analytic", "numeric"))
+    rate_sp_dot: str = _spec(
+        "analytic",
+        choices=("analytic", "numeric"),
+        doc="w_dot_d for the inner loop: analytic (the reference's) or numeric (differenced)",
+    )
 
 
 @dataclass(frozen=True)
