@@ -27,7 +27,7 @@ HEADLINE = (
     ("torque total variation [N m/s]", "torque", "tv_nm_s"),
     ("torque power above 20 Hz", "torque", "hf_share_20hz"),
     ("effort after 3 s [N m]", "torque", "effort_mean_after_3s_nm"),
-    ("EKF RMSE [deg]", "ekf", "rmse_deg"),
+    ("estimator RMSE [deg]", "ekf", "rmse_deg"),  # the EKF unless --estimator
 )
 
 

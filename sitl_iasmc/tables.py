@@ -33,7 +33,7 @@ ROWS = (  # (label, group, key, digits)
     ("||s|| peak [rad/s]", "sliding", "norm_peak", 2),
     ("||s|| mean after 3 s [rad/s]", "sliding", "norm_mean_after_3s", 3),
     ("k final", "gains", "k_final", 2),
-    ("EKF RMSE [deg]", "ekf", "rmse_deg", 3),
+    ("estimator RMSE [deg]", "ekf", "rmse_deg", 3),  # the EKF unless --estimator
     ("gyro-only RMSE [deg]", "gyro_only", "rmse_deg", 2),
 )
 
