@@ -33,7 +33,7 @@ def test_bad_flag_and_bad_choice_exit_2():
     proc = run("sim", "--no-such-flag")
     assert proc.returncode == 2 and "unrecognized arguments: --no-such-flag" in proc.stderr
     proc = run("sim", "--controller", "lqr")
-    assert proc.returncode == 2 and "invalid choice: 'lqr'" in proc.stderr
+    assert proc.returncode == 2 and "unknown controller 'lqr' (known: iasmc, smc, pid, esmc" in proc.stderr
     proc = run("sim", "--scenario", "nope", "--no-figures")
     assert proc.returncode == 2 and "unknown scenario 'nope'" in proc.stderr
 
