@@ -64,11 +64,27 @@ def ekf_output(c, s):  # noqa: ARG001
 # numpy's (LAPACK gesv), not scipy's, so the scalar engine runs filterpy's filter itself.
 
 _H = np.hstack((np.eye(3), np.zeros((3, 3))))
-_I6 = np.eye(6)
-_I3 = np.eye(3)
+_HT = np.ascontiguousarray(_H.T)  # (H.T's values; numpy's dot copies a transposed operand the same way)
+# the scratch: views of it stand for filterpy's intermediate arrays, so a step allocates nothing but inv's
+F_AT, Q_AT, T_AT = 0, 36, 72  # predict
+PHT_AT, S_AT, R3_AT, K_AT, Y_AT, KY_AT, KH_AT, IKH_AT, T1_AT, P1_AT, KR_AT, KRK_AT = (
+    0,
+    18,
+    27,
+    36,
+    54,
+    57,
+    63,
+    99,
+    135,
+    171,
+    207,
+    225,
+)  # update (261 floats)
 
 
-def ekf_predict(c, s, w, gyro, dt: float) -> None:  # noqa: ARG001
+def ekf_predict(c, s, w, gyro, dt: float) -> None:
+    """x = f(x); P = dot(F, P).dot(F.T) + Q, as filterpy's predict."""
     x_new, F_t, Q_t = prediction(
         (s[X], s[X + 1], s[X + 2], s[X + 3], s[X + 4], s[X + 5]),
         gyro,
@@ -76,48 +92,65 @@ def ekf_predict(c, s, w, gyro, dt: float) -> None:  # noqa: ARG001
         (c[GYRO_SIGMA], c[GYRO_SIGMA + 1], c[GYRO_SIGMA + 2]),
         (c[WALK], c[WALK + 1], c[WALK + 2]),
     )
-    F = np.empty((6, 6))
-    Q = np.empty((6, 6))
+    F = w[F_AT : F_AT + 36].reshape((6, 6))
+    Q = w[Q_AT : Q_AT + 36].reshape((6, 6))
+    T = w[T_AT : T_AT + 36].reshape((6, 6))
     for r in range(6):
         s[X + r] = x_new[r]
         for col in range(6):
             F[r, col] = F_t[r][col]
             Q[r, col] = Q_t[r][col]
-    P = np.empty((6, 6))
-    for r in range(36):
-        P[r // 6, r % 6] = s[P_AT + r]
-    P = np.dot(np.dot(F, P), F.T) + Q
-    for r in range(36):
-        s[P_AT + r] = P[r // 6, r % 6]
+    P = s[P_AT : P_AT + 36].reshape((6, 6))
+    np.dot(F, P, T)
+    np.dot(T, F.T, P)
+    for r in range(6):
+        for col in range(6):
+            P[r, col] = P[r, col] + Q[r, col]
 
 
-def ekf_update(c, s, w, z) -> None:  # noqa: ARG001 - numpy allocates its own
+def ekf_update(c, s, w, z) -> None:
+    """filterpy's update: K = P H^T inv(H P H^T + R), x += K y (yaw residual wrapped), the Joseph form."""
     if s[INIT] == 0.0:
         ekf_reset(c, s, z)
         return
-    P = np.empty((6, 6))
-    x = np.empty((6, 1))
-    for r in range(36):
-        P[r // 6, r % 6] = s[P_AT + r]
-    for r in range(6):
-        x[r, 0] = s[X + r]
-    R = np.zeros((3, 3))
-    for j in range(3):
-        R[j, j] = c[R_AT + j]
-    H = _H
-    PHT = np.dot(P, H.T)
-    S = np.dot(H, PHT) + R
+    P = s[P_AT : P_AT + 36].reshape((6, 6))
+    R = w[R3_AT : R3_AT + 9].reshape((3, 3))
+    for r in range(3):
+        for col in range(3):
+            R[r, col] = c[R_AT + r] if r == col else 0.0
+    PHT = w[PHT_AT : PHT_AT + 18].reshape((6, 3))
+    np.dot(P, _HT, PHT)
+    S = w[S_AT : S_AT + 9].reshape((3, 3))
+    np.dot(_H, PHT, S)
+    for r in range(3):
+        for col in range(3):
+            S[r, col] = S[r, col] + R[r, col]
     SI = np.linalg.inv(S)  # scipy.linalg.inv, as filterpy: LAPACK getrf + getri, which numba calls too
-    K = np.dot(PHT, SI)
-    y = np.empty((3, 1))
-    y[0, 0], y[1, 0], y[2, 0] = z[0] - x[0, 0], z[1] - x[1, 0], wrap_pi(z[2] - x[2, 0])
-    x = x + np.dot(K, y)
-    I_KH = _I6 - np.dot(K, H)
-    P = np.dot(np.dot(I_KH, P), I_KH.T) + np.dot(np.dot(K, R), K.T)
+    K = w[K_AT : K_AT + 18].reshape((6, 3))
+    np.dot(PHT, SI, K)
+    y = w[Y_AT : Y_AT + 3].reshape((3, 1))
+    y[0, 0], y[1, 0], y[2, 0] = z[0] - s[X], z[1] - s[X + 1], wrap_pi(z[2] - s[X + 2])
+    Ky = w[KY_AT : KY_AT + 6].reshape((6, 1))
+    np.dot(K, y, Ky)
     for r in range(6):
-        s[X + r] = x[r, 0]
-    for r in range(36):
-        s[P_AT + r] = P[r // 6, r % 6]
+        s[X + r] = s[X + r] + Ky[r, 0]
+    KH = w[KH_AT : KH_AT + 36].reshape((6, 6))
+    np.dot(K, _H, KH)
+    IKH = w[IKH_AT : IKH_AT + 36].reshape((6, 6))
+    for r in range(6):
+        for col in range(6):
+            IKH[r, col] = (1.0 if r == col else 0.0) - KH[r, col]
+    T1 = w[T1_AT : T1_AT + 36].reshape((6, 6))
+    P1 = w[P1_AT : P1_AT + 36].reshape((6, 6))
+    np.dot(IKH, P, T1)
+    np.dot(T1, IKH.T, P1)
+    KR = w[KR_AT : KR_AT + 18].reshape((6, 3))
+    KRK = w[KRK_AT : KRK_AT + 36].reshape((6, 6))
+    np.dot(K, R, KR)
+    np.dot(KR, K.T, KRK)
+    for r in range(6):
+        for col in range(6):
+            P[r, col] = P1[r, col] + KRK[r, col]
     s[X + 2] = wrap_pi(s[X + 2])
 
 

@@ -25,7 +25,7 @@ from sitl_iasmc.control.spec import blocks
 Vec3 = tuple[float, float, float]
 MAX_CONSTANTS = 32
 MAX_STATE = 64
-MAX_SCRATCH = 128
+MAX_SCRATCH = 288
 
 
 @dataclass(frozen=True)
