@@ -218,20 +218,37 @@ def iasmc_axis(
 
 
 @law
+def sliding_mode_step(
+    c,
+    s,
+    rate: Vec3,
+    rate_sp: Vec3,
+    rate_sp_dot: Vec3,
+    inertia: Vec3,
+    limit: Vec3,
+    dt: float,
+    saturation: Vec3,
+    adaptive: bool,
+) -> tuple[Vec3, Vec3, tuple[bool, bool, bool]]:
+    """The three channels of the sliding-mode loops; `adaptive`: k follows k_dot (the IASMC) or stays (the SMC)."""
+    g = gyroscopic(inertia, rate)
+    t0, s0, x0 = iasmc_axis(
+        c, s, 0, rate_sp[0] - rate[0], rate_sp_dot[0], g[0], inertia[0], limit[0], dt, saturation[0], adaptive
+    )
+    t1, s1, x1 = iasmc_axis(
+        c, s, 1, rate_sp[1] - rate[1], rate_sp_dot[1], g[1], inertia[1], limit[1], dt, saturation[1], adaptive
+    )
+    t2, s2, x2 = iasmc_axis(
+        c, s, 2, rate_sp[2] - rate[2], rate_sp_dot[2], g[2], inertia[2], limit[2], dt, saturation[2], adaptive
+    )
+    return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
+
+
+@law
 def iasmc_step(
     c, s, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, inertia: Vec3, limit: Vec3, dt: float, saturation: Vec3
 ) -> tuple[Vec3, Vec3, tuple[bool, bool, bool]]:
-    g = gyroscopic(inertia, rate)
-    t0, s0, x0 = iasmc_axis(
-        c, s, 0, rate_sp[0] - rate[0], rate_sp_dot[0], g[0], inertia[0], limit[0], dt, saturation[0], True
-    )
-    t1, s1, x1 = iasmc_axis(
-        c, s, 1, rate_sp[1] - rate[1], rate_sp_dot[1], g[1], inertia[1], limit[1], dt, saturation[1], True
-    )
-    t2, s2, x2 = iasmc_axis(
-        c, s, 2, rate_sp[2] - rate[2], rate_sp_dot[2], g[2], inertia[2], limit[2], dt, saturation[2], True
-    )
-    return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
+    return sliding_mode_step(c, s, rate, rate_sp, rate_sp_dot, inertia, limit, dt, saturation, True)
 
 
 SPEC = CONTROLLER = Controller(

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sitl_iasmc.control.iasmc import K, iasmc_axis
-from sitl_iasmc.control.rate import Vec3, gyroscopic
+from sitl_iasmc.control.iasmc import K, sliding_mode_step
+from sitl_iasmc.control.rate import Vec3
 from sitl_iasmc.control.spec import Controller, gain
 from sitl_iasmc.laws import law
 
@@ -69,17 +69,7 @@ def retune(g: SmcParams, state: list) -> None:
 def smc_step(
     c, s, rate: Vec3, rate_sp: Vec3, rate_sp_dot: Vec3, inertia: Vec3, limit: Vec3, dt: float, saturation: Vec3
 ) -> tuple[Vec3, Vec3, tuple[bool, bool, bool]]:
-    g = gyroscopic(inertia, rate)
-    t0, s0, x0 = iasmc_axis(
-        c, s, 0, rate_sp[0] - rate[0], rate_sp_dot[0], g[0], inertia[0], limit[0], dt, saturation[0], False
-    )
-    t1, s1, x1 = iasmc_axis(
-        c, s, 1, rate_sp[1] - rate[1], rate_sp_dot[1], g[1], inertia[1], limit[1], dt, saturation[1], False
-    )
-    t2, s2, x2 = iasmc_axis(
-        c, s, 2, rate_sp[2] - rate[2], rate_sp_dot[2], g[2], inertia[2], limit[2], dt, saturation[2], False
-    )
-    return (t0, t1, t2), (s0, s1, s2), (x0, x1, x2)
+    return sliding_mode_step(c, s, rate, rate_sp, rate_sp_dot, inertia, limit, dt, saturation, False)
 
 
 SPEC = CONTROLLER = Controller(
