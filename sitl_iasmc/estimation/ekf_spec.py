@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from sitl_iasmc.estimation.ekf import AttitudeEKF
 from sitl_iasmc.estimation.model import prediction
 from sitl_iasmc.estimation.spec import Estimator
 from sitl_iasmc.frames import wrap_pi
@@ -25,7 +24,11 @@ X, P, INIT = 0, 6, 42
 R, BIAS_VAR0, GYRO_SIGMA, WALK = 0, 3, 6, 9  # the constants
 
 
-def _filter(params) -> AttitudeEKF:
+def _filter(params):
+    # filterpy (with scipy.stats) takes about a second to import: only when a filter is made, so that a
+    # command that lists the estimators (every command's start) does not pay for it
+    from sitl_iasmc.estimation.ekf import AttitudeEKF
+
     return AttitudeEKF(params.ekf, params.sensors, params.scenario.control_dt_s)  # one IMU sample a step
 
 
