@@ -112,3 +112,13 @@ def test_an_unknown_broken_or_uncompilable_controller_is_one_line(tmp_path):
     # the one numba cannot compile still flies in the scalar engine
     ok = _sim(tmp_path / "s", env, "--controller", "uncompilable:CONTROLLER", "--engine", "scalar", *short)
     assert ok.returncode == 0, ok.stderr
+
+
+def test_a_module_path_controller_flies_through_the_two_processes(tmp_path):
+    """`run` starts the vehicle and controller processes: the path reaches the controller's through
+    $SITL_IASMC_CONTROLLERS."""
+    argv = [sys.executable, "-m", "sitl_iasmc", "run", "--controller", "sitl_iasmc_indi:CONTROLLER"]
+    r = _run([*argv, "--set", "scenario.duration_s=3", "--no-figures", "--out", str(tmp_path)], _env(EXAMPLE))
+    assert r.returncode == 0, r.stderr
+    run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
+    assert run["controller"] == "indi" and run["mode"] == "lockstep" and run["flight"]["completed"]
