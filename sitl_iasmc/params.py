@@ -14,7 +14,7 @@ import json
 import math
 import re
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -27,10 +27,31 @@ class ParamError(ValueError):
     """A parameter that cannot be used; the message names the key and where it came from."""
 
 
-def _spec(default: Any, *, check: str = "", choices: tuple[str, ...] = (), doc: str = "", unit: str = "") -> Any:
+def _spec(
+    default: Any, *, check: str = "", choices: tuple[str, ...] = (), doc: str = "", unit: str = "", **more: Any
+) -> Any:
     """A field with a range check ('positive', 'nonneg', 'unit', 'positive_int') or a set of choices, its
-    doc and its unit (where the name's suffix does not say it; `sitl-iasmc params` shows both)."""
-    return field(default=default, metadata={"check": check, "choices": choices, "doc": doc, "unit": unit})
+    doc and its unit (where the name's suffix does not say it; `sitl-iasmc params` shows both); `more`:
+    further metadata (a controller's parameter-protocol name and tuning bounds, control/spec.gain)."""
+    return field(default=default, metadata={"check": check, "choices": choices, "doc": doc, "unit": unit, **more})
+
+
+class LazyMapping(Mapping):
+    """A read-only mapping whose keys and values are asked for when read (the specs load on first use)."""
+
+    def __init__(self, keys: Callable[[], Iterable[str]], value: Callable[[str], Any]):
+        self._keys, self._value = keys, value
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in tuple(self._keys()):
+            raise KeyError(key)
+        return self._value(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(tuple(self._keys()))
+
+    def __len__(self) -> int:
+        return len(tuple(self._keys()))
 
 
 @dataclass(frozen=True)
@@ -406,27 +427,16 @@ def _plugin_sections() -> dict[str, type]:
     return out
 
 
-class _Sections(Mapping):
+def _all_sections() -> dict[str, type]:
     """Every section by name, in the order files and `params` list them: the base sections with the
-    controllers' between outer_loop and lost_control."""
-
-    def _all(self) -> dict[str, type]:
-        out = {k: v for k, v in BASE_SECTIONS.items() if k != "lost_control"}
-        out.update(_plugin_sections())
-        out["lost_control"] = LostControlParams
-        return out
-
-    def __getitem__(self, key: str) -> type:
-        return self._all()[key]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._all())
-
-    def __len__(self) -> int:
-        return len(self._all())
+    controllers' and estimators' between outer_loop and lost_control."""
+    out = {k: v for k, v in BASE_SECTIONS.items() if k != "lost_control"}
+    out.update(_plugin_sections())
+    out["lost_control"] = LostControlParams
+    return out
 
 
-SECTIONS: Mapping[str, type] = _Sections()
+SECTIONS: Mapping[str, type] = LazyMapping(lambda: _all_sections(), lambda key: _all_sections()[key])
 _DEFAULTS: dict[type, Any] = {}
 
 

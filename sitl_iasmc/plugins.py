@@ -12,11 +12,22 @@ import dataclasses
 import difflib
 import importlib
 import os
+import re
 import sys
 from collections.abc import Callable
 from typing import Any
 
 from sitl_iasmc.params import ParamError
+
+_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
+
+
+def check_common(kind: str, spec: Any, params: type | None, source: str) -> None:
+    """What every spec needs: a lower-case name of at most 16 characters, a frozen dataclass for its section."""
+    if not _NAME.match(spec.name):
+        raise ParamError(f"{source}: {kind} name {spec.name!r} must be lower case letters, digits, _ (<= 16)")
+    if params is not None and not (dataclasses.is_dataclass(params) and params.__dataclass_params__.frozen):  # type: ignore[attr-defined]
+        raise ParamError(f"{source}: {spec.name}'s params must be a frozen dataclass (@dataclass(frozen=True))")
 
 
 class Registry:

@@ -8,10 +8,11 @@ The vehicle's own (COM_OF_LOSS_T, stream rates) are in vehicle/parameters.py.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from typing import get_origin, get_type_hints
 
 from sitl_iasmc.param_server import Param
+from sitl_iasmc.params import LazyMapping
 
 
 def _hints(cls: type):
@@ -41,34 +42,28 @@ def _gain(fc, section: str, field: str, index: int | None, name: str, lo: float,
     return Param(name, get, put, lo, hi, doc)
 
 
-class _RateLoopParams(Mapping):
-    """Per controller section: (parameter prefix, field, lo, hi, doc), from its spec's `gain(param=...)`."""
+def _protocol_keys(section: str) -> list[tuple[str, str, float, float, str]]:
+    """(parameter prefix, field, lo, hi, doc) of a controller's section, from its spec's `gain(param=...)`."""
+    from sitl_iasmc.control import registry
 
-    def __getitem__(self, section: str) -> list[tuple[str, str, float, float, str]]:
-        from sitl_iasmc.control import registry
-
-        spec = registry.get(section)
-        out = []
-        for f in dataclasses.fields(spec.params):
-            p = f.metadata.get("param")
-            if p is not None:
-                unit = f.metadata.get("unit", "")
-                doc = f.metadata.get("doc", "") + (f" ({unit})" if unit else "")
-                out.append((p.prefix, f.name, p.lo, p.hi, doc))
-        return out
-
-    def __iter__(self) -> Iterator[str]:
-        from sitl_iasmc.control import registry
-
-        return iter(registry.names())
-
-    def __len__(self) -> int:
-        from sitl_iasmc.control import registry
-
-        return len(registry.names())
+    out = []
+    for f in dataclasses.fields(registry.get(section).params):
+        p = f.metadata.get("param")
+        if p is not None:
+            unit = f.metadata.get("unit", "")
+            out.append((p.prefix, f.name, p.lo, p.hi, f.metadata.get("doc", "") + (f" ({unit})" if unit else "")))
+    return out
 
 
-RATE_LOOP_PARAMS: Mapping[str, list[tuple[str, str, float, float, str]]] = _RateLoopParams()
+def _controller_names() -> tuple[str, ...]:
+    from sitl_iasmc.control import registry
+
+    return registry.names()
+
+
+RATE_LOOP_PARAMS: Mapping[str, list[tuple[str, str, float, float, str]]] = LazyMapping(
+    _controller_names, _protocol_keys
+)
 
 
 def controller_params(fc) -> list[Param]:

@@ -32,8 +32,8 @@ def register(sub) -> None:
         default="iasmc",
         type=registry.argument,
         metavar="NAME",
-        help="inner rate loop: a controller's name (`sitl-iasmc params --controllers` lists them) or "
-        "module.path:Name (default: iasmc)",
+        help=f"inner rate loop: a controller's name ({', '.join(registry.names())}) or module.path:Name "
+        "for one on PYTHONPATH (default: iasmc)",
     )
     p.add_argument(
         "--output",

@@ -10,26 +10,21 @@ this module imports no controller; the first question about them loads them all,
 from __future__ import annotations
 
 import dataclasses
-import re
 
 from sitl_iasmc.control.spec import MAX_STATE, Controller
 from sitl_iasmc.params import BASE_SECTIONS, ParamError
-from sitl_iasmc.plugins import Registry
+from sitl_iasmc.plugins import Registry, check_common
 
 BUILT_IN = ("sitl_iasmc.control.iasmc", "sitl_iasmc.control.smc", "sitl_iasmc.control.pid", "sitl_iasmc.control.esmc")
-_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
 
 
 def validate(spec: object, source: str) -> None:
     """A spec a command can fly, or a one-line ParamError saying what is wrong with it."""
     if not isinstance(spec, Controller):
         raise ParamError(f"{source}: expected a sitl_iasmc.control.spec.Controller (got {type(spec).__name__})")
-    if not _NAME.match(spec.name):
-        raise ParamError(f"{source}: controller name {spec.name!r} must be lower case letters, digits, _ (<= 16)")
+    check_common("controller", spec, spec.params, source)
     if spec.name in BASE_SECTIONS or spec.name in ("truth", "uncertainty", "all"):
         raise ParamError(f"{source}: controller name {spec.name!r} is taken by a parameter section or keyword")
-    if not (dataclasses.is_dataclass(spec.params) and spec.params.__dataclass_params__.frozen):  # type: ignore[attr-defined]
-        raise ParamError(f"{source}: {spec.name}'s params must be a frozen dataclass (@dataclass(frozen=True))")
     if spec.state_width > MAX_STATE:
         raise ParamError(f"{source}: {spec.name}'s state has {spec.state_width} floats; at most {MAX_STATE}")
     if spec.gain_block and spec.gain_block not in spec.state_blocks:

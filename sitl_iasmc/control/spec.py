@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 from sitl_iasmc.control.rate import RateStatus, Vec3
-from sitl_iasmc.params import ParamError, update_section
+from sitl_iasmc.params import ParamError, _spec, update_section
 
 # The widest constants and state a controller may have: the fleet kernel keeps fixed-width rows.
 MAX_CONSTANTS = 64
@@ -69,12 +69,12 @@ def gain(
 ) -> Any:
     """A field of a controller's section: its default, unit, doc, allowed range (`check`: positive,
     nonneg; or `choices`), parameter-protocol name (`param`) and tuning bounds (`tune`)."""
-    meta = {"check": check, "choices": choices, "doc": doc, "unit": unit}
+    more = {}
     if param is not None:
-        meta["param"] = Protocol(*param)
+        more["param"] = Protocol(*param)
     if tune is not None:
-        meta["tune"] = Tune(*tune)
-    return field(default=default, metadata=meta)
+        more["tune"] = Tune(*tune)
+    return _spec(default, check=check, choices=choices, doc=doc, unit=unit, **more)
 
 
 def blocks(*named: tuple[str, int]) -> dict[str, tuple[int, int]]:
@@ -99,7 +99,6 @@ class Controller:
     summary: str = ""
     sliding: str = "s, the sliding variable (rad/s)"
     gain_block: str = ""  # a block of `state` shown as the gain ("" = none)
-    gain_unit: str = "rad/s^2"
     gain_bound_key: str = ""  # the key bounding the gain (figures draw it), e.g. "k_max"
     check: Callable[[Any, str], None] | None = None  # rules between keys: raise ParamError
     retune: Callable[[Any, list], None] | None = None  # what a live gain change does to the state

@@ -4,28 +4,19 @@ complementary filter), those installed through the entry-point group `sitl_iasmc
 
 from __future__ import annotations
 
-import dataclasses
-import re
-
 from sitl_iasmc.estimation.spec import MAX_STATE, Estimator
 from sitl_iasmc.params import ParamError
-from sitl_iasmc.plugins import Registry
+from sitl_iasmc.plugins import Registry, check_common
 
 BUILT_IN = ("sitl_iasmc.estimation.ekf_spec", "sitl_iasmc.estimation.gyro_only", "sitl_iasmc.estimation.mahony")
-_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
 
 
 def validate(spec: object, source: str) -> None:
     if not isinstance(spec, Estimator):
         raise ParamError(f"{source}: expected a sitl_iasmc.estimation.spec.Estimator (got {type(spec).__name__})")
-    if not _NAME.match(spec.name):
-        raise ParamError(f"{source}: estimator name {spec.name!r} must be lower case letters, digits, _ (<= 16)")
+    check_common("estimator", spec, spec.params, source)
     if spec.state_width > MAX_STATE:
         raise ParamError(f"{source}: {spec.name}'s state has {spec.state_width} floats; at most {MAX_STATE}")
-    if spec.params is not None and not (
-        dataclasses.is_dataclass(spec.params) and spec.params.__dataclass_params__.frozen  # type: ignore[attr-defined]
-    ):
-        raise ParamError(f"{source}: {spec.name}'s params must be a frozen dataclass")
     if spec.params is not None and not spec.section:
         raise ParamError(f"{source}: {spec.name} has params but no section name")
 

@@ -17,11 +17,11 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, get_origin, get_type_hints
 
-from sitl_iasmc.params import ParamError, Params, update_section
+from sitl_iasmc.params import LazyMapping, ParamError, Params, update_section
 
 GROUPS = ("rp", "y")  # roll and pitch together, yaw
 
@@ -101,28 +101,13 @@ def gains_of(controller: str) -> tuple[Gain, ...]:
     return (*out, *OUTER) if spec.tunes_outer_loop else tuple(out)
 
 
-class _Gains(Mapping):
-    """controller -> its gains (gains_of), for every controller there is."""
+def _controller_names() -> tuple[str, ...]:
+    from sitl_iasmc.control import registry
 
-    def __getitem__(self, controller: str) -> tuple[Gain, ...]:
-        from sitl_iasmc.control import registry
-
-        if controller not in registry.names():
-            raise KeyError(controller)
-        return gains_of(controller)
-
-    def __iter__(self) -> Iterator[str]:
-        from sitl_iasmc.control import registry
-
-        return iter(registry.names())
-
-    def __len__(self) -> int:
-        from sitl_iasmc.control import registry
-
-        return len(registry.names())
+    return registry.names()
 
 
-GAINS: Mapping[str, tuple[Gain, ...]] = _Gains()
+GAINS: Mapping[str, tuple[Gain, ...]] = LazyMapping(_controller_names, gains_of)  # every controller's
 
 
 @dataclass(frozen=True)
