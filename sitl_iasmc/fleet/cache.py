@@ -30,10 +30,10 @@ def _extra(controllers: tuple[str, ...], estimators_: tuple[str, ...]) -> tuple[
     """The controllers and estimators beyond the built-in ones (their kernel is another: fleet/compose.py)."""
     from sitl_iasmc.control import registry
     from sitl_iasmc.estimation import registry as estimators
+    from sitl_iasmc.fleet.compose import kinds_for  # (imports no numba)
 
-    ctl = tuple(sorted({registry.canonical(c) for c in controllers} - set(registry.built_in())))
-    est = tuple(sorted({estimators.canonical(e) for e in estimators_} - set(estimators.built_in())))
-    return ctl, est
+    ctl, est = kinds_for(controllers, estimators_)
+    return ctl[len(registry.built_in()) :], est[len(estimators.built_in()) :]
 
 
 def _outside(extra: tuple[tuple[str, ...], tuple[str, ...]]) -> list[Path]:
