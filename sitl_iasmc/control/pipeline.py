@@ -1,9 +1,11 @@
-"""The companion controller's core: estimator -> outer PD -> rate loop -> allocation, on one IMU sample.
+"""The companion controller: estimator -> outer PD -> rate loop -> allocation, on one IMU sample.
 
-Data flows one way: IMU (+ attitude when due) -> EKF (and the gyro-only integrator, for comparison)
--> reference at the sample's time -> outer loop w_d, w_dot_d -> inner loop torques -> mixer -> rotor
-thrust fractions (`motors`) or normalised torques + thrust (`torques`). Pure: the process around it
-(the in-process sim or the controller process) owns the clock and the sockets.
+Data flows one way: IMU (+ attitude when due) -> estimator (and the gyro-only integrator, for
+comparison) -> reference at the sample's time -> outer loop w_d, w_dot_d -> inner loop torques -> mixer
+-> rotor thrust fractions (`motors`) or normalised torques + thrust (`torques`). The step itself is
+control/loop.py's `control_step`, the one the fleet kernel compiles; this class holds its gains,
+constants and state for one flight and turns its result into a command and a status. Pure: the process
+around it (the in-process sim or the controller process) owns the clock and the sockets.
 
 Thrust: the attitude study holds altitude by feed-forward only, U1 = m g / (cos phi cos theta) from the
 estimated attitude; no altitude sensor is in the loop.
@@ -11,11 +13,11 @@ estimated attitude; no altitude sensor is in the loop.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from sitl_iasmc.allocation import Mixer
-from sitl_iasmc.control import registry
+from sitl_iasmc.control import loop, registry
+from sitl_iasmc.control.loop import MAX_GAP_S, tilt_compensated_thrust
 from sitl_iasmc.control.outer import AttitudePD
 from sitl_iasmc.control.rate import RateStatus
 from sitl_iasmc.control.spec import RateLoop
@@ -28,7 +30,7 @@ from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.reference import AttitudeSetpoint, HarmonicReference
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample
 
-__all__ = ["FlightController", "make_rate_loop"]
+__all__ = ["MAX_GAP_S", "FlightController", "make_rate_loop", "tilt_compensated_thrust"]
 
 
 def make_rate_loop(name: str, params: Params) -> RateLoop:
@@ -56,16 +58,6 @@ class ControlStatus:
     allocation_saturation: Vec3 = (0.0, 0.0, 0.0)  # which torque axes the mixer had to cut (+1 / -1)
 
 
-@law
-def tilt_compensated_thrust(hover_n: float, phi: float, theta: float) -> float:
-    """U1 = m g / (cos phi cos theta), the tilt factor kept above 0.5."""
-    tilt = math.cos(phi) * math.cos(theta)
-    return hover_n / max(tilt, 0.5)
-
-
-MAX_GAP_S = 0.1
-
-
 class FlightController:
     def __init__(self, params: Params, controller: str = "iasmc", output: str = "motors"):
         if output not in ("motors", "torques"):
@@ -76,8 +68,8 @@ class FlightController:
         self.reference = HarmonicReference(params.reference)
         # the estimator fed back (scenario.estimator: the EKF unless told); the gyro-only integrator runs
         # beside it for comparison (the paper's baseline)
-        self.estimator = estimator_spec.make(estimators.get(params.scenario.estimator), params)
-        self.gyro_only = GyroIntegrator()
+        self.estimator_spec = estimators.get(params.scenario.estimator)
+        self.estimator = estimator_spec.make(self.estimator_spec, params)
         self.outer = AttitudePD(params.outer_loop)
         self.rate_loop = make_rate_loop(controller, params)
         self.mixer = Mixer.from_params(params.airframe, params.rotor)
@@ -86,7 +78,12 @@ class FlightController:
         # `torques` controls are normalised by the configured limits, the autopilot's scale: the loop's
         # limit may be lowered below it, never raised above it (the controls would leave -1..1).
         self.output_torque_scale_nm = params.actuator.torque_limit_nm
+        self._rows()
         self.reset()
+
+    def _rows(self) -> None:
+        """control_step's constants, from the gains and limits in effect."""
+        self.row, self.int_row = loop.controller_row(self)
 
     # --- gains: the one way to change them (parameter protocol, --set, sweeps, tuners) ---------------
 
@@ -100,7 +97,9 @@ class FlightController:
 
     def set_gains(self, section: str, **changes):
         """Change some gains of `outer_loop` or of this controller's section; validated (ParamError)."""
-        return self._gain_owner(section).set_gains(**changes)
+        gains = self._gain_owner(section).set_gains(**changes)
+        self._rows()
+        return gains
 
     def _gain_owner(self, section: str):
         if section == self.outer.section:
@@ -125,17 +124,24 @@ class FlightController:
                         "the `torques` output: raise actuator.torque_limit_nm at start instead"
                     )
         self.rate_loop.set_torque_limit(limit_nm)
+        self._rows()
 
     # --- one step ----------------------------------------------------------------------------------
 
     def reset(self) -> None:
         """Fresh estimator and controller state (a new flight, or a vehicle that rebooted)."""
         self.estimator.reset()
-        self.gyro_only = GyroIntegrator()
-        self.outer.reset()
         self.rate_loop.reset()
-        self._last_usec: int | None = None
+        self.state, self.int_state = loop.initial_state()
         self.last_status: ControlStatus | None = None
+
+    @property
+    def gyro_only(self) -> GyroIntegrator:
+        """The gyro-only baseline as it stands (a copy)."""
+        g = GyroIntegrator()
+        g.euler = tuple(self.state[loop.CS_GYRO : loop.CS_GYRO + 3])  # type: ignore[assignment]
+        g.initialised = self.int_state[loop.CI_GYRO_INIT] == 1
+        return g
 
     def step(
         self,
@@ -147,50 +153,48 @@ class FlightController:
         """One control step on an IMU sample (and the attitude measurement, if one came with it).
 
         `thrust_n` replaces the hover feed-forward (the vehicle's failsafe descends with it)."""
-        dt = self.nominal_dt if self._last_usec is None else (imu.time_usec - self._last_usec) * 1e-6
-        dt = min(dt, MAX_GAP_S)  # samples lost for longer are a gap, not one long step to integrate across
-        first = self._last_usec is None
-        self._last_usec = imu.time_usec
-        gyro = imu.gyro_rad_s
-        if not first:
-            self.estimator.predict(gyro, dt)
-            self.gyro_only.predict(gyro, dt)
-        if attitude is not None:
-            self.estimator.update(attitude.euler_rad)
-            if not self.gyro_only.initialised:
-                self.gyro_only.reset(attitude.euler_rad)
-
-        bias = self.estimator.bias
-        rate_meas = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
-        euler = truth_euler if (self.use_truth and truth_euler is not None) else self.estimator.euler
-        sp = self.reference.at(imu.time_usec * 1e-6)
-        rate_sp, rate_sp_dot = self.outer.update(euler, rate_meas, sp, dt)
-        torque = self.rate_loop.update(rate_meas, rate_sp, rate_sp_dot, dt)
-
-        af = self.params.airframe
-        hover = af.mass_kg * af.gravity_m_s2 if thrust_n is None else thrust_n
-        thrust = tilt_compensated_thrust(hover, euler[0], euler[1])
-        # The allocator serves this command and says which axes it had to cut: the rate loop hears it
-        # at its next update, as PX4's rate controller hears its allocator.
-        alloc = self.mixer.allocation((thrust, *torque))
-        self.rate_loop.set_saturation(alloc.saturation)
-        controls = self._output(thrust, torque, alloc.speeds_sq)
+        rl = self.rate_loop
+        c = self.row
+        (euler, euler_est, bias, rate_meas, eta_d, eta_dot_d, eta_ddot_d, rate_sp, rate_sp_dot, torque, sliding,
+         saturated, thrust, sq) = loop.control_step(
+            c,
+            self.int_row,
+            self.state,
+            self.int_state,
+            rl.spec,
+            rl.constants,
+            rl.state,
+            None,
+            None,
+            self.estimator,
+            None,
+            imu.time_usec,
+            imu.gyro_rad_s,
+            attitude is not None,
+            attitude.euler_rad if attitude is not None else None,
+            self.use_truth and truth_euler is not None,
+            truth_euler,
+            c[loop.C_HOVER_N] if thrust_n is None else thrust_n,
+        )  # fmt: skip
+        saturation = tuple(self.state[loop.CS_SAT : loop.CS_SAT + 3])
+        rl.set_saturation(saturation)
+        rl._status = RateStatus(sliding, rl._gain(), torque, saturated)
         self.last_status = ControlStatus(
             imu.time_usec,
-            sp,
+            AttitudeSetpoint(eta_d, eta_dot_d, eta_ddot_d),
             euler,
-            self.estimator.euler,
-            self.gyro_only.euler,
+            euler_est,
+            tuple(self.state[loop.CS_GYRO : loop.CS_GYRO + 3]),  # type: ignore[arg-type]
             bias,
             rate_meas,
-            gyro,
+            imu.gyro_rad_s,
             rate_sp,
             rate_sp_dot,
             thrust,
-            self.rate_loop.status(),
-            alloc.saturation,
+            rl._status,
+            saturation,  # type: ignore[arg-type]
         )
-        return ActuatorCommand(imu.time_usec, controls, self.output)
+        return ActuatorCommand(imu.time_usec, self._output(thrust, torque, sq), self.output)
 
     def _output(self, thrust: float, torque: Vec3, speeds_sq) -> tuple[float, float, float, float]:
         if self.output == "motors":

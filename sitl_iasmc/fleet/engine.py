@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from sitl_iasmc import metrics
+from sitl_iasmc.control import loop
 from sitl_iasmc.control.spec import MAX_STATE
 from sitl_iasmc.estimation.spec import MAX_STATE as EST_STATE
 from sitl_iasmc.fleet import compose, kernel
@@ -131,11 +132,15 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
     q_cap = int(I[:, K.I_DELAY_US].max()) // dt_us + 3
     QT = np.zeros((n, q_cap), dtype=np.int64)
     QSQ = np.zeros((n, q_cap, 4))
+    # the controller's state at the start: the step's own as FlightController starts it, then the rate
+    # loop's and the estimator's initial state from their rows
+    cs0, ci0 = loop.initial_state()
     CS = np.zeros((n, kernel.N_CS))
+    CS[:, : len(cs0)] = cs0
     CS[:, kernel.CS_RL : kernel.CS_RL + MAX_STATE] = C[:, K.C_RL0 : K.C_RL0 + MAX_STATE]
-    CI = np.zeros((n, kernel.N_CI), dtype=np.int64)
-    CI[:, kernel.CI_LAST_US] = -1
     CS[:, kernel.CS_EST : kernel.CS_EST + EST_STATE] = C[:, K.C_EST0 : K.C_EST0 + EST_STATE]
+    CI = np.empty((n, kernel.N_CI), dtype=np.int64)
+    CI[:] = ci0
 
     block, chunk = _block_steps(n, substeps, steps)
     out = np.zeros((chunk, n, kernel.RECORD_WIDTH))

@@ -6,8 +6,9 @@ gyro-only integrator, reference, outer PD, rate loop, allocation), float32 round
 actuation behind the transport delay, and the physics substeps (rotor lag, mixer, disturbance, RK4).
 The arithmetic is the laws' (sitl_iasmc/laws.py), compiled from the same source the scalar engine runs.
 
-The rate loop and the estimator are their specs' own functions (sitl_iasmc/control/spec.py,
-sitl_iasmc/estimation/spec.py), called through fleet/dispatch.py. The EKF's are filterpy's arithmetic
+The controller's step is control/loop.py's `control_step`, the one FlightController runs; its calls
+into the rate loop and the estimator are their specs' own functions (sitl_iasmc/control/spec.py,
+sitl_iasmc/estimation/spec.py), reached through fleet/dispatch.py. The EKF's are filterpy's arithmetic
 through the same BLAS and LAPACK routines (estimation/ekf_spec.py), so they give filterpy's bits.
 The accelerometer and magnetometer are not simulated: nothing downstream reads them, and their noise
 streams are their own, so leaving them out changes no other number.
@@ -21,12 +22,11 @@ import numba
 import numpy as np
 
 from sitl_iasmc import layout
-from sitl_iasmc.allocation import allocate, apply4, saturation_direction
-from sitl_iasmc.control.outer import attitude_pd, rate_sp_difference
-from sitl_iasmc.control.pipeline import MAX_GAP_S, tilt_compensated_thrust
+from sitl_iasmc.allocation import apply4
+from sitl_iasmc.control import loop
+from sitl_iasmc.control.loop import m4, put3, v3
 from sitl_iasmc.control.spec import MAX_CONSTANTS, MAX_STATE
 from sitl_iasmc.divergence import lost
-from sitl_iasmc.estimation.gyro_only import gyro_integration
 from sitl_iasmc.estimation.spec import MAX_SCRATCH
 from sitl_iasmc.estimation.spec import MAX_STATE as EST_STATE
 from sitl_iasmc.fleet import (
@@ -35,11 +35,9 @@ from sitl_iasmc.fleet import (
 )
 from sitl_iasmc.fleet.constants import (
     C_ATT_SIGMA,
-    C_CTL_INERTIA,
     C_DIST_SIGMA,
     C_DRAG,
     C_EST,
-    C_FORWARD,
     C_GM_A,
     C_GM_B,
     C_GRAVITY,
@@ -47,35 +45,24 @@ from sitl_iasmc.fleet.constants import (
     C_GYRO_SIGMA,
     C_HOVER_N,
     C_INERTIA,
-    C_INVERSE,
-    C_KD,
-    C_KP,
-    C_LIMIT,
     C_MASS,
     C_MOTOR_TAU,
-    C_NOMINAL_DT,
     C_PLANT_FORWARD,
     C_PLANT_SQ_MAX,
     C_PLANT_SQ_MIN,
-    C_RATE_LIMIT,
-    C_REF,
     C_RL,
     C_SQ_MAX,
-    C_SQ_MIN,
     C_WALK_STEP,
     I_ATT_PERIOD_US,
     I_CONTROLLER,
     I_DELAY_US,
     I_DISTURBANCE,
     I_ESTIMATOR,
-    I_FEEDFORWARD,
     I_GAIN_AT,
     I_MOTOR_LAG,
-    I_NUMERIC_RATE_SP_DOT,
     I_USE_TRUTH,
 )
-from sitl_iasmc.frames import body_rates_dot, quat_to_euler
-from sitl_iasmc.reference import harmonic_axis
+from sitl_iasmc.frames import quat_to_euler
 from vehicle.disturbance import gauss_markov_step, scaled3
 from vehicle.plant import rk4_step
 from vehicle.rotors import motor_lag, squares4
@@ -87,20 +74,19 @@ jit_options = {"cache": True, "nogil": True, "error_model": "numpy"}
 # steps any of them (fleet/dispatch.py): the kernel of the built-in controllers unless fleet/compose.py
 # is building one for another set.
 KINDS = dispatch.composing()
-rate_step = dispatch.rate_step(KINDS)
-est_predict, est_update, est_output = dispatch.estimator_steps(KINDS)
+control_step = loop.compiled(dispatch.rate_step(KINDS), *dispatch.estimator_steps(KINDS))
 
 # --- state layouts -----------------------------------------------------------------------------------
 # vehicle floats: plant state, applied wrench, rotor target and speeds, disturbance, gyro drift
 VS_X, VS_WRENCH, VS_TARGET, VS_SPEEDS, VS_DIST, VS_DRIFT, N_VS = 0, 13, 17, 21, 25, 28, 31
 # vehicle ints: next attitude sample (us), rotor queue head and length, diverged at step (-1: never)
 VI_ATT_NEXT, VI_Q_HEAD, VI_Q_LEN, VI_DIVERGED, N_VI = 0, 1, 2, 3, 4
-# controller floats: gyro-only attitude, saturation, last w_d, the rate loop's state, the estimator's
-CS_GYRO, CS_SAT, CS_LAST_SP, CS_RL = 0, 3, 6, 9
+# controller floats: the step's own (control/loop.py: gyro-only attitude, saturation, last w_d), the rate
+# loop's state, the estimator's; controller ints: the step's own
+CS_GYRO, CS_RL = loop.CS_GYRO, loop.N_CS
 CS_EST = CS_RL + MAX_STATE
 N_CS = CS_EST + EST_STATE
-# controller ints: gyro-only initialised, last sample time (-1: none), last w_d present
-CI_GYRO_INIT, CI_LAST_US, CI_LAST_SP, N_CI = 0, 1, 2, 3
+N_CI = loop.N_CI
 # noise streams drawn by the kernel (each vehicle's read position per stream)
 NZ_DIST, NZ_GYRO, NZ_WALK, NZ_ATT, N_NZ = 0, 1, 2, 3, 4
 
@@ -148,31 +134,11 @@ def f32(v: float) -> float:
 
 
 @numba.njit(**jit_options)
-def v3(a, j):
-    return (a[j], a[j + 1], a[j + 2])
-
-
-@numba.njit(**jit_options)
-def m4(a, j):
-    return (
-        (a[j], a[j + 1], a[j + 2], a[j + 3]),
-        (a[j + 4], a[j + 5], a[j + 6], a[j + 7]),
-        (a[j + 8], a[j + 9], a[j + 10], a[j + 11]),
-        (a[j + 12], a[j + 13], a[j + 14], a[j + 15]),
-    )
-
-
-@numba.njit(**jit_options)
 def finite13(x) -> bool:
     for j in range(13):
         if not math.isfinite(x[j]):
             return False
     return True
-
-
-@numba.njit(**jit_options)
-def put3(a, j, v):
-    a[j], a[j + 1], a[j + 2] = v[0], v[1], v[2]
 
 
 # --- the kernel --------------------------------------------------------------------------------------
@@ -194,13 +160,11 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
         c, ic, vs, cs = C[i], I[i], VS[i], CS[i]
         ekind, est_c, est_s = ic[I_ESTIMATOR], c[C_EST : C_EST + EST_STATE], cs[CS_EST : CS_EST + EST_STATE]
         jx, jy, jz = c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2]  # the plant's (its truth)
-        inertia = v3(c, C_CTL_INERTIA)  # what the controller believes
         mass, drag, grav = c[C_MASS], c[C_DRAG], c[C_GRAVITY]
-        forward, inverse = m4(c, C_FORWARD), m4(c, C_INVERSE)  # the controller's mixer
-        sq_lo, sq_hi = c[C_SQ_MIN], c[C_SQ_MAX]
+        sq_hi = c[C_SQ_MAX]  # the controller's mixer's (its `motors` output is w^2 / w_max^2)
         plant_forward = m4(c, C_PLANT_FORWARD)  # the rotors' physics
         p_lo, p_hi = c[C_PLANT_SQ_MIN], c[C_PLANT_SQ_MAX]
-        kind, gain_at = ic[I_CONTROLLER], ic[I_GAIN_AT]
+        kind, gain_at, use_truth = ic[I_CONTROLLER], ic[I_GAIN_AT], ic[I_USE_TRUTH] == 1
         rl_c, rl_s = c[C_RL : C_RL + MAX_CONSTANTS], cs[CS_RL : CS_RL + MAX_STATE]
         dist_kind = ic[I_DISTURBANCE]
         x = (vs[0], vs[1], vs[2], vs[3], vs[4], vs[5], vs[6], vs[7], vs[8], vs[9], vs[10], vs[11], vs[12])
@@ -235,73 +199,13 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
             gyro = (f32(gyro[0]), f32(gyro[1]), f32(gyro[2]))
             if has_att:
                 att = (f32(att[0]), f32(att[1]), f32(att[2]))
-            # --- the controller's step (FlightController.step)
-            last_us = CI[i, CI_LAST_US]
-            dt = c[C_NOMINAL_DT] if last_us < 0 else (t_us - last_us) * 1e-6
-            dt = min(dt, MAX_GAP_S)
-            CI[i, CI_LAST_US] = t_us
-            if last_us >= 0:
-                est_predict(ekind, est_c, est_s, w, gyro, dt)
-                put3(cs, CS_GYRO, gyro_integration(v3(cs, CS_GYRO), gyro, dt))
-            if has_att:
-                est_update(ekind, est_c, est_s, w, att)
-                if CI[i, CI_GYRO_INIT] == 0:
-                    put3(cs, CS_GYRO, att)
-                    CI[i, CI_GYRO_INIT] = 1
-            euler_ekf, bias = est_output(ekind, est_c, est_s)
-            rate_meas = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
-            if ic[I_USE_TRUTH] == 1:
-                euler = quat_to_euler((f32(quat[0]), f32(quat[1]), f32(quat[2]), f32(quat[3])))
-            else:
-                euler = euler_ekf
+            # --- the controller's step (control/loop.py, as FlightController.step runs it)
+            truth = quat_to_euler((f32(quat[0]), f32(quat[1]), f32(quat[2]), f32(quat[3]))) if use_truth else att
+            (euler, euler_ekf, bias, _, eta_d, _, _, rate_sp, _, torque, sliding, saturated, _, sq) = control_step(
+                c, ic, cs, CI[i], kind, rl_c, rl_s, ekind, est_c, est_s, w, t_us, gyro, has_att, att, use_truth,
+                truth, c[C_HOVER_N],
+            )  # fmt: skip
             t_s = t_us * 1e-6
-            ax0 = harmonic_axis(
-                t_s,
-                (
-                    (c[C_REF], c[C_REF + 1], c[C_REF + 2]),
-                    (c[C_REF + 3], c[C_REF + 4], c[C_REF + 5]),
-                    (c[C_REF + 6], c[C_REF + 7], c[C_REF + 8]),
-                ),
-            )
-            ax1 = harmonic_axis(
-                t_s,
-                (
-                    (c[C_REF + 9], c[C_REF + 10], c[C_REF + 11]),
-                    (c[C_REF + 12], c[C_REF + 13], c[C_REF + 14]),
-                    (c[C_REF + 15], c[C_REF + 16], c[C_REF + 17]),
-                ),
-            )
-            ax2 = harmonic_axis(
-                t_s,
-                (
-                    (c[C_REF + 18], c[C_REF + 19], c[C_REF + 20]),
-                    (c[C_REF + 21], c[C_REF + 22], c[C_REF + 23]),
-                    (c[C_REF + 24], c[C_REF + 25], c[C_REF + 26]),
-                ),
-            )
-            eta_d = (ax0[0], ax1[0], ax2[0])
-            eta_dot_d = (ax0[1], ax1[1], ax2[1])
-            eta_ddot_d = (ax0[2], ax1[2], ax2[2])
-            feedforward = ic[I_FEEDFORWARD] == 1
-            rate_sp, _ = attitude_pd(
-                euler, rate_meas, eta_d, eta_dot_d, v3(c, C_KP), v3(c, C_KD), feedforward, c[C_RATE_LIMIT]
-            )
-            if ic[I_NUMERIC_RATE_SP_DOT] == 0 or CI[i, CI_LAST_SP] == 0 or dt <= 0.0:
-                rate_sp_dot = body_rates_dot(eta_d, eta_dot_d, eta_ddot_d) if feedforward else (0.0, 0.0, 0.0)
-            else:
-                rate_sp_dot = rate_sp_difference(rate_sp, v3(cs, CS_LAST_SP), dt)
-            put3(cs, CS_LAST_SP, rate_sp)
-            CI[i, CI_LAST_SP] = 1
-            # the rate loop (its spec's step), with the allocator's saturation of the last step
-            torque, sliding, saturated = rate_step(
-                kind, rl_c, rl_s, rate_meas, rate_sp, rate_sp_dot, inertia, v3(c, C_LIMIT), dt, v3(cs, CS_SAT)
-            )
-            thrust = tilt_compensated_thrust(c[C_HOVER_N], euler[0], euler[1])
-            wanted = (thrust, torque[0], torque[1], torque[2])
-            sq = allocate(inverse, wanted, sq_lo, sq_hi)
-            applied_est = apply4(forward, sq)
-            for j in range(3):
-                cs[CS_SAT + j] = saturation_direction(wanted[j + 1], applied_est[j + 1])
             # the command across the wire, then the vehicle's checks (samples.controls_valid)
             ctl = (f32(sq[0] / sq_hi), f32(sq[1] / sq_hi), f32(sq[2] / sq_hi), f32(sq[3] / sq_hi))
             valid = True
