@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sitl_iasmc.laws import law
+
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
 
@@ -53,14 +55,23 @@ def within(values, bound: float) -> bool:
     return all(v == v and -bound <= v <= bound for v in values)
 
 
+@law
+def fractions_valid(c) -> bool:
+    """Four rotor thrust fractions, each finite and in 0..1 (NaN fails v == v); the fleet kernel's check too."""
+    for j in range(4):
+        if not (c[j] == c[j] and 0.0 <= c[j] <= 1.0):
+            return False
+    return True
+
+
 def controls_valid(cmd: ActuatorCommand) -> bool:
     """Finite and in range for its format: motors 0..1; torques -1..1 and thrust 0..1."""
     c = cmd.controls
-    if len(c) != 4 or not within(c, 1.0):
+    if len(c) != 4:
         return False
-    if cmd.output == "torques":
-        return c[3] >= 0.0
-    return cmd.output == "motors" and all(v >= 0.0 for v in c)
+    if cmd.output == "motors":
+        return fractions_valid(c)
+    return cmd.output == "torques" and within(c, 1.0) and c[3] >= 0.0
 
 
 @dataclass(frozen=True, slots=True)

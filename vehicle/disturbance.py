@@ -19,6 +19,9 @@ from vehicle.noise import GaussianStream
 Vec3 = tuple[float, float, float]
 
 
+ZERO3 = (0.0, 0.0, 0.0)
+
+
 def gauss_markov_coefficients(physics_dt_s: float, correlation_time_s: float) -> tuple[float, float]:
     """(a, b): x <- a x + b sigma n is the exact discretisation over one physics step."""
     a = math.exp(-physics_dt_s / correlation_time_s)
@@ -39,6 +42,15 @@ def gauss_markov_step(value: Vec3, a: float, b: float, sigma: Vec3, n: Vec3) -> 
     )
 
 
+@law
+def disturbance_substep(value: Vec3, n: Vec3, gauss_markov: bool, a: float, b: float, sigma: Vec3):
+    """(the torque over the coming physics step, the one after it): a Gauss-Markov process moves on
+    with its draw `n`; white noise and none are held over the control period."""
+    if gauss_markov:
+        return value, gauss_markov_step(value, a, b, sigma, n)
+    return value, value
+
+
 def start(model: str, sigma: Vec3, draw3: Callable[[], Vec3]) -> Vec3:
     """The torque at t = 0: a Gauss-Markov process from its stationary distribution (one draw of its
     stream), else zero. The fleet engine starts its vehicles with this too."""
@@ -51,6 +63,7 @@ class DisturbanceTorque:
         self.sigma = params.sigma_nm
         self._stream = stream
         self._a, self._b = gauss_markov_coefficients(physics_dt_s, params.correlation_time_s)
+        self.gauss_markov = self.model == "gauss-markov"
         self.value: Vec3 = start(self.model, self.sigma, self._stream.next3)
 
     def on_control_step(self) -> None:
@@ -59,7 +72,11 @@ class DisturbanceTorque:
 
     def on_physics_step(self) -> Vec3:
         """The torque acting over the coming physics step."""
-        current = self.value
-        if self.model == "gauss-markov":
-            self.value = gauss_markov_step(current, self._a, self._b, self.sigma, self._stream.next3())
+        current, self.value = disturbance_substep(
+            self.value, self.physics_draw(), self.gauss_markov, self._a, self._b, self.sigma
+        )
         return current
+
+    def physics_draw(self) -> Vec3:
+        """The draw a physics step takes from the stream (a Gauss-Markov process's; none otherwise)."""
+        return self._stream.next3() if self.gauss_markov else ZERO3

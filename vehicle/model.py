@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import math
 
-from sitl_iasmc.allocation import Mixer, Vec4
+from sitl_iasmc.allocation import Mixer, Vec4, apply4
 from sitl_iasmc.frames import euler_to_quat, quat_to_euler, quat_to_matrix
+from sitl_iasmc.laws import law
 from sitl_iasmc.params import Params
 from sitl_iasmc.samples import ActuatorCommand, AttitudeSample, ImuSample, TruthState, controls_valid
 from sitl_iasmc.truth import plant_params
-from vehicle.disturbance import DisturbanceTorque
+from vehicle.disturbance import DisturbanceTorque, disturbance_substep
 from vehicle.noise import streams
 from vehicle.plant import RigidBodyPlant, State, rk4_step
 from vehicle.rotors import Rotors
@@ -113,26 +114,35 @@ class VehicleModel:
         rotors, mixer, dist = self.rotors, self.mixer, self.disturbance
         (jx, jy, jz), m, c, g = self.plant.inertia, self.plant.mass_kg, self.plant.drag, self.plant.gravity
         dist.on_control_step()
+        forward, gm, a, b, sigma = mixer.forward, dist.gauss_markov, dist._a, dist._b, dist.sigma
         x = self.state
         t = self.time_usec
         s1 = s2 = s3 = s4 = 0.0
-        last_sq, u1, u2, u3, u4 = None, 0.0, 0.0, 0.0, 0.0
         for _ in range(self.substeps):
             sq = rotors.speeds_sq(t, dt)
-            if sq is not last_sq:  # the mixer runs only when the rotor speeds change
-                u1, u2, u3, u4 = mixer.wrench(sq)
-                last_sq = sq
-            d = dist.on_physics_step()
-            x = rk4_step(x, dt, u1, u2 + d[0], u3 + d[1], u4 + d[2], jx, jy, jz, m, c, g)
-            s1 += u1
-            s2 += u2
-            s3 += u3
-            s4 += u4
+            x, dist.value, u = physics_substep(
+                x, sq, dist.value, dist.physics_draw(), gm, a, b, sigma, forward, dt, jx, jy, jz, m, c, g
+            )
+            s1 += u[0]
+            s2 += u[1]
+            s3 += u[2]
+            s4 += u[3]
             t += dt_us
         n = self.substeps
         self.applied_wrench = (s1 / n, s2 / n, s3 / n, s4 / n)
         self.state = x
         self.time_usec = t
+
+
+@law
+def physics_substep(x, sq, dist, n, gauss_markov, a, b, sigma, forward, dt, jx, jy, jz, mass, drag, g):
+    """One physics step of the body (the fleet kernel's too): the rotors' wrench from their speeds
+    squared `sq`, the disturbance torque over the step (`n`: its process's draw), RK4.
+    Returns (x, the disturbance for the next step, the rotors' wrench)."""
+    u1, u2, u3, u4 = apply4(forward, sq)
+    d, dist = disturbance_substep(dist, n, gauss_markov, a, b, sigma)
+    x = rk4_step(x, dt, u1, u2 + d[0], u3 + d[1], u4 + d[2], jx, jy, jz, mass, drag, g)
+    return x, dist, (u1, u2, u3, u4)
 
 
 def initial_state(params: Params) -> State:

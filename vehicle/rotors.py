@@ -26,6 +26,16 @@ def motor_lag(speeds: Vec4, target_sq: Vec4, dt: float, time_constant_s: float) 
 
 
 @law
+def rotor_speeds(speeds: Vec4, target_sq: Vec4, dt: float, time_constant_s: float, lo: float, hi: float):
+    """(speeds, speeds squared acting over the coming physics step): the target itself without a motor
+    lag, else the lagged speeds, clipped to the limits."""
+    if time_constant_s <= 0.0:
+        return speeds, target_sq
+    speeds = motor_lag(speeds, target_sq, dt, time_constant_s)
+    return speeds, clip4(squares4(speeds), lo, hi)
+
+
+@law
 def squares4(w: Vec4) -> Vec4:
     return (w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3])
 
@@ -53,8 +63,8 @@ class Rotors:
         pending = self._pending
         while pending and pending[0][0] <= time_usec:
             self._target_sq = pending.popleft()[1]
-        if self.time_constant_s <= 0.0:
-            return self._target_sq
-        self._speeds = motor_lag(self._speeds, self._target_sq, dt, self.time_constant_s)
         m = self.mixer
-        return clip4(squares4(self._speeds), m.speed_sq_min, m.speed_sq_max)
+        self._speeds, sq = rotor_speeds(
+            self._speeds, self._target_sq, dt, self.time_constant_s, m.speed_sq_min, m.speed_sq_max
+        )
+        return sq

@@ -27,6 +27,13 @@ def gyro_reading(rates: Vec3, bias: Vec3, drift: Vec3, sigma: Vec3, n: Vec3) -> 
 
 
 @law
+def gyro_sample(rates: Vec3, bias: Vec3, drift: Vec3, sigma: Vec3, walk_step: Vec3, n: Vec3, w: Vec3):
+    """(the reading, the drift after it): the rates read with the bias and drift so far, then the drift
+    walks one step (`n`: the white noise's draw, `w`: the walk's)."""
+    return gyro_reading(rates, bias, drift, sigma, n), noisy3(drift, walk_step, w)
+
+
+@law
 def add3(a: Vec3, b: Vec3) -> Vec3:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
@@ -77,8 +84,7 @@ class Gyro:
     def sample(self, rates: Vec3) -> Vec3:
         n = self._noise.next3()
         w = self._walk.next3()
-        out = gyro_reading(rates, self.bias, self.drift, self.sigma, n)
-        self.drift = noisy3(self.drift, self.walk_step, w)
+        out, self.drift = gyro_sample(rates, self.bias, self.drift, self.sigma, self.walk_step, n, w)
         return out
 
 
@@ -115,6 +121,14 @@ def attitude_period_us(params: SensorParams) -> int:
     return int(round(1e6 / params.attitude_rate_hz))
 
 
+@law
+def next_due(next_us: int, time_usec: int, period_us: int) -> int:
+    """The next sample's time after one taken at time_usec (whole periods from the first)."""
+    while next_us <= time_usec:
+        next_us += period_us
+    return next_us
+
+
 class AttitudeSensor:
     """Truth Euler angles plus Gaussian noise, at its own rate (whole microseconds)."""
 
@@ -128,6 +142,5 @@ class AttitudeSensor:
         return time_usec >= self._next_us
 
     def sample(self, time_usec: int, euler: Vec3) -> Vec3:
-        while self._next_us <= time_usec:
-            self._next_us += self.period_us
+        self._next_us = next_due(self._next_us, time_usec, self.period_us)
         return attitude_reading(euler, self.sigma, self._noise.next3())

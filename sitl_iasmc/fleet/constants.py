@@ -67,9 +67,7 @@ C_PLANT_FORWARD = _c.take("plant_forward", 16)
 C_PLANT_SQ_MIN, C_PLANT_SQ_MAX = _c.take("plant_sq_min"), _c.take("plant_sq_max")
 N_FLOATS = _c.width
 
-I_DISTURBANCE, I_DELAY_US, I_ATT_PERIOD_US, I_MOTOR_LAG = (
-    _i.take(n) for n in ("disturbance", "delay_us", "att_period_us", "motor_lag")
-)
+I_DISTURBANCE, I_DELAY_US, I_ATT_PERIOD_US = (_i.take(n) for n in ("disturbance", "delay_us", "att_period_us"))
 N_INTS = _i.width
 
 
@@ -114,5 +112,4 @@ def constants_row(
     i[I_DISTURBANCE] = DISTURBANCE_KINDS[d.model]
     i[I_DELAY_US] = v.rotors.delay_us
     i[I_ATT_PERIOD_US] = v.attitude_sensor.period_us
-    i[I_MOTOR_LAG] = int(v.rotors.time_constant_s > 0.0)
     return c, i

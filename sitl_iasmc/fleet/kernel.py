@@ -1,10 +1,11 @@
 """The fleet kernel: K control steps of N vehicle + controller pairs, compiled by numba.
 
-Each step of each vehicle is the scalar loop of `sitl_iasmc.sim.simulate`, statement for statement:
-sense (truth, gyro, attitude measurement when due), float32 wire rounding, the controller's step (EKF,
-gyro-only integrator, reference, outer PD, rate loop, allocation), float32 rounding of the command,
-actuation behind the transport delay, and the physics substeps (rotor lag, mixer, disturbance, RK4).
-The arithmetic is the laws' (sitl_iasmc/laws.py), compiled from the same source the scalar engine runs.
+Each step of each vehicle makes the calls of the scalar loop (`sitl_iasmc.sim.simulate`) in its order:
+sense (truth, `gyro_sample`, the attitude measurement when `next_due` says), float32 wire rounding, the
+controller's step, float32 rounding of the command and the vehicle's check (`fractions_valid`),
+actuation behind the transport delay, and the physics substeps (`rotor_speeds`, `physics_substep`).
+Those are the laws (sitl_iasmc/laws.py), compiled from the same source the scalar engine runs; what is
+the kernel's own is the containers: rows, a ring buffer of commands, noise drawn in blocks.
 
 The controller's step is control/loop.py's `control_step`, the one FlightController runs; its calls
 into the rate loop and the estimator are their specs' own functions (sitl_iasmc/control/spec.py,
@@ -22,7 +23,7 @@ import numba
 import numpy as np
 
 from sitl_iasmc import layout
-from sitl_iasmc.allocation import apply4
+from sitl_iasmc.allocation import clip4
 from sitl_iasmc.control import loop
 from sitl_iasmc.control.loop import m4, put3, v3
 from sitl_iasmc.control.spec import MAX_CONSTANTS, MAX_STATE
@@ -59,14 +60,14 @@ from sitl_iasmc.fleet.constants import (
     I_DISTURBANCE,
     I_ESTIMATOR,
     I_GAIN_AT,
-    I_MOTOR_LAG,
     I_USE_TRUTH,
 )
 from sitl_iasmc.frames import quat_to_euler
-from vehicle.disturbance import gauss_markov_step, scaled3
-from vehicle.plant import rk4_step
-from vehicle.rotors import motor_lag, squares4
-from vehicle.sensors import add3, attitude_reading, gyro_reading, noisy3
+from sitl_iasmc.samples import fractions_valid
+from vehicle.disturbance import ZERO3, scaled3
+from vehicle.model import physics_substep
+from vehicle.rotors import rotor_speeds
+from vehicle.sensors import add3, attitude_reading, gyro_sample, next_due
 
 jit_options = {"cache": True, "nogil": True, "error_model": "numpy"}
 
@@ -182,19 +183,20 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
             quat = (x[6], x[7], x[8], x[9])
             euler_true = quat_to_euler(quat)
             rates_true = (x[10], x[11], x[12])
-            gyro = gyro_reading(rates_true, v3(c, C_GYRO_BIAS), drift, v3(c, C_GYRO_SIGMA), v3(gyro_nz[i, at_g], 0))
-            if has_walk:
-                drift = noisy3(drift, v3(c, C_WALK_STEP), v3(walk_nz[i, at_w], 0))
-                at_w += 1
+            walk = v3(walk_nz[i, at_w], 0) if has_walk else ZERO3  # (a zero walk is not drawn: 0 * n adds 0)
+            at_w += 1 if has_walk else 0
+            gyro, drift = gyro_sample(
+                rates_true, v3(c, C_GYRO_BIAS), drift, v3(c, C_GYRO_SIGMA), v3(c, C_WALK_STEP), v3(gyro_nz[i, at_g], 0),
+                walk,
+            )  # fmt: skip
             at_g += 1
+            bias_true = add3(v3(c, C_GYRO_BIAS), drift)  # what sim.py records: gyro.total_bias after the sample
             has_att = t_us >= VI[i, VI_ATT_NEXT]
-            att = (0.0, 0.0, 0.0)
+            att = ZERO3
             if has_att:
-                while VI[i, VI_ATT_NEXT] <= t_us:
-                    VI[i, VI_ATT_NEXT] += ic[I_ATT_PERIOD_US]
+                VI[i, VI_ATT_NEXT] = next_due(VI[i, VI_ATT_NEXT], t_us, ic[I_ATT_PERIOD_US])
                 att = attitude_reading(euler_true, v3(c, C_ATT_SIGMA), v3(att_nz[i, at_a], 0))
                 at_a += 1
-            bias_true = add3(v3(c, C_GYRO_BIAS), drift)
             # --- across the wire (link/wire.py)
             gyro = (f32(gyro[0]), f32(gyro[1]), f32(gyro[2]))
             if has_att:
@@ -208,18 +210,10 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
             t_s = t_us * 1e-6
             # the command across the wire, then the vehicle's checks (samples.controls_valid)
             ctl = (f32(sq[0] / sq_hi), f32(sq[1] / sq_hi), f32(sq[2] / sq_hi), f32(sq[3] / sq_hi))
-            valid = True
-            for j in range(4):
-                if not (ctl[j] == ctl[j] and 0.0 <= ctl[j] <= 1.0):
-                    valid = False
-            if valid:  # the vehicle's Mixer.from_fractions, then Rotors.command: clipped, queued behind the delay
-                cmd_sq = (ctl[0] * p_hi, ctl[1] * p_hi, ctl[2] * p_hi, ctl[3] * p_hi)
-                cmd_sq = (
-                    p_lo if cmd_sq[0] < p_lo else p_hi if cmd_sq[0] > p_hi else cmd_sq[0],
-                    p_lo if cmd_sq[1] < p_lo else p_hi if cmd_sq[1] > p_hi else cmd_sq[1],
-                    p_lo if cmd_sq[2] < p_lo else p_hi if cmd_sq[2] > p_hi else cmd_sq[2],
-                    p_lo if cmd_sq[3] < p_lo else p_hi if cmd_sq[3] > p_hi else cmd_sq[3],
-                )
+            if fractions_valid(
+                ctl
+            ):  # the vehicle's Mixer.from_fractions, then Rotors.command: clipped, queued behind the delay
+                cmd_sq = clip4((ctl[0] * p_hi, ctl[1] * p_hi, ctl[2] * p_hi, ctl[3] * p_hi), p_lo, p_hi)
                 slot = (q_head + q_len) % q_cap
                 QT[i, slot] = t_us + ic[I_DELAY_US]
                 for j in range(4):
@@ -236,27 +230,19 @@ def fly_chunk(C, I, step0, steps, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ,
                     target = (QSQ[i, q_head, 0], QSQ[i, q_head, 1], QSQ[i, q_head, 2], QSQ[i, q_head, 3])
                     q_head = (q_head + 1) % q_cap
                     q_len -= 1
-                if ic[I_MOTOR_LAG] == 1:
-                    speeds = motor_lag(speeds, target, pdt, c[C_MOTOR_TAU])
-                    sq_now = squares4(speeds)
-                    sq_now = (
-                        p_lo if sq_now[0] < p_lo else p_hi if sq_now[0] > p_hi else sq_now[0],
-                        p_lo if sq_now[1] < p_lo else p_hi if sq_now[1] > p_hi else sq_now[1],
-                        p_lo if sq_now[2] < p_lo else p_hi if sq_now[2] > p_hi else sq_now[2],
-                        p_lo if sq_now[3] < p_lo else p_hi if sq_now[3] > p_hi else sq_now[3],
-                    )
-                else:
-                    sq_now = target
-                u1, u2, u3, u4 = apply4(plant_forward, sq_now)
-                d = dist
+                speeds, sq_now = rotor_speeds(speeds, target, pdt, c[C_MOTOR_TAU], p_lo, p_hi)
+                noise_gm = ZERO3
                 if dist_kind == 0:
-                    dist = gauss_markov_step(dist, c[C_GM_A], c[C_GM_B], v3(c, C_DIST_SIGMA), v3(dist_nz[i, at_d], 0))
+                    noise_gm = v3(dist_nz[i, at_d], 0)
                     at_d += 1
-                x = rk4_step(x, pdt, u1, u2 + d[0], u3 + d[1], u4 + d[2], jx, jy, jz, mass, drag, grav)
-                s1 += u1
-                s2 += u2
-                s3 += u3
-                s4 += u4
+                x, dist, u = physics_substep(
+                    x, sq_now, dist, noise_gm, dist_kind == 0, c[C_GM_A], c[C_GM_B], v3(c, C_DIST_SIGMA), plant_forward,
+                    pdt, jx, jy, jz, mass, drag, grav,
+                )  # fmt: skip
+                s1 += u[0]
+                s2 += u[1]
+                s3 += u[2]
+                s4 += u[3]
                 t_sub += pdt_us
             n = float(substeps)
             wrench = (s1 / n, s2 / n, s3 / n, s4 / n)

@@ -122,3 +122,21 @@ def test_a_module_path_controller_flies_through_the_two_processes(tmp_path):
     assert r.returncode == 0, r.stderr
     run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
     assert run["controller"] == "indi" and run["mode"] == "lockstep" and run["flight"]["completed"]
+
+
+def test_a_module_path_controller_flies_in_a_sweep_on_dask_workers_and_params_lists_it(tmp_path):
+    """A sweep's Dask worker processes load the path from $SITL_IASMC_CONTROLLERS; `params` lists the
+    section of a path named there."""
+    env = _env(EXAMPLE)
+    argv = [sys.executable, "-m", "sitl_iasmc", "sweep", "--controller", "sitl_iasmc_indi:CONTROLLER", "--seeds", "4"]
+    argv += ["--grid", "indi.rate_gain_per_s=20,30", "--set", "scenario.duration_s=2", "--workers", "1"]
+    r = _run([*argv, "--no-figures", "--out", str(tmp_path / "s")], env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = [ln for ln in (tmp_path / "s" / "summary.csv").read_text().splitlines() if "indi" in ln]
+    assert len(rows) >= 2, rows  # a row per grid point
+    listed = _run(
+        [sys.executable, "-m", "sitl_iasmc", "params", "indi"],
+        dict(env, SITL_IASMC_CONTROLLERS="sitl_iasmc_indi:CONTROLLER"),
+    )
+    assert listed.returncode == 0, listed.stderr
+    assert "indi.rate_gain_per_s" in listed.stdout and "1/s" in listed.stdout, listed.stdout
