@@ -3,9 +3,8 @@
 Compiled code is cached on disk, keyed by a hash of the sources the kernel may compile: every Python file
 of the `sitl_iasmc` and `vehicle` packages (numba itself does not notice a change in a function called
 from another file; hashing the whole tree needs no list of modules to keep up to date), plus the module
-of every controller from outside the tree that the kernel flies. The folder is $SITL_IASMC_CACHE_DIR,
-else $NUMBA_CACHE_DIR, else $XDG_CACHE_HOME/sitl-iasmc (~/.cache/sitl-iasmc): never next to the
-installed sources, so a read-only install caches too.
+of every controller from outside the tree that the kernel flies. The folder is under the project's
+cache (sitl_iasmc/cachedir.py): never next to the installed sources, so a read-only install caches too.
 """
 
 from __future__ import annotations
@@ -15,6 +14,8 @@ import importlib.util
 import os
 import sys
 from pathlib import Path
+
+from sitl_iasmc.cachedir import cache_root
 
 TREES = ("sitl_iasmc", "vehicle")
 
@@ -74,9 +75,7 @@ def source_hash(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] 
 
 def cache_dir(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] = ()) -> Path:
     """The cache of the kernel of the built-in controllers and estimators, or of those plus these."""
-    base = os.environ.get("SITL_IASMC_CACHE_DIR") or os.environ.get("NUMBA_CACHE_DIR")
-    root = Path(base) if base else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "sitl-iasmc"
-    return root / f"fleet-{source_hash(controllers, estimators_)}"
+    return cache_root() / f"fleet-{source_hash(controllers, estimators_)}"
 
 
 def compiled_before(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] = ()) -> bool:
