@@ -254,3 +254,44 @@ def distribution_figures(runs: list[dict], out: Path) -> list[Path]:
             ax.grid(True, axis="y", alpha=0.3)
         paths.append(_save(fig, out / f"{name}.png"))
     return paths
+
+
+def stack_figures(rec: FlightRecord, out: Path, firmware: str) -> list[Path]:
+    """A flight of another stack's firmware (`sitl-iasmc stack`): what the plant's truth and the firmware's
+    motor outputs show (its own setpoints and torques are the firmware's, not recorded)."""
+    out.mkdir(parents=True, exist_ok=True)
+    t = rec.t_s
+    paths = []
+    fig, axes = _three(f"Euler angle tracking ({firmware})", tuple(f"{a} [deg]" for a in ANGLES))
+    for i, ax in enumerate(axes):
+        ax.plot(t, np.degrees(rec.eta_d[:, i]), "k--", lw=1.2, label="desired (the pilot's sticks)")
+        ax.plot(t, np.degrees(rec.eta_true[:, i]), lw=1.0, label="actual")
+    _legend(axes[0])
+    paths.append(_save(fig, out / "stack_angles.png"))
+
+    err = np.degrees(wrap(rec.eta_d - rec.eta_true))
+    fig, axes = _three(f"Euler angle tracking errors, {ERROR_SIGN} ({firmware})", tuple(f"e {a} [deg]" for a in ANGLES))
+    for i, ax in enumerate(axes):
+        ax.plot(t, err[:, i], lw=0.8, label="e")
+        ax.axhspan(-0.5, 0.5, color="g", alpha=0.1, label="+-0.5 deg")
+    _legend(axes[0])
+    paths.append(_save(fig, out / "stack_angle_errors.png"))
+
+    fig, axes = _three(f"Body rates: actual and measured ({firmware})", tuple(f"{r} [deg/s]" for r in RATES))
+    for i, ax in enumerate(axes):
+        ax.plot(t, np.degrees(rec.rate_true[:, i]), lw=1.0, label="actual")
+        ax.plot(t, np.degrees(rec.rate_meas[:, i]), lw=0.5, alpha=0.6, label="measured (the gyro it was sent)")
+    _legend(axes[0])
+    paths.append(_save(fig, out / "stack_rates.png"))
+
+    fig, ax = _one(f"Motor outputs ({firmware}), in the firmware's order", "output 0..1")
+    for i in range(rec.motors.shape[1]):
+        ax.plot(t, rec.motors[:, i], lw=0.6, label=f"motor {i + 1}")
+    _legend(ax)
+    paths.append(_save(fig, out / "stack_motors.png"))
+
+    fig, axes = _three(f"Torques applied by the rotors ({firmware})", tuple(f"{a} [N m]" for a in TORQUES))
+    for i, ax in enumerate(axes):
+        ax.plot(t, rec.torque_applied[:, i], lw=0.8)
+    paths.append(_save(fig, out / "stack_torques.png"))
+    return paths

@@ -35,6 +35,7 @@ COMMANDS = (
     "params",
     "report",
     "run",
+    "stack",
     "faults",
     "probe",
     "bench",

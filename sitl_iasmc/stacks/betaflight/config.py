@@ -16,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from sitl_iasmc.stacks import StackError
 from sitl_iasmc.stacks.betaflight.protocol import CLI_PORT
 
 EEPROM_BYTES = 32768
@@ -23,7 +24,7 @@ PROMPT = b"\r\n# "
 ERRORS = (b"Invalid", b"ERROR", b"Parse error", b"Unknown command")
 
 
-class ConfigError(RuntimeError):
+class ConfigError(StackError):
     """The firmware did not take its configuration (one line: which line, what it said)."""
 
 
@@ -66,6 +67,24 @@ def connect(port: int = CLI_PORT, timeout_s: float = 15.0, proc: subprocess.Pope
             if time.monotonic() > deadline:
                 raise ConfigError(f"Betaflight's serial port TCP {port} did not open within {timeout_s:g} s") from None
             time.sleep(0.1)
+
+
+def arming_flags(port: int = CLI_PORT) -> str:
+    """What the firmware's CLI `status` says blocks arming (entering the CLI blocks it too: for a report
+    after a failed arming only)."""
+    try:
+        with connect(port, timeout_s=2.0) as s:
+            time.sleep(0.3)
+            s.sendall(b"#")
+            _until_prompt(s, "#")
+            s.sendall(b"status\n")
+            reply = _until_prompt(s, "status").decode(errors="replace")
+    except (StackError, OSError):
+        return "unknown (its CLI did not answer)"
+    for line in reply.splitlines():
+        if line.startswith("Arming disable flags:"):
+            return " ".join(f for f in line.split(":", 1)[1].split() if f != "CLI") or "none"
+    return "unknown"
 
 
 def _configure(lines: list[str], proc: subprocess.Popen) -> None:

@@ -106,6 +106,9 @@ def config_lines(frame: str, angle_limit_deg: int) -> list[str]:
         "set runaway_takeoff_prevention = OFF",
         "set pwr_on_arm_grace = 0",
         "set small_angle = 180",
+        # its PID loop at our state rate, 1 kHz (its 8 kHz gyro task sees each sample 8 times): one PID step
+        # per gyro sample, as the PID's fixed dT assumes, and CPU left for the rest of its tasks
+        "set pid_process_denom = 8",
         f"set angle_limit = {angle_limit_deg}",
     ]
     rate = int(STICK_RATE_DEG_S / 10)

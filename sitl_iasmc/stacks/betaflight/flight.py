@@ -1,0 +1,300 @@
+"""`sitl-iasmc stack betaflight`: Betaflight's own firmware flies our vehicle through the scenario.
+
+1. The firmware (build.py) starts in a scratch folder on an eeprom.bin configured for the flight
+   (config.py: ARM on AUX1, ANGLE always, the mixer of airframe.frame, linear sticks).
+2. Once its serial port opens (its start-up is done) our vehicle streams state packets at the physics
+   rate in real time, held still on a stand; the pilot's RC holds throttle low, then raises AUX1: the
+   firmware arms (its motor outputs rise to idle).
+3. The flight: the vehicle as in every flight of this scenario and seed (fresh VehicleModel, same noise,
+   disturbance and plant), the pilot (stacks/pilot.py) flying the scenario's reference as angle-mode
+   sticks, the firmware's motor outputs driving our rotors (physics.py).
+4. If the firmware stops answering (it exited, or 0.5 s without a reply) the vehicle flies its own
+   failsafe (level, descending: vehicle/onboard.py) to the end of the flight, and the run says so.
+Metrics come from the plant's truth, as every flight's (metrics.truth_metrics, lost_control).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from sitl_iasmc import metrics
+from sitl_iasmc.layout import VEHICLE
+from sitl_iasmc.params import Params
+from sitl_iasmc.record import FlightRecord, RowStore, columns
+from sitl_iasmc.reference import HarmonicReference
+from sitl_iasmc.stacks import StackError, pilot
+from sitl_iasmc.stacks.betaflight import build, config, physics, protocol
+from vehicle.model import VehicleModel
+from vehicle.onboard import Onboard
+
+PREFLIGHT_S = 1.5  # on the stand before AUX1 goes high: the baro's calibration, RX settling
+ARM_TIMEOUT_S = 15.0  # the baro's calibration (100 samples at 40 Hz, a low-priority task) comes first
+LOST_AFTER_S = 0.5  # no motor packet for this long (wall clock): the firmware is lost
+NAME = "betaflight"
+
+
+@dataclasses.dataclass
+class StackFlight:
+    record: FlightRecord
+    run: dict
+    firmware_log: Path | None
+
+
+def stack_params(params: Params) -> Params:
+    """The scenario as Betaflight flies it: one state packet per physics step (control_dt = physics_dt)."""
+    sc = params.scenario
+    return params.replace(scenario=dataclasses.replace(sc, control_dt_s=sc.physics_dt_s))
+
+
+def angle_limit(params: Params) -> int:
+    r = params.reference
+    amp = [abs(a) + abs(b) + abs(c) for a, b, c in zip(r.amplitude_deg, r.amplitude2_deg, r.amplitude3_deg)]
+    return protocol.angle_limit_for(amp[:2])
+
+
+def fly(
+    params: Params,
+    seed: int,
+    work: Path | None = None,
+    say: Callable[[str], None] = print,
+    sync: bool = False,
+    speed: float = 1.0,
+) -> StackFlight:
+    """One flight of the scenario by Betaflight's firmware; `work`: where its log is kept (else a scratch
+    folder); `sync`: the firmware built with SIMULATOR_GYROPID_SYNC (its PID step once per state packet);
+    `speed`: simulated seconds per wall-clock second (the firmware's clock runs at the rate of our
+    timestamps, so below 1 it gets more wall time per step, not less simulated time)."""
+    params = stack_params(params)
+    frame = params.airframe.frame
+    patches = ("gyropid-sync",) if sync else ()
+    exe = build.firmware(patches, say=say)
+    lines = protocol.config_lines(frame, angle_limit(params))
+    eeprom = config.eeprom(exe, lines)
+    _refuse_if_running()
+    link = physics.BetaflightLink()
+    scratch = Path(tempfile.mkdtemp(prefix="sitl-iasmc-betaflight-"))
+    shutil.copyfile(eeprom, scratch / "eeprom.bin")
+    log_path = (work or scratch) / "firmware.log"
+    log = open(log_path, "wb")  # noqa: SIM115 - held for the firmware's life
+    proc = subprocess.Popen([str(exe), "127.0.0.1"], cwd=scratch, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        config.connect(proc=proc).close()  # its serial port is up: sensors and RX are initialised
+        flight = _Flight(params, seed, link, proc, angle_limit(params), speed)
+        flight.preflight()
+        flight.fly()
+        rec, run = flight.results(lines, patches)
+        return StackFlight(rec, run, log_path if work else None)
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        log.close()
+        link.close()
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _refuse_if_running() -> None:
+    try:
+        config.connect(timeout_s=0.0).close()
+    except config.ConfigError:
+        return
+    raise StackError(
+        f"a Betaflight SITL already answers on TCP {protocol.CLI_PORT}: stop it first (two firmwares would share "
+        "UDP 9003 and 9004 and steal each other's packets)"
+    )
+
+
+class _Flight:
+    def __init__(
+        self, params: Params, seed: int, link: physics.BetaflightLink, proc: subprocess.Popen, limit: int, speed: float
+    ):
+        self.params, self.seed, self.link, self.proc = params, seed, link, proc
+        self.dt = params.scenario.physics_dt_s
+        self.wall_dt = self.dt / speed  # wall-clock seconds per step: the firmware's clock follows our timestamps
+        self.sticks = protocol.Sticks(limit)
+        self.reference = HarmonicReference(params.reference)
+        self.vehicle = VehicleModel(params, seed)
+        self.side = physics.VehicleForBetaflight(self.vehicle, params.airframe.frame)
+        self.af = params.airframe
+        self.t_fc = 0.0  # the firmware's time: our timestamps, one step per packet
+        self.wall0 = 0.0
+        self.n = 0
+        self.rows = RowStore(VEHICLE.record_width)
+        self.extra = RowStore(3 + 3 + 4)  # eta_d, gyro sent, motor outputs
+        self.steps_total = int(round(params.scenario.duration_s / self.dt))
+        self.lost_at_s: float | None = None
+        self.lost_why = ""
+        self.failsafe_steps = 0
+        self.wall_s = 0.0
+        self.interrupted = False
+
+    # --- the clock --------------------------------------------------------------------------------
+
+    def _send(self, packet: bytes, channels) -> None:
+        """State and RC at this packet's wall-clock time (late steps are counted; the schedule does not slip)."""
+        due = self.wall0 + self.n * self.wall_dt
+        now = time.monotonic()
+        if now > due + 0.5 * self.wall_dt:
+            self.link.stats.deadline_misses += 1
+        elif now < due:
+            time.sleep(due - now)
+        self.link.rc(self.t_fc, channels)
+        self.link.send_state(packet)
+        self.t_fc += self.dt
+        self.n += 1
+
+    def _reply(self):
+        """The firmware's answer to the last state packet, until the next one is due."""
+        return self.link.await_reply(self.wall0 + self.n * self.wall_dt)
+
+    def _step(self, packet: bytes, channels):
+        self._send(packet, channels)
+        return self._reply()
+
+    # --- phases -----------------------------------------------------------------------------------
+
+    def preflight(self) -> None:
+        """On the stand: state packets at rest, throttle low, AUX1 low, then high until the firmware arms."""
+        euler0 = self.vehicle.truth().euler_rad
+        g = self.af.gravity_m_s2
+        self.wall0 = time.monotonic()
+        disarmed = self.sticks.channels(0.0, 0.0, 0.0, 0.0, armed=False)
+        arming = self.sticks.channels(0.0, 0.0, 0.0, 0.0, armed=True)
+        while self.t_fc < PREFLIGHT_S:
+            self._alive()
+            self._step(physics.rest_packet(self.t_fc, euler0, g), disarmed)
+        # AUX1 high; if a flag (calibration, RX settling) was up at that moment the firmware wants the
+        # switch low again (ARMING_DISABLED_ARM_SWITCH): low for 0.3 s, high again, until it arms
+        until = self.t_fc + ARM_TIMEOUT_S
+        while self.t_fc < until:
+            for channels, hold_s in ((arming, 1.0), (disarmed, 0.3)):
+                end = self.t_fc + hold_s
+                while self.t_fc < end:
+                    self._alive()
+                    reply = self._step(physics.rest_packet(self.t_fc, euler0, g), channels)
+                    if channels is arming and reply is not None and min(reply) >= protocol.IDLE - 1e-3:
+                        return
+        raise StackError(
+            f"Betaflight did not arm within {ARM_TIMEOUT_S:g} s of AUX1 high (its motor outputs stayed 0); "
+            f"its arming disable flags: {config.arming_flags()}"
+        )
+
+    def fly(self) -> None:
+        applied, answer = None, None  # the outputs driving the rotors; the answer to the last state
+        last_reply_wall = time.monotonic()
+        start = time.monotonic()
+        try:
+            for k in range(self.steps_total):
+                if self.lost_at_s is not None:
+                    self._failsafe_step()
+                    continue
+                packet, imu, truth, bias_true = self.side.sense(self.t_fc)
+                sp = self.reference.at(truth.time_usec * 1e-6)
+                roll, pitch, yaw_rate, thrust = pilot.angle_mode_targets(
+                    sp, self.side.attitude, truth.velocity_ned_m_s[2], self.af.mass_kg, self.af.gravity_m_s2
+                )
+                u = physics.fraction_of_speed(thrust, self.af.thrust_coeff_n_s2, self.params.rotor.speed_max_rad_s)
+                channels = self.sticks.channels(roll, pitch, yaw_rate, protocol.throttle_for(u), armed=True)
+                answer = self.link.late() or answer  # (a late answer is newer than the one before it)
+                if answer is not None:  # the answer to the last state drives the rotors from now
+                    applied, answer = answer, None
+                    self.side.actuate(applied)
+                self._send(packet, channels)
+                self._record(truth, bias_true, sp.eta, imu.gyro_rad_s, applied)
+                self.vehicle.advance()
+                answer = self._reply()
+                now = time.monotonic()
+                if answer is not None:
+                    last_reply_wall = now
+                elif self.proc.poll() is not None or now - last_reply_wall > LOST_AFTER_S:
+                    self._lose(k + 1)
+        except KeyboardInterrupt:
+            self.interrupted = True
+        self.wall_s = time.monotonic() - start
+
+    def _lose(self, k: int) -> None:
+        code = self.proc.poll()
+        self.lost_at_s = k * self.dt
+        self.lost_why = f"exited (code {code})" if code is not None else f"no motor packet for {LOST_AFTER_S:g} s"
+        self.onboard = Onboard(self.params, self.vehicle.autopilot_mixer)
+
+    def _failsafe_step(self) -> None:
+        imu, _, truth = self.vehicle.sense()
+        bias_true = self.vehicle.gyro.total_bias
+        self.vehicle.actuate(self.onboard.failsafe_command(truth))
+        self.failsafe_steps += 1
+        self._record(truth, bias_true, self.reference.at(truth.time_usec * 1e-6).eta, imu.gyro_rad_s, None)
+        self.vehicle.advance()
+
+    def _record(self, truth, bias_true, eta_d, gyro, outputs) -> None:
+        self.rows.append(VEHICLE.record_row(truth, bias_true, self.vehicle.applied_wrench))
+        self.extra.append((*eta_d, *gyro, *(outputs if outputs is not None else (math.nan,) * 4)))
+
+    def _alive(self) -> None:
+        if self.proc.poll() is not None:
+            raise StackError(f"the Betaflight firmware exited during start-up (code {self.proc.returncode})")
+
+    # --- results ----------------------------------------------------------------------------------
+
+    def results(self, lines: list[str], patches: tuple[str, ...]) -> tuple[FlightRecord, dict]:
+        data = columns(self.rows, VEHICLE.record_columns) if len(self.rows) else {}
+        extra = self.extra.table()
+        data["eta_d"], data["rate_meas"], data["motors"] = extra[:, 0:3], extra[:, 3:6], extra[:, 6:10]
+        sc = self.params.scenario
+        rec = FlightRecord(
+            scenario=sc.name,
+            controller=NAME,
+            seed=self.seed,
+            mode="realtime",
+            control_dt_s=self.dt,
+            duration_s=len(self.rows) * self.dt,
+            data=data,
+        )
+        p = dataclasses.replace(self.params, scenario=dataclasses.replace(sc, seed=self.seed))
+        s = self.link.stats.summary()
+        link = {k: s[k] for k in ("missed_replies", "bad_packets", "deadline_misses")}
+        run = metrics.truth_metrics(data, p, "realtime", self.wall_s, link)
+        run["controller"] = NAME
+        flown = len(self.rows)
+        completed = flown == self.steps_total and self.lost_at_s is None and not self.interrupted
+        run["flight"] = {
+            "completed": completed,
+            "steps": flown,
+            "failsafe_steps": self.failsafe_steps,
+            "diverged": False,
+            **metrics.flight_keys(metrics.lost_control(rec, self.params.lost_control, saturation=False)),
+        }
+        info = build.info(patches)
+        run["stack"] = {
+            "firmware": f"Betaflight {build.FIRMWARE_VERSION} SITL",
+            "version": build.FIRMWARE_VERSION,
+            "package": info.get("package"),
+            "patches": info.get("patches", []),
+            "sha256": info.get("sha256"),
+            "config": lines,
+            "lockstep": False,  # (with gyropid-sync: one PID step per state packet, on the wall clock still)
+            "state_rate_hz": round(1.0 / self.dt),
+            "pilot": {
+                "k_yaw_per_s": pilot.K_YAW,
+                "k_vz_per_s": pilot.K_VZ,
+                "angle_limit_deg": self.sticks.angle_limit_deg,
+            },
+            "link": s,
+            "lost_at_s": self.lost_at_s,
+            "lost_why": self.lost_why or None,
+            "interrupted": self.interrupted,
+            "speed": self.wall_dt and self.dt / self.wall_dt,
+            "realtime_factor": round(flown * self.dt / self.wall_s, 3) if self.wall_s > 0 else None,
+        }
+        return rec, run
