@@ -36,6 +36,7 @@ from vehicle.onboard import Onboard
 
 PREFLIGHT_S = 1.5  # on the stand before AUX1 goes high: the baro's calibration, RX settling
 ARM_TIMEOUT_S = 15.0  # the baro's calibration (100 samples at 40 Hz, a low-priority task) comes first
+ARM_ATTEMPTS = 3  # firmware starts before giving up arming (its start-up races our first packets now and then)
 LOST_AFTER_S = 0.5  # no motor packet for this long (wall clock): the firmware is lost
 NAME = "betaflight"
 
@@ -80,28 +81,48 @@ def fly(
     _refuse_if_running()
     link = physics.BetaflightLink()
     scratch = Path(tempfile.mkdtemp(prefix="sitl-iasmc-betaflight-"))
-    shutil.copyfile(eeprom, scratch / "eeprom.bin")
     log_path = (work or scratch) / "firmware.log"
     log = open(log_path, "wb")  # noqa: SIM115 - held for the firmware's life
-    proc = subprocess.Popen([str(exe), "127.0.0.1"], cwd=scratch, stdout=log, stderr=subprocess.STDOUT)
+    proc = None
     try:
-        config.connect(proc=proc).close()  # its serial port is up: sensors and RX are initialised
-        flight = _Flight(params, seed, link, proc, angle_limit(params), speed)
-        flight.preflight()
+        for attempt in range(1, ARM_ATTEMPTS + 1):
+            shutil.copyfile(eeprom, scratch / "eeprom.bin")
+            proc = subprocess.Popen([str(exe), "127.0.0.1"], cwd=scratch, stdout=log, stderr=subprocess.STDOUT)
+            config.connect(proc=proc).close()  # its serial port is up: sensors and RX are initialised
+            flight = _Flight(params, seed, link, proc, angle_limit(params), speed)
+            try:
+                flight.preflight()
+                break
+            except NotArmed as exc:
+                _stop(proc)
+                if attempt == ARM_ATTEMPTS:
+                    raise StackError(f"{exc} ({ARM_ATTEMPTS} starts of the firmware)") from None
+                say(f"{exc}; starting the firmware again ({attempt + 1} of {ARM_ATTEMPTS})")
+        flight.attempts = attempt
+        say("armed in angle mode: the flight starts")
         flight.fly()
         rec, run = flight.results(lines, patches)
         return StackFlight(rec, run, log_path if work else None)
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        if proc is not None:
+            _stop(proc)
         log.close()
         link.close()
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class NotArmed(StackError):
+    """The firmware would not arm (its arming disable flags say why)."""
 
 
 def _refuse_if_running() -> None:
@@ -138,6 +159,7 @@ class _Flight:
         self.failsafe_steps = 0
         self.wall_s = 0.0
         self.interrupted = False
+        self.attempts = 1
 
     # --- the clock --------------------------------------------------------------------------------
 
@@ -185,7 +207,7 @@ class _Flight:
                     reply = self._step(physics.rest_packet(self.t_fc, euler0, g), channels)
                     if channels is arming and reply is not None and min(reply) >= protocol.IDLE - 1e-3:
                         return
-        raise StackError(
+        raise NotArmed(
             f"Betaflight did not arm within {ARM_TIMEOUT_S:g} s of AUX1 high (its motor outputs stayed 0); "
             f"its arming disable flags: {config.arming_flags()}"
         )
@@ -291,6 +313,7 @@ class _Flight:
                 "angle_limit_deg": self.sticks.angle_limit_deg,
             },
             "link": s,
+            "firmware_starts": self.attempts,
             "lost_at_s": self.lost_at_s,
             "lost_why": self.lost_why or None,
             "interrupted": self.interrupted,
