@@ -201,6 +201,59 @@ class HilStateQuaternion:
 
 
 @dataclass(frozen=True, slots=True)
+class HilSensor:
+    """HIL_SENSOR, a simulator's IMU to PX4 (SimulatorMavlink.cpp): FRD specific force m/s^2, rates rad/s,
+    field gauss, pressure hPa; `fields_updated` says which groups are new (each group only whole);
+    `id` 0 drives PX4's clock in lockstep."""
+
+    kind: ClassVar[str] = "HIL_SENSOR"
+    time_usec: int
+    accel_m_s2: Vec3
+    gyro_rad_s: Vec3
+    mag_gauss: Vec3
+    abs_pressure_hpa: float
+    pressure_alt_m: float
+    temperature_c: float
+    fields_updated: int
+    id: int = 0
+    source: Address = ANYONE
+
+
+@dataclass(frozen=True, slots=True)
+class HilGps:
+    """HIL_GPS: lat/lon in 1e-7 deg, alt in mm, eph/epv (PX4 reads cm), velocities in cm/s NED."""
+
+    kind: ClassVar[str] = "HIL_GPS"
+    time_usec: int
+    lat_e7: int
+    lon_e7: int
+    alt_mm: int
+    velocity_ned_cm_s: tuple[int, int, int]
+    eph_cm: int = 30
+    epv_cm: int = 50
+    fix_type: int = 3
+    satellites: int = 12
+    source: Address = ANYONE
+
+
+@dataclass(frozen=True, slots=True)
+class HilActuatorControls:
+    """HIL_ACTUATOR_CONTROLS, PX4's outputs to its simulator: motors 0..1; `mode` bit 128 armed, `flags`
+    bit 0 lockstep."""
+
+    kind: ClassVar[str] = "HIL_ACTUATOR_CONTROLS"
+    time_usec: int
+    controls: tuple[float, ...]
+    mode: int
+    flags: int
+    source: Address = ANYONE
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+@dataclass(frozen=True, slots=True)
 class AttitudeQuaternion:
     kind: ClassVar[str] = "ATTITUDE_QUATERNION"
     time_boot_ms: int

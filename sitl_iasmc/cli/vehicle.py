@@ -44,13 +44,29 @@ def register(sub) -> None:
         "--duration", type=float, metavar="S", help="seconds to fly (default: the scenario's; 0: until stopped)"
     )
     p.add_argument("--out", metavar="DIR", help="write vehicle_record.npz and a truth-only metrics.json here")
+    p.add_argument(
+        "--physics-for",
+        choices=PHYSICS_FOR,
+        metavar="STACK",
+        help="be another flight stack's simulator instead: px4 (its simulator MAVLink API, TCP 4560 + instance; "
+        "airframe.frame x, as none_iris) or ardupilot (its JSON backend, UDP 9002 + 10 x instance); the stack's "
+        "firmware is the flight controller (`stack betaflight` flies Betaflight's)",
+    )
+    p.add_argument(
+        "--instance", type=int, default=0, metavar="N", help="with --physics-for: the stack's instance (default: 0)"
+    )
     common.add_signing_arg(p)
     common.add_health_arg(p)
     common.add_verbose_arg(p)
     p.set_defaults(func=run)
 
 
+PHYSICS_FOR = ("px4", "ardupilot")
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.physics_for:
+        return _physics_for(args)
     from sitl_iasmc.cli.outputs import out_dir
     from sitl_iasmc.link.endpoint import EndpointError
     from vehicle.runner import VehicleOptions, VehicleProcess
@@ -72,3 +88,49 @@ def run(args: argparse.Namespace) -> int:
         return VehicleProcess(params, opts).run()
     except EndpointError as exc:
         raise common.LinkSetupError(str(exc)) from None
+
+
+def _physics_for(args: argparse.Namespace) -> int:
+    """The vehicle as another stack's simulator until the flight ends; then its record and metrics."""
+    import json
+    import sys
+
+    from sitl_iasmc import metrics
+    from sitl_iasmc.cli.outputs import OutputFolder, run_info, write_json
+    from sitl_iasmc.params import ParamError
+    from sitl_iasmc.stacks import StackError, simulators
+
+    if not 0 <= args.instance <= 99:
+        raise ParamError(f"--instance must be 0..99 (got {args.instance})")
+    if args.duration is not None:
+        common.nonneg(args.duration, "--duration")
+        args.overrides = [*args.overrides, f"scenario.duration_s={args.duration}"]
+    params = simulators.stack_params(args.physics_for, common.load(args))
+    folder = OutputFolder(args.out) if args.out else None
+
+    def say(text: str) -> None:
+        print(f"sitl-iasmc vehicle: {text}", file=sys.stderr, flush=True)
+
+    try:
+        sim = simulators.make(args.physics_for, params, params.scenario.seed, args.instance, say)
+        try:
+            sim.serve()
+        except KeyboardInterrupt:
+            say("interrupted")
+        if not len(sim.recorder):
+            raise StackError(f"{args.physics_for} never armed: no flight to write ({sim.ended or 'stopped'})")
+        rec, run = sim.results()
+    except StackError as exc:
+        print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
+        return 1
+    say(f"flight ended ({run['stack']['ended_by']}): {run['flight']['steps']} steps")
+    if folder is not None:
+        out = folder.path
+        folder.claim("metrics.json", "params.json", "stack_record.npz")
+        write_json(out / "metrics.json", metrics.document([run]))
+        write_json(out / "params.json", run_info(params, getattr(args, "argv", [])))
+        rec.save(out / "stack_record.npz")
+        say(f"wrote {out}")
+    else:
+        print(json.dumps(run["angles"]))
+    return 0

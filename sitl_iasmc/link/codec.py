@@ -166,6 +166,31 @@ _ENCODERS = {
 }
 
 
+def _enc_hil_sensor(h: m.HilSensor):
+    a, g, b = h.accel_m_s2, h.gyro_rad_s, h.mag_gauss
+    return MAV.MAVLink_hil_sensor_message(
+        h.time_usec, a[0], a[1], a[2], g[0], g[1], g[2], b[0], b[1], b[2], h.abs_pressure_hpa, 0.0,
+        h.pressure_alt_m, h.temperature_c, h.fields_updated, h.id,
+    )  # fmt: skip
+
+
+def _enc_hil_gps(h: m.HilGps):
+    vn, ve, vd = h.velocity_ned_cm_s
+    speed = int(round(math.hypot(vn, ve)))
+    cog = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100)) if speed > 0 else 65535
+    return MAV.MAVLink_hil_gps_message(
+        h.time_usec, h.fix_type, h.lat_e7, h.lon_e7, h.alt_mm, h.eph_cm, h.epv_cm, min(speed, 65535), vn, ve, vd,
+        cog, h.satellites, 0, 0,
+    )  # fmt: skip
+
+
+_ENCODERS[m.HilSensor] = _enc_hil_sensor
+_ENCODERS[m.HilGps] = _enc_hil_gps
+_ENCODERS[m.HilActuatorControls] = lambda h: MAV.MAVLink_hil_actuator_controls_message(
+    h.time_usec, list(h.controls) + [0.0] * (16 - len(h.controls)), h.mode, h.flags
+)
+
+
 def encode(item):
     """The MAVLink message for a typed message (sitl_iasmc/messages.py); a MAVLink message as it is."""
     enc = _ENCODERS.get(type(item))
@@ -249,6 +274,24 @@ _DECODERS = {
         int(x.time_usec), _text(x.name), x.array_id, tuple(x.data), src
     ),
     MAV.MAVLink_file_transfer_protocol_message: lambda x, src: m.FileTransfer(bytes(x.payload), _target(x), src),
+    MAV.MAVLink_hil_actuator_controls_message: lambda x, src: m.HilActuatorControls(
+        int(x.time_usec), tuple(x.controls), x.mode, int(x.flags), src
+    ),
+    MAV.MAVLink_hil_sensor_message: lambda x, src: m.HilSensor(
+        int(x.time_usec),
+        (x.xacc, x.yacc, x.zacc),
+        (x.xgyro, x.ygyro, x.zgyro),
+        (x.xmag, x.ymag, x.zmag),
+        x.abs_pressure,
+        x.pressure_alt,
+        x.temperature,
+        x.fields_updated,
+        x.id,
+        src,
+    ),  # fmt: skip
+    MAV.MAVLink_hil_gps_message: lambda x, src: m.HilGps(
+        int(x.time_usec), x.lat, x.lon, x.alt, (x.vn, x.ve, x.vd), x.eph, x.epv, x.fix_type, x.satellites_visible, src
+    ),
 }
 
 

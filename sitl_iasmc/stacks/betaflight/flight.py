@@ -16,7 +16,6 @@ Metrics come from the plant's truth, as every flight's (metrics.truth_metrics, l
 from __future__ import annotations
 
 import dataclasses
-import math
 import shutil
 import subprocess
 import tempfile
@@ -24,13 +23,12 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from sitl_iasmc import metrics
-from sitl_iasmc.layout import VEHICLE
 from sitl_iasmc.params import Params
-from sitl_iasmc.record import FlightRecord, RowStore, columns
+from sitl_iasmc.record import FlightRecord
 from sitl_iasmc.reference import HarmonicReference
 from sitl_iasmc.stacks import StackError, pilot
 from sitl_iasmc.stacks.betaflight import build, config, physics, protocol
+from sitl_iasmc.stacks.record import StackRecorder
 from vehicle.model import VehicleModel
 from vehicle.onboard import Onboard
 
@@ -151,8 +149,7 @@ class _Flight:
         self.t_fc = 0.0  # the firmware's time: our timestamps, one step per packet
         self.wall0 = 0.0
         self.n = 0
-        self.rows = RowStore(VEHICLE.record_width)
-        self.extra = RowStore(3 + 3 + 4)  # eta_d, gyro sent, motor outputs
+        self.recorder = StackRecorder(params, seed, self.dt, NAME)
         self.steps_total = int(round(params.scenario.duration_s / self.dt))
         self.lost_at_s: float | None = None
         self.lost_why = ""
@@ -233,8 +230,8 @@ class _Flight:
                     applied, answer = answer, None
                     self.side.actuate(applied)
                 self._send(packet, channels)
-                self._record(truth, bias_true, sp.eta, imu.gyro_rad_s, applied)
                 self.vehicle.advance()
+                self._record(truth, bias_true, sp.eta, imu.gyro_rad_s, applied)
                 answer = self._reply()
                 now = time.monotonic()
                 if answer is not None:
@@ -256,12 +253,11 @@ class _Flight:
         bias_true = self.vehicle.gyro.total_bias
         self.vehicle.actuate(self.onboard.failsafe_command(truth))
         self.failsafe_steps += 1
-        self._record(truth, bias_true, self.reference.at(truth.time_usec * 1e-6).eta, imu.gyro_rad_s, None)
         self.vehicle.advance()
+        self._record(truth, bias_true, self.reference.at(truth.time_usec * 1e-6).eta, imu.gyro_rad_s, None)
 
     def _record(self, truth, bias_true, eta_d, gyro, outputs) -> None:
-        self.rows.append(VEHICLE.record_row(truth, bias_true, self.vehicle.applied_wrench))
-        self.extra.append((*eta_d, *gyro, *(outputs if outputs is not None else (math.nan,) * 4)))
+        self.recorder.add(truth, bias_true, self.vehicle.applied_wrench, eta_d, gyro, outputs)
 
     def _alive(self) -> None:
         if self.proc.poll() is not None:
@@ -270,33 +266,12 @@ class _Flight:
     # --- results ----------------------------------------------------------------------------------
 
     def results(self, lines: list[str], patches: tuple[str, ...]) -> tuple[FlightRecord, dict]:
-        data = columns(self.rows, VEHICLE.record_columns) if len(self.rows) else {}
-        extra = self.extra.table()
-        data["eta_d"], data["rate_meas"], data["motors"] = extra[:, 0:3], extra[:, 3:6], extra[:, 6:10]
-        sc = self.params.scenario
-        rec = FlightRecord(
-            scenario=sc.name,
-            controller=NAME,
-            seed=self.seed,
-            mode="realtime",
-            control_dt_s=self.dt,
-            duration_s=len(self.rows) * self.dt,
-            data=data,
-        )
-        p = dataclasses.replace(self.params, scenario=dataclasses.replace(sc, seed=self.seed))
         s = self.link.stats.summary()
         link = {k: s[k] for k in ("missed_replies", "bad_packets", "deadline_misses")}
-        run = metrics.truth_metrics(data, p, "realtime", self.wall_s, link)
-        run["controller"] = NAME
-        flown = len(self.rows)
+        flown = len(self.recorder)
         completed = flown == self.steps_total and self.lost_at_s is None and not self.interrupted
-        run["flight"] = {
-            "completed": completed,
-            "steps": flown,
-            "failsafe_steps": self.failsafe_steps,
-            "diverged": False,
-            **metrics.flight_keys(metrics.lost_control(rec, self.params.lost_control, saturation=False)),
-        }
+        flight = {"completed": completed, "failsafe_steps": self.failsafe_steps}
+        rec, run = self.recorder.results("realtime", self.wall_s, link, flight)
         info = build.info(patches)
         run["stack"] = {
             "firmware": f"Betaflight {build.FIRMWARE_VERSION} SITL",
