@@ -176,7 +176,11 @@ def test_px4s_side_of_the_simulator_api_message_by_message(vehicle, tmp_path):
     assert gps, "HIL_GPS at 10 Hz"
     (t_gps, lat, lon, alt_mm, eph, epv, vel, vn, ve, vd, cog, fix, sats), _ = gps[0]
     assert (
-        (lat, lon) == (473977420, 85455940) and alt_mm == round(baro_alt * 1000) and fix >= 3 and sats >= 6 and (eph, epv) == (30, 50)
+        (lat, lon) == (473977420, 85455940)
+        and alt_mm == round(baro_alt * 1000)
+        and fix >= 3
+        and sats >= 6
+        and (eph, epv) == (30, 50)
     )
     assert (vn, ve, vd) == (0, 0, 0) and cog == 65535
     q = truth[0][1:5]
