@@ -48,9 +48,10 @@ def register(sub) -> None:
         "--physics-for",
         choices=PHYSICS_FOR,
         metavar="STACK",
-        help="be another flight stack's simulator instead: px4 (its simulator MAVLink API, TCP 4560 + instance; "
-        "airframe.frame x, as none_iris) or ardupilot (its JSON backend, UDP 9002 + 10 x instance); the stack's "
-        "firmware is the flight controller (`stack betaflight` flies Betaflight's)",
+        help="be another flight stack's simulator instead: betaflight (its SITL's UDP 9003/9002, your firmware "
+        "and RC), px4 (its simulator MAVLink API, TCP 4560 + instance; airframe.frame x, as none_iris) or ardupilot "
+        "(its JSON backend, UDP 9002 + 10 x instance); the stack's firmware is the flight controller "
+        "(`stack betaflight` starts, arms and flies Betaflight's itself)",
     )
     p.add_argument(
         "--instance", type=int, default=0, metavar="N", help="with --physics-for: the stack's instance (default: 0)"
@@ -61,7 +62,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-PHYSICS_FOR = ("px4", "ardupilot")
+PHYSICS_FOR = ("betaflight", "px4", "ardupilot")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,6 +13,8 @@ def stack_params(stack: str, params: Params) -> Params:
     servo packet asks for one step), ours the physics step."""
     from sitl_iasmc.stacks import ardupilot, px4
 
+    if stack == "betaflight":
+        return params  # (its flight sets its own step: stacks/betaflight/flight.stack_params)
     dt = {"px4": px4.SENSOR_DT_S, "ardupilot": ardupilot.STEP_S}[stack]
     return params.replace(scenario=dataclasses.replace(params.scenario, control_dt_s=dt))
 
@@ -22,4 +24,8 @@ def make(stack: str, params: Params, seed: int, instance: int, say: Callable[[st
 
     if stack == "px4":
         return px4.Px4Simulator(params, seed, instance, say)
+    if stack == "betaflight":
+        from sitl_iasmc.stacks.betaflight.flight import BetaflightPhysics
+
+        return BetaflightPhysics(params, seed, instance, say)
     return ardupilot.ArduPilotPhysics(params, seed, instance, say)

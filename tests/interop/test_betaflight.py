@@ -81,3 +81,49 @@ def test_a_firmware_killed_mid_flight_leaves_the_vehicle_in_its_failsafe(firmwar
     level = np.degrees(np.abs(rec["eta_true"][-500:, :2])).max()
     assert level < 3.0, level  # the failsafe levelled it (and descends at 1 m/s)
     assert not _firmwares()
+
+
+def test_the_vehicle_as_physics_for_a_betaflight_the_user_started_and_flies(firmware, tmp_path):
+    """`vehicle --physics-for betaflight`: the user's firmware (here: configured as `stack` does), the
+    user's RC (here: this test, arming on AUX1 and holding hover throttle)."""
+    import shutil
+    import socket
+    import threading
+
+    from sitl_iasmc.stacks.betaflight import config, physics, protocol
+
+    eeprom = config.eeprom(firmware, protocol.config_lines("plus", 18))
+    work = tmp_path / "fc"
+    work.mkdir()
+    shutil.copyfile(eeprom, work / "eeprom.bin")
+    fc = subprocess.Popen([str(firmware), "127.0.0.1"], cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    try:
+        config.connect(proc=fc).close()
+        argv = [sys.executable, "-m", "sitl_iasmc", "vehicle", "--physics-for", "betaflight", "--duration", "3"]
+        veh = subprocess.Popen([*argv, "--out", str(tmp_path / "out")], stderr=subprocess.PIPE, text=True)
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(iter(veh.stderr.readline, "")), daemon=True)
+        reader.start()
+        rc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sticks = protocol.Sticks(18)
+        hover = protocol.throttle_for(physics.fraction_of_speed(9.81, 1e-5, 900.0))
+        t0 = time.monotonic()
+        while veh.poll() is None and time.monotonic() - t0 < 90:
+            t = time.monotonic() - t0
+            armed = any("armed" in ln for ln in lines)
+            arm = armed or (t > 1.5 and (t - 1.5) % 1.3 < 1.0)  # AUX1 high; low again a moment if it would not arm
+            ch = sticks.channels(0.0, 0.0, 0.0, hover if armed else 0.0, armed=arm)
+            rc.sendto(protocol.rc_packet(t, ch), ("127.0.0.1", protocol.RC_PORT))
+            time.sleep(0.01)
+        veh.wait(timeout=30)
+        reader.join(timeout=5)
+        assert veh.returncode == 0, "".join(lines)
+    finally:
+        fc.kill()
+        fc.wait()
+    run = json.loads((tmp_path / "out" / "metrics.json").read_text())["runs"][0]
+    assert run["controller"] == "betaflight" and run["flight"]["steps"] == 3000 and run["flight"]["completed"]
+    assert run["stack"]["ended_by"] == "the scenario's duration"  # (its angles are against the scenario's
+    # reference, which this user's level sticks did not fly: so `lost_control` says nothing here)
+    rec = np.load(tmp_path / "out" / "stack_record.npz")
+    assert np.degrees(np.abs(rec["eta_true"][:, :2])).max() < 5.0  # level sticks: it held level, by itself

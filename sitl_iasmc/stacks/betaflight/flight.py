@@ -157,6 +157,7 @@ class _Flight:
         self.wall_s = 0.0
         self.interrupted = False
         self.attempts = 1
+        self.pilot = True  # we fly the sticks (`stack betaflight`); False: the user's RC does
 
     # --- the clock --------------------------------------------------------------------------------
 
@@ -168,7 +169,8 @@ class _Flight:
             self.link.stats.deadline_misses += 1
         elif now < due:
             time.sleep(due - now)
-        self.link.rc(self.t_fc, channels)
+        if channels is not None:  # (None: the user's own RC flies it)
+            self.link.rc(self.t_fc, channels)
         self.link.send_state(packet)
         self.t_fc += self.dt
         self.n += 1
@@ -225,6 +227,8 @@ class _Flight:
                 )
                 u = physics.fraction_of_speed(thrust, self.af.thrust_coeff_n_s2, self.params.rotor.speed_max_rad_s)
                 channels = self.sticks.channels(roll, pitch, yaw_rate, protocol.throttle_for(u), armed=True)
+                if not self.pilot:
+                    channels = None
                 answer = self.link.late() or answer  # (a late answer is newer than the one before it)
                 if answer is not None:  # the answer to the last state drives the rotors from now
                     applied, answer = answer, None
@@ -236,14 +240,14 @@ class _Flight:
                 now = time.monotonic()
                 if answer is not None:
                     last_reply_wall = now
-                elif self.proc.poll() is not None or now - last_reply_wall > LOST_AFTER_S:
+                elif self._exited() or now - last_reply_wall > LOST_AFTER_S:
                     self._lose(k + 1)
         except KeyboardInterrupt:
             self.interrupted = True
         self.wall_s = time.monotonic() - start
 
     def _lose(self, k: int) -> None:
-        code = self.proc.poll()
+        code = self.proc.poll() if self.proc is not None else None
         self.lost_at_s = k * self.dt
         self.lost_why = f"exited (code {code})" if code is not None else f"no motor packet for {LOST_AFTER_S:g} s"
         self.onboard = Onboard(self.params, self.vehicle.autopilot_mixer)
@@ -259,8 +263,11 @@ class _Flight:
     def _record(self, truth, bias_true, eta_d, gyro, outputs) -> None:
         self.recorder.add(truth, bias_true, self.vehicle.applied_wrench, eta_d, gyro, outputs)
 
+    def _exited(self) -> bool:
+        return self.proc is not None and self.proc.poll() is not None
+
     def _alive(self) -> None:
-        if self.proc.poll() is not None:
+        if self._exited():
             raise StackError(f"the Betaflight firmware exited during start-up (code {self.proc.returncode})")
 
     # --- results ----------------------------------------------------------------------------------
@@ -295,4 +302,47 @@ class _Flight:
             "speed": self.wall_dt and self.dt / self.wall_dt,
             "realtime_factor": round(flown * self.dt / self.wall_s, 3) if self.wall_s > 0 else None,
         }
+        return rec, run
+
+
+class BetaflightPhysics:
+    """`vehicle --physics-for betaflight`: our vehicle as the simulator of a Betaflight SITL the user
+    started and configured (its ports are fixed in its source: one at a time), flown by the user's own
+    RC on UDP 9004. The vehicle stands still until the firmware's motor outputs reach idle (armed), then
+    flies the scenario's duration; a firmware silent for 0.5 s leaves it in its failsafe."""
+
+    def __init__(self, params: Params, seed: int, instance: int = 0, say: Callable[[str], None] = print):
+        if instance != 0:
+            raise StackError("Betaflight's SITL has fixed ports (UDP 9002-9004): --instance 0 only")
+        self.params = stack_params(params)
+        self.say = say
+        self.link = physics.BetaflightLink()
+        self.flight = _Flight(self.params, seed, self.link, None, angle_limit(self.params), 1.0)
+        self.flight.pilot = False
+        self.ended = ""
+
+    @property
+    def recorder(self):
+        return self.flight.recorder
+
+    def serve(self, stop: Callable[[], bool] = lambda: False) -> None:  # noqa: ARG002 - Ctrl-C ends it
+        f = self.flight
+        euler0, g = f.vehicle.truth().euler_rad, f.af.gravity_m_s2
+        self.say(f"Betaflight physics: state to UDP {protocol.STATE_PORT}, motors from {protocol.MOTOR_PORT}; arm it")
+        f.wall0 = time.monotonic()
+        try:
+            while True:  # on the stand until it arms
+                reply = f._step(physics.rest_packet(f.t_fc, euler0, g), None)
+                if reply is not None and min(reply) >= protocol.IDLE - 1e-3:
+                    break
+            self.say("Betaflight armed: the flight starts")
+            f.fly()
+        finally:
+            self.link.close()
+        self.ended = "Betaflight went silent" if f.lost_at_s is not None else "the scenario's duration"
+
+    def results(self):
+        rec, run = self.flight.results([], ())
+        run["stack"]["ended_by"] = self.ended
+        run["stack"]["config"] = None  # the user's own
         return rec, run
