@@ -48,6 +48,34 @@ services:
       groundstation: {condition: service_healthy}
     restart: on-failure
 
+  # Profiles `betaflight`, `px4`, `ardupilot`: other flight stacks fly our vehicle (README, "Real flight
+  # stacks"). Betaflight's own SITL firmware is built into the image: `--profile betaflight up
+  # stack-betaflight` flies the scenario with it into the volume. PX4 and ArduPilot are your own images
+  # or builds: our vehicle is their simulator, published on the host (PX4 SITL connects to TCP 4560 with
+  # PX4_SIM_MODEL=none_iris; ArduPilot: arducopter --model JSON:127.0.0.1 with FRAME_CLASS 1, FRAME_TYPE 1).
+  stack-betaflight:
+    <<: *sitl
+    profiles: [betaflight]
+    command: [stack, betaflight, --out, /data/stack-betaflight]
+    volumes: ["flights:/data"]
+    restart: "no"
+
+  physics-px4:
+    <<: *sitl
+    profiles: [px4]
+    command: [vehicle, --physics-for, px4, --bind, 0.0.0.0, --set, airframe.frame=x, --out, /data/physics-px4]
+    ports: ["4560:4560/tcp"]
+    volumes: ["flights:/data"]
+    restart: "no"
+
+  physics-ardupilot:
+    <<: *sitl
+    profiles: [ardupilot]
+    command: [vehicle, --physics-for, ardupilot, --bind, 0.0.0.0, --set, airframe.frame=x, --out, /data/physics-ardupilot]
+    ports: ["9002:9002/udp"]
+    volumes: ["flights:/data"]
+    restart: "no"
+
 networks:
   sitl: {}
 

@@ -56,6 +56,12 @@ def register(sub) -> None:
     p.add_argument(
         "--instance", type=int, default=0, metavar="N", help="with --physics-for: the stack's instance (default: 0)"
     )
+    p.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        metavar="ADDR",
+        help="with --physics-for px4|ardupilot: the address to listen on (default: 127.0.0.1; 0.0.0.0 in a container)",
+    )
     common.add_signing_arg(p)
     common.add_health_arg(p)
     common.add_verbose_arg(p)
@@ -113,7 +119,7 @@ def _physics_for(args: argparse.Namespace) -> int:
         print(f"sitl-iasmc vehicle: {text}", file=sys.stderr, flush=True)
 
     try:
-        sim = simulators.make(args.physics_for, params, params.scenario.seed, args.instance, say)
+        sim = simulators.make(args.physics_for, params, params.scenario.seed, args.instance, say, args.bind)
         try:
             sim.serve()
         except KeyboardInterrupt:

@@ -94,13 +94,15 @@ class JsonStats:
 
 
 class ArduPilotPhysics:
-    def __init__(self, params: Params, seed: int, instance: int = 0, say: Callable[[str], None] = print):
+    def __init__(
+        self, params: Params, seed: int, instance: int = 0, say: Callable[[str], None] = print, bind: str = "127.0.0.1"
+    ):
         sc = params.scenario
         if abs(sc.control_dt_s - STEP_S) > 1e-12:
             raise StackError(f"our ArduPilot physics steps {STEP_S * 1e3:g} ms: scenario.control_dt_s must be {STEP_S}")
         self.params, self.seed, self.say = params, seed, say
         self.order = layout.rotor_order(params.airframe.frame, LAYOUT, "ArduPilot's quad X (FRAME_TYPE 1)")
-        self.port = PORT + 10 * instance
+        self.port, self.bind = PORT + 10 * instance, bind
         self.reference = HarmonicReference(params.reference)
         self.steps_total = int(round(sc.duration_s / STEP_S))
         self.stats = JsonStats()
@@ -119,13 +121,13 @@ class ArduPilotPhysics:
     def serve(self, stop: Callable[[], bool] = lambda: False) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             try:
-                sock.bind(("127.0.0.1", self.port))
+                sock.bind((self.bind, self.port))
             except OSError as exc:
                 raise StackError(
                     f"UDP {self.port} (ArduPilot's JSON physics port) is in use ({exc.strerror})"
                 ) from None
             sock.settimeout(0.5)
-            self.say(f"ArduPilot JSON physics on UDP 127.0.0.1:{self.port} (arducopter --model JSON:127.0.0.1)")
+            self.say(f"ArduPilot JSON physics on UDP {self.bind}:{self.port} (arducopter --model JSON:127.0.0.1)")
             start, last_packet = None, time.monotonic()
             while not stop():
                 try:

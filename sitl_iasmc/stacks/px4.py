@@ -99,7 +99,9 @@ class Px4Stats:
 class Px4Simulator:
     """One PX4 connection: the pre-arm stand, then the flight, then the results."""
 
-    def __init__(self, params: Params, seed: int, instance: int = 0, say: Callable[[str], None] = print):
+    def __init__(
+        self, params: Params, seed: int, instance: int = 0, say: Callable[[str], None] = print, bind: str = "127.0.0.1"
+    ):
         sc = params.scenario
         if abs(sc.control_dt_s - SENSOR_DT_S) > 1e-12:
             raise StackError(
@@ -107,7 +109,7 @@ class Px4Simulator:
             )
         self.params, self.seed, self.say = params, seed, say
         self.order = layout.rotor_order(params.airframe.frame, LAYOUT, "PX4's none_iris (quad X)")
-        self.port = PORT + instance
+        self.port, self.bind = PORT + instance, bind
         self.vehicle = VehicleModel(params, seed)
         self.reference = HarmonicReference(params.reference)
         self.recorder = StackRecorder(params, seed, SENSOR_DT_S, NAME)
@@ -128,9 +130,9 @@ class Px4Simulator:
     # --- the connection ---------------------------------------------------------------------------
 
     def serve(self, stop: Callable[[], bool] = lambda: False) -> None:
-        with socket.create_server(("127.0.0.1", self.port)) as server:
+        with socket.create_server((self.bind, self.port)) as server:
             server.settimeout(0.5)
-            self.say(f"waiting for PX4 on TCP 127.0.0.1:{self.port} (PX4_SYS_AUTOSTART=10016, simulator_mavlink)")
+            self.say(f"waiting for PX4 on TCP {self.bind}:{self.port} (PX4_SYS_AUTOSTART=10016, simulator_mavlink)")
             while not stop():
                 try:
                     conn, peer = server.accept()

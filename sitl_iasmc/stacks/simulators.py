@@ -19,13 +19,13 @@ def stack_params(stack: str, params: Params) -> Params:
     return params.replace(scenario=dataclasses.replace(params.scenario, control_dt_s=dt))
 
 
-def make(stack: str, params: Params, seed: int, instance: int, say: Callable[[str], None]):
+def make(stack: str, params: Params, seed: int, instance: int, say: Callable[[str], None], bind: str = "127.0.0.1"):
     from sitl_iasmc.stacks import ardupilot, px4
 
     if stack == "px4":
-        return px4.Px4Simulator(params, seed, instance, say)
+        return px4.Px4Simulator(params, seed, instance, say, bind)
     if stack == "betaflight":
         from sitl_iasmc.stacks.betaflight.flight import BetaflightPhysics
 
-        return BetaflightPhysics(params, seed, instance, say)
-    return ardupilot.ArduPilotPhysics(params, seed, instance, say)
+        return BetaflightPhysics(params, seed, instance, say, bind)
+    return ardupilot.ArduPilotPhysics(params, seed, instance, say, bind)

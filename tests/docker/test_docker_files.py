@@ -42,6 +42,7 @@ COMPOSE = REPO / "docker" / "compose.yaml"
 SIGNED = REPO / "docker" / "compose.signed.yaml"
 SECRET = "/run/secrets/signing_key"
 TRIO = ("vehicle", "controller", "groundstation")
+STACKS = {"stack-betaflight": "betaflight", "physics-px4": "px4", "physics-ardupilot": "ardupilot"}
 FIXED_PORTS = (14540, 14550)
 
 
@@ -134,6 +135,8 @@ def test_docker_compose_accepts_the_file(variant, tmp_path):
         assert {(p["published"], p["target"], p["protocol"]) for p in ext["ports"]} == {(14540, 14540, "udp")}
     if variant.startswith("signed"):
         for name, svc in services.items():
+            if name in STACKS:
+                continue  # (the other stacks' simulator links are not MAVLink links of ours to sign)
             assert svc["command"][-2:] == ["--signing-key", SECRET], name
             assert [s["source"] for s in svc["secrets"]] == ["signing_key"], name
 
@@ -163,14 +166,21 @@ def test_image_and_compose_file_agree():
     assert build_parser().parse_args(cmd[1:]).command == "probe"
 
     services = _services(COMPOSE)
-    assert set(services) == {*TRIO, "controller-external"}
+    assert set(services) == {*TRIO, "controller-external", *STACKS}
     for name, svc in services.items():
         assert svc["build"] == {"context": "..", "dockerfile": "docker/Dockerfile"}, name
         assert svc["networks"] == ["sitl"], name
     assert services["vehicle"]["restart"] == "no", "a restarted vehicle flies the scenario again"
     assert services["controller-external"]["profiles"] == ["external"]
+    for name, profile in STACKS.items():
+        assert services[name]["profiles"] == [profile], name
     assert services["groundstation"]["volumes"] == ["flights:/data"]
-    assert [n for n, s in services.items() if "ports" in s] == ["controller-external"], "only it publishes a port"
+    published = [n for n, s in services.items() if "ports" in s]
+    assert published == ["controller-external", "physics-px4", "physics-ardupilot"], "what a peer outside must reach"
+    assert services["physics-px4"]["ports"] == ["4560:4560/tcp"] and services["physics-ardupilot"]["ports"] == [
+        "9002:9002/udp"
+    ]
+    assert "COPY --from=firmware" in final and "/home/sitl/.cache/sitl-iasmc/betaflight" in final  # the built firmware
 
     lines = [ln.strip() for ln in (REPO / ".dockerignore").read_text().splitlines()]
     ignore = [ln for ln in lines if ln and not ln.startswith("#")]
@@ -182,7 +192,9 @@ def test_image_and_compose_file_agree():
 
 def _every_command() -> dict[str, list[str]]:
     plain = {name: svc["command"] for name, svc in _services(COMPOSE).items()}
-    signed = {f"{name} (signed)": svc["command"] for name, svc in _services(COMPOSE, SIGNED).items()}
+    signed = {
+        f"{name} (signed)": svc["command"] for name, svc in _services(COMPOSE, SIGNED).items() if name not in STACKS
+    }
     return plain | signed
 
 
@@ -193,7 +205,9 @@ def test_every_command_line_parses(service):
         args = build_parser().parse_args(cmd)
     except SystemExit:
         pytest.fail(f"{service}: sitl-iasmc rejects {' '.join(cmd)}")
-    assert args.command == {"groundstation": "gcs", "vehicle": "vehicle"}.get(service.split()[0], "controller")
+    commands = {"groundstation": "gcs", "vehicle": "vehicle", "stack-betaflight": "stack"}
+    commands |= {"physics-px4": "vehicle", "physics-ardupilot": "vehicle"}
+    assert args.command == commands.get(service.split()[0], "controller")
     if service.endswith("(signed)"):
         plain = _services(COMPOSE)[service.split()[0]]["command"]
         assert cmd == [*plain, "--signing-key", SECRET], "the signed override is compose.yaml's command plus the key"

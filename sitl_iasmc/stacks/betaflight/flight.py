@@ -311,7 +311,14 @@ class BetaflightPhysics:
     RC on UDP 9004. The vehicle stands still until the firmware's motor outputs reach idle (armed), then
     flies the scenario's duration; a firmware silent for 0.5 s leaves it in its failsafe."""
 
-    def __init__(self, params: Params, seed: int, instance: int = 0, say: Callable[[str], None] = print):
+    def __init__(
+        self,
+        params: Params,
+        seed: int,
+        instance: int = 0,
+        say: Callable[[str], None] = print,
+        bind: str = "127.0.0.1",  # noqa: ARG002 - its ports are the firmware's, on loopback
+    ):
         if instance != 0:
             raise StackError("Betaflight's SITL has fixed ports (UDP 9002-9004): --instance 0 only")
         self.params = stack_params(params)
