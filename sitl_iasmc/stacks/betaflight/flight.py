@@ -213,6 +213,7 @@ class _Flight:
 
     def fly(self) -> None:
         applied, answer = None, None  # the outputs driving the rotors; the answer to the last state
+        self.link.stats = physics.LinkStats()  # the flight's, not the stand's (or an earlier start's)
         last_reply_wall = time.monotonic()
         start = time.monotonic()
         try:
