@@ -16,6 +16,7 @@ PURE = [
     ROOT / "sitl_iasmc" / "samples.py",
     ROOT / "sitl_iasmc" / "link" / "wire.py",
     *[ROOT / "sitl_iasmc" / "margins" / f for f in ("search.py", "perturbations.py")],
+    *[ROOT / "sitl_iasmc" / "stacks" / f for f in ("layout.py", "pilot.py", "betaflight/protocol.py")],
     *[ROOT / "vehicle" / f for f in ("plant.py", "rotors.py", "sensors.py", "disturbance.py", "noise.py", "model.py")],
     # the protocol logic: typed messages in and out, the time passed in
     *[ROOT / "sitl_iasmc" / f for f in ("mavconst.py", "messages.py", "cadence.py", "companion.py", "param_server.py")],

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 from sitl_iasmc import messages as m
 from sitl_iasmc.frames import euler_to_quat, quat_to_matrix
+from sitl_iasmc.link.stream import MavlinkStream
 from sitl_iasmc.params import Params
 from sitl_iasmc.reference import HarmonicReference
 from sitl_iasmc.samples import ActuatorCommand
@@ -44,7 +45,7 @@ HOME = (47.397742, 8.545594, 488.0)  # PX4's default home: lat, lon (deg), alt A
 EARTH_RADIUS_M = 6378137.0
 SEA_LEVEL_HPA = 1013.25
 LAYOUT: layout.Layout = ((1, 1, 1), (-1, -1, 1), (1, -1, -1), (-1, 1, -1))  # none_iris: FR, RL, FL, RR
-LOCKSTEP_WAIT_S = 1.0  # a wait this long for HIL_ACTUATOR_CONTROLS is counted (PX4 may be busy)
+LOCKSTEP_WAIT_S = 1.0  # a wait this long for HIL_ACTUATOR_CONTROLS is counted, and the sensors resent
 NAME = "px4"
 
 
@@ -91,7 +92,7 @@ def rest_field(params: Params, euler) -> tuple[float, float, float]:
 class Px4Stats:
     sensor_messages: int = 0
     actuator_messages: int = 0
-    waits: int = 0  # lockstep waits longer than LOCKSTEP_WAIT_S
+    waits: int = 0  # lockstep waits longer than LOCKSTEP_WAIT_S (each resends the last sensors)
     bad_controls: int = 0  # HIL_ACTUATOR_CONTROLS with a motor output not finite or outside 0..1
     other_messages: int = 0
 
@@ -119,11 +120,7 @@ class Px4Simulator:
         self.armed_at: int | None = None
         self.ended = ""
         self.wall_s = 0.0
-        from sitl_iasmc.link.mavlink import MAV
-
-        self._mav_out = MAV.MAVLink(None, srcSystem=1, srcComponent=1)  # a simulator's identity: PX4 checks none
-        self._mav_in = MAV.MAVLink(None)
-        self._mav_in.robust_parsing = True
+        self._link = MavlinkStream(1, 1)  # a simulator's identity: PX4 checks none
         self._rest_euler = self.vehicle.truth().euler_rad
         self._rest_mag = rest_field(params, self._rest_euler)
 
@@ -145,14 +142,10 @@ class Px4Simulator:
                 return
 
     def _send(self, conn: socket.socket, *items) -> None:
-        from sitl_iasmc.link import codec
-
-        conn.sendall(b"".join(codec.encode(x).pack(self._mav_out) for x in items))
+        conn.sendall(self._link.pack(*items))
 
     def _receive(self, conn: socket.socket, timeout_s: float) -> list | None:
         """Messages PX4 sent (typed); None when it closed the connection."""
-        from sitl_iasmc.link import codec
-
         conn.settimeout(timeout_s)
         try:
             data = conn.recv(65536)
@@ -162,8 +155,7 @@ class Px4Simulator:
             return None
         if not data:
             return None
-        msgs = self._mav_in.parse_buffer(data) or []
-        return [codec.decode(x) for x in msgs if x.get_type() != "BAD_DATA"]
+        return self._link.feed(data)
 
     # --- the loop ---------------------------------------------------------------------------------
 
@@ -187,7 +179,8 @@ class Px4Simulator:
                 self.ended = "the scenario's duration"
             if self.ended:
                 break
-            self._send(conn, *self._sensors())
+            batch = self._sensors()
+            self._send(conn, *batch)
             self.step += 1
             controls = None
             waited = time.monotonic()
@@ -198,7 +191,10 @@ class Px4Simulator:
                     break
                 controls = self._controls(msgs)
                 if controls is None and time.monotonic() - waited > LOCKSTEP_WAIT_S:
+                    # its answer is lost (a garbled frame took it with it): the same sensors again, which
+                    # PX4 takes as a repeat of its clock's time and answers
                     self.stats.waits += 1
+                    self._send(conn, *batch)
                     waited = time.monotonic()
                     if stop():
                         break
@@ -272,6 +268,6 @@ class Px4Simulator:
             "interface": f"TCP {self.port}, HIL_SENSOR {1 / SENSOR_DT_S:g} Hz lockstep, HIL_GPS 10 Hz",
             "armed_at_px4_s": None if self.armed_at is None else self.armed_at * SENSOR_DT_S,
             "ended_by": self.ended,
-            "messages": vars(self.stats),
+            "messages": {**vars(self.stats), "bad_frames": self._link.bad},
         }
         return rec, run

@@ -218,7 +218,17 @@ def test_px4s_side_of_the_simulator_api_message_by_message(vehicle, tmp_path):
     assert yaw[-1][2] > yaw[0][2] + 0.05, yaw[-1]
     assert pitch[-1][1] > pitch[0][1] + 0.2, pitch[-1]
     assert roll[-1][0] < roll[0][0] - 0.2, roll[-1]
-    # 4. out-of-range outputs are counted, clipped and survived; the flight ends after its 2 s
+    # 4. garbled bytes between frames, and out-of-range outputs: counted, clipped and survived; the flight
+    # ends after its 2 s
+    px4.sock.sendall(b"\xfd\x30garbage, not a frame" + bytes(range(40)))  # in place of its answer
+    while True:  # after a second without an answer the simulator sends the same sensors again; the garbage
+        _, sensor = px4.messages()  # may take the next frame with it (its flags byte says "signed")
+        t = _sensor(sensor)[0]
+        if t > last:
+            break
+        assert t == last
+        px4.actuate(last, (hover,) * 4, armed=True)
+    last = t
     px4.actuate(last, (float("nan"), 2.0, -1.0, hover), armed=True)
     while px4.messages()[1] is not None:
         px4.actuate(last, (hover,) * 4, armed=True)
@@ -228,7 +238,8 @@ def test_px4s_side_of_the_simulator_api_message_by_message(vehicle, tmp_path):
     run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
     assert run["controller"] == "px4" and run["flight"]["steps"] == 500 and run["flight"]["completed"], run["flight"]
     st = run["stack"]
-    assert st["ended_by"] == "the scenario's duration" and st["messages"]["bad_controls"] == 1, st
+    assert st["ended_by"] == "the scenario's duration" and st["messages"]["bad_controls"] == 1, st["messages"]
+    assert st["messages"]["waits"] >= 1 and st["messages"]["bad_frames"] >= 1  # the garbage: counted
     assert st["messages"]["actuator_messages"] >= 520 and st["armed_at_px4_s"] > 0
 
 

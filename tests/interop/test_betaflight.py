@@ -5,6 +5,7 @@ CLI, armed over RC, angle mode, the scenario's reference as sticks, under the sc
 from __future__ import annotations
 
 import json
+import struct
 import subprocess
 import sys
 import time
@@ -37,8 +38,23 @@ def _firmwares() -> list[int]:
 
 
 def test_betaflight_arms_and_holds_the_reference_in_angle_mode(firmware, tmp_path):
+    import socket
+    import threading
+
     proc = _stack("--duration", "10", "--out", str(tmp_path))
-    out, err = proc.communicate(timeout=300)
+    done = threading.Event()
+
+    def garble():  # junk on our motor port meanwhile: counted, and flown through
+        junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        while not done.wait(0.05):
+            for data in (b"\x00" * 7, b"\xff" * 16, struct.pack("<4f", float("nan"), 0.5, 0.5, 0.5)):
+                junk.sendto(data, ("127.0.0.1", 9002))
+
+    threading.Thread(target=garble, daemon=True).start()
+    try:
+        out, err = proc.communicate(timeout=300)
+    finally:
+        done.set()
     assert proc.returncode == 0, out + err
     run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
     st, flight = run["stack"], run["flight"]
@@ -49,6 +65,7 @@ def test_betaflight_arms_and_holds_the_reference_in_angle_mode(firmware, tmp_pat
     assert all(r < b for r, b in zip(rmse, RMSE_BOUND_DEG)), rmse
     link = st["link"]
     assert link["motor_replies"] >= 0.9 * link["state_packets"], link  # how far half real time held
+    assert link["bad_packets"] > 100, link  # the junk: not a motor packet, counted
     rec = np.load(tmp_path / "stack_record.npz")
     motors = rec["motors"][~np.isnan(rec["motors"][:, 0])]
     assert len(motors) > 9_000 and motors.min() >= 0.055 - 1e-6  # armed throughout: never below idle
