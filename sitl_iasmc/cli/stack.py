@@ -20,7 +20,8 @@ def register(sub) -> None:
             "(about a minute, cached under ~/.cache/sitl-iasmc), flies our plant, rotors, disturbance and sensors: "
             "configured over its CLI (ARM on AUX1, ANGLE mode, the mixer of airframe.frame, linear sticks), "
             "armed, then flown through the scenario's attitude reference as angle-mode sticks over its RC "
-            "input, in real time (the firmware is not lockstepped). metrics.json comes from the plant's truth, "
+            "input, at half real time by default (the firmware is not lockstepped: its clock follows our "
+            "timestamps; --speed). metrics.json comes from the plant's truth, "
             "as every flight's, with `stack` naming the firmware, its configuration and how real time held."
         ),
     )
