@@ -78,7 +78,17 @@ def cache_dir(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] = 
     return cache_root() / f"fleet-{source_hash(controllers, estimators_)}"
 
 
+def install_subfolder() -> str:
+    """The folder numba keeps this install's kernel in, inside the cache: one per source folder, so a
+    second checkout of the same version compiles its own (numba's UserProvidedCacheLocator
+    .get_suitable_cache_subpath, restated here so that asking does not import numba)."""
+    spec = importlib.util.find_spec("sitl_iasmc")
+    assert spec is not None and spec.origin is not None
+    folder = os.path.dirname(os.path.abspath(Path(spec.origin).parent / "fleet" / "kernel.py"))
+    return "_".join([os.path.split(folder)[-1], hashlib.sha1(folder.encode()).hexdigest()])
+
+
 def compiled_before(controllers: tuple[str, ...] = (), estimators_: tuple[str, ...] = ()) -> bool:
-    """Whether this machine already holds the compiled kernel (else the first fleet run compiles it)."""
-    d = cache_dir(controllers, estimators_)
-    return d.is_dir() and any(d.rglob("*.nbi"))
+    """Whether this install already holds its compiled kernel (else the first fleet run compiles it)."""
+    d = cache_dir(controllers, estimators_) / install_subfolder()
+    return d.is_dir() and any(d.glob("kernel.fly_chunk-*.nbi"))
