@@ -33,12 +33,14 @@ class Interrupted(Exception):
 
 
 def check_scheduler(address: str | None) -> None:
-    """--scheduler's address checked before any work (its form; whether it answers is asked later)."""
+    """--scheduler checked before any work, so a wrong one writes nothing: its form, and that a Dask
+    scheduler answers there (within a few seconds, whatever is there)."""
     if address:
-        from sitl_iasmc.sweep.cluster import SweepError, check_address
+        from sitl_iasmc.sweep.cluster import SweepError, check_address, probe
 
         try:
             check_address(address)
+            probe(address)
         except SweepError as exc:
             raise LinkSetupError(str(exc)) from None
 

@@ -43,6 +43,7 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
     cluster = None
     if scheduler:
         check_address(scheduler)
+        probe(scheduler)
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -72,6 +73,41 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
         yield client
     finally:
         close(client, cluster)
+
+
+PROBE_S = 3.0  # a Dask scheduler sends its handshake as soon as it accepts: this long is plenty
+
+
+def probe(scheduler: str) -> None:
+    """Whether a Dask scheduler answers at a tcp:// address, within PROBE_S in every case: a scheduler
+    writes its comm handshake (a msgpack map naming "compression") the moment it accepts a connection;
+    something else (an HTTP server, the dashboard's port, a closed or silent port) does not. Dask's
+    own connect would wait on such a peer far longer than its timeout says."""
+    import socket
+
+    scheme, _, rest = scheduler.rpartition("://")
+    if scheme not in ("", "tcp"):
+        return  # (tls, ws, ucx: Dask's own connect decides)
+    host, _, port = rest.rpartition(":")
+    try:
+        with socket.create_connection((host, int(port)), timeout=PROBE_S) as s:
+            s.settimeout(PROBE_S)
+            data = b""
+            while len(data) < 64 and b"compression" not in data:
+                chunk = s.recv(256)
+                if not chunk:
+                    break
+                data += chunk
+    except TimeoutError:
+        data = None
+    except OSError as exc:
+        raise SweepError(f"--scheduler {scheduler}: nothing answers there ({exc.strerror or exc})") from None
+    if data is None or b"compression" not in data:
+        what = "sent nothing" if not data else "sent something else"
+        raise SweepError(
+            f"--scheduler {scheduler}: accepted a connection but {what} within {PROBE_S:g} s: not a Dask scheduler "
+            "(the dashboard is another port; a scheduler's default is 8786)"
+        )
 
 
 def check_address(scheduler: str) -> None:

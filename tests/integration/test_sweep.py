@@ -4,6 +4,7 @@ scheduler` with `dask worker` processes), a worker SIGKILLed mid-sweep, Ctrl-C a
 Every sweep here flies the same spec (the paper's flight cut to 4 s, two gains, two controllers, 300
 seeds: 1,200 flights), so each result can be compared with one undisturbed reference, byte for byte."""
 
+import contextlib
 import math
 import os
 import re
@@ -238,4 +239,42 @@ def test_a_scheduler_that_does_not_answer_gets_one_line_naming_it(spec, tmp_path
     assert proc.returncode == 2
     errors = [line for line in proc.stderr.splitlines() if "warning:" not in line]
     assert len(errors) == 1
-    assert errors[0].startswith(f"sitl-iasmc: error: --scheduler {address}: no Dask scheduler answered within 10 s")
+    assert errors[0].startswith(f"sitl-iasmc: error: --scheduler {address}: nothing answers there")
+    assert not (tmp_path / "s").exists()  # checked before anything is written
+
+
+@pytest.mark.parametrize("reply", [b"", b"HTTP/1.1 400 Bad Request\r\n\r\n"])
+def test_something_that_accepts_tcp_but_is_no_scheduler_is_one_line_in_seconds(spec, tmp_path, reply):
+    """An HTTP server (or the dashboard's port by mistake) accepts the connection, then waits for a
+    request or answers one Dask cannot read: a hard limit of seconds, one line, nothing left behind."""
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    held = []
+
+    def serve():
+        server.settimeout(30)
+        with contextlib.suppress(OSError):
+            while True:
+                conn, _ = server.accept()
+                held.append(conn)
+                if reply:
+                    conn.sendall(reply)
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        start = time.monotonic()
+        proc = subprocess.run(
+            sweep_cmd(spec, tmp_path / "s", "--scheduler", address), capture_output=True, text=True, timeout=60
+        )
+        took = time.monotonic() - start
+    finally:
+        server.close()
+        for c in held:
+            c.close()
+    errors = [line for line in proc.stderr.splitlines() if "warning:" not in line]
+    assert proc.returncode == 2 and len(errors) == 1, proc.stderr
+    assert "accepted a connection but sent" in errors[0] and "not a Dask scheduler" in errors[0]
+    assert took < 15, took  # (the probe's 3 s, plus the command's start-up)
+    assert not (tmp_path / "s").exists()
