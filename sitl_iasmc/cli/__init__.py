@@ -17,7 +17,14 @@ import sys
 from collections.abc import Sequence
 
 from sitl_iasmc import __version__
-from sitl_iasmc.cli.common import EXIT_INTERRUPTED, EXIT_USAGE, Interrupted, LinkSetupError, OutputDirError
+from sitl_iasmc.cli.common import (
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    AlreadyDone,
+    Interrupted,
+    LinkSetupError,
+    OutputDirError,
+)
 from sitl_iasmc.params import ParamError
 
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer whose reader left
@@ -79,6 +86,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ParamError, LinkSetupError, OutputDirError) as exc:
         print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except AlreadyDone as exc:
+        print(f"sitl-iasmc {args.command}: {exc}", file=sys.stderr)
+        return 0
     except Interrupted as exc:
         print(f"sitl-iasmc {args.command}: interrupted; {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED

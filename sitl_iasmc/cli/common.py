@@ -28,6 +28,10 @@ class OutputDirError(RuntimeError):
     """An output folder that cannot be made or written."""
 
 
+class AlreadyDone(Exception):
+    """--out already holds this very run's finished results: nothing to do (the command exits 0)."""
+
+
 class Interrupted(Exception):
     """Ctrl-C or SIGTERM, with what the command stopped and kept; main() prints it after "interrupted; "."""
 

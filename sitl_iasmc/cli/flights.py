@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-from sitl_iasmc.cli.outputs import OutputFolder, figures, run_info, write_json
+from sitl_iasmc.cli.outputs import OutputFolder, add_overwrite_arg, figures, run_info, same_run, write_json
 from sitl_iasmc.control import registry
 from sitl_iasmc.params import ParamError, Params
 
@@ -29,8 +29,10 @@ def add_out_args(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument(
         "--out",
         metavar="DIR",
-        help=f"output folder (default: {out_default}); files an earlier sim or run wrote there are removed first",
+        help=f"output folder (default: {out_default}); an earlier run's results there are kept: the same run finished "
+        "does nothing, another is refused unless --overwrite",
     )
+    add_overwrite_arg(p)
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
 
@@ -89,7 +91,11 @@ class Flights:
         self.args, self.params = args, params
         self.jobs = plan(args, params)
         _warn_unflown_sections(getattr(args, "config", None), {c for c, _ in self.jobs})
-        self.folder = OutputFolder(args.out or Path("out") / f"{kind}-{params.scenario.name}")
+        self.folder = OutputFolder(
+            args.out or Path("out") / f"{kind}-{params.scenario.name}",
+            overwrite=args.overwrite,
+            same=lambda folder: same_run(folder, getattr(args, "argv", []), params),
+        )
         self.out = self.folder.path
         self.runs: list[dict] = []
         self.records: dict = {}  # the first record of each controller, for the figures

@@ -16,7 +16,7 @@ from typing import Any
 
 from sitl_iasmc import __version__
 from sitl_iasmc.cli import common
-from sitl_iasmc.cli.outputs import OutputFolder, git_commit, write_json
+from sitl_iasmc.cli.outputs import OutputFolder, add_overwrite_arg, git_commit, same_run, write_json
 from sitl_iasmc.params import ParamError
 
 MARGINS_JSON = "margins.json"
@@ -59,6 +59,7 @@ def register(sub) -> None:
     where.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="fly on a running Dask cluster instead")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/margins)")
+    add_overwrite_arg(p)
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
     p.set_defaults(func=run, stop_on_sigterm=True)
 
@@ -128,7 +129,11 @@ def run(args: argparse.Namespace) -> int:
     m = resolve(args)
     for line in common.load_warnings(m.base):
         print(f"sitl-iasmc: warning: {line}", file=sys.stderr)
-    folder = OutputFolder(args.out or Path("out") / "margins")
+    folder = OutputFolder(
+        args.out or Path("out") / "margins",
+        overwrite=args.overwrite,
+        same=lambda f: same_run(f, getattr(args, "argv", []), None, MARGINS_JSON),
+    )
     out = folder.path
     folder.claim(MARGINS_JSON)
     doc = document(args, m)

@@ -1,9 +1,12 @@
-"""Output folders and files: checked before any work, and a reused `--out` cleaned of our own files.
+"""Output folders and files: checked before any work; a finished run's results are never lost by a slip.
 
-`sim` and `run` list every file and folder they write in `--out` in OUTPUT_LIST before writing it.
-The next `sim` or `run` into that folder removes what the list names (figures, records/, flights/,
-metrics.json, params.json), says so in one line, and leaves every other file alone: a folder holds one
-run's results, never a mix of two, and nothing sitl-iasmc did not write is deleted.
+Every command that writes an `--out` lists each file and folder it writes there in OUTPUT_LIST before
+writing it. Run again into a folder that holds a run's results, a command
+- that would make the very same results (the same command line but for --out, the same resolved
+  parameters, or the same sweep or tuning spec), finished, says so and does nothing (exit 0);
+- otherwise refuses in one line, unless told `--overwrite`: then it removes what the list names
+  (figures, records/, flights/, metrics.json, ...), says so, and leaves every other file alone.
+A folder holds one run's results, never a mix of two, and nothing sitl-iasmc did not write is deleted.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from sitl_iasmc import __version__
-from sitl_iasmc.cli.common import OutputDirError
+from sitl_iasmc.cli.common import AlreadyDone, OutputDirError
 from sitl_iasmc.control import registry
 from sitl_iasmc.params import ParamError, Params
 
@@ -63,12 +66,79 @@ def resumed(path: str | Path, json_name: str, what: str, identity: dict[str, Any
     return out, doc
 
 
-class OutputFolder:
-    """A run's `--out`: made, emptied of the previous run's outputs, and told of each new one."""
+def command_key(command: str) -> list[str]:
+    """A command line without where it writes and whether it may replace: what makes its results."""
+    argv, key, skip = shlex.split(command), [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a in ("--out", "--report"):
+            skip = True
+        elif not (a == "--overwrite" or a.startswith(("--out=", "--report="))):
+            key.append(a)
+    return key
 
-    def __init__(self, path: str | Path, flag: str = "--out"):
+
+def same_run(folder: Path, argv: list[str], params: Params | None, json_name: str = "params.json") -> bool:
+    """Whether the folder's finished results came from this command line and these parameters."""
+    try:
+        doc = json.loads((folder / json_name).read_text())
+    except (OSError, ValueError):
+        return False
+    if command_key(str(doc.get("command", ""))) != command_key(shlex.join(["sitl-iasmc", *argv])):
+        return False
+    if params is not None and doc.get("params") != json.loads(json.dumps(params.to_dict())):
+        return False
+    return (folder / "metrics.json").is_file() or doc.get("status") == "done"
+
+
+def kept_run(path: Path, json_name: str, what: str, identity: dict[str, Any], finished: str) -> None:
+    """A sweep's or tuning run's folder, before a fresh run into it: the same spec finished is done
+    already (AlreadyDone); the same spec unfinished is for --resume; another spec falls to OutputFolder."""
+    try:
+        doc = json.loads((path / json_name).read_text())
+    except (OSError, ValueError):
+        return
+    if doc.get("spec", {}).get("identity") != json.loads(json.dumps(identity)):
+        return
+    if doc.get("status") == finished:
+        raise AlreadyDone(
+            f"--out {path} already holds this {what}, {finished}: nothing done; --overwrite makes it again"
+        )
+    raise OutputDirError(
+        f"--out {path} holds an unfinished {what} of this spec ({doc.get('status')}): --resume goes on with it, "
+        "--overwrite starts it over"
+    )
+
+
+def add_overwrite_arg(p) -> None:
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results an earlier run left in --out (else a different run refuses, and the same one "
+        "finished does nothing)",
+    )
+
+
+class OutputFolder:
+    """A run's `--out`: made, checked for a finished run's results (kept unless `overwrite`), emptied of
+    them when replacing, and told of each new output. `same(folder)`: whether the results there are
+    this very run's, finished (then AlreadyDone)."""
+
+    def __init__(self, path: str | Path, flag: str = "--out", overwrite: bool = False, same=None):
         self.path = out_dir(path, flag)
         listed = (self.path / OUTPUT_LIST).is_file()
+        held = describe_previous(self.path)
+        if held and not overwrite:
+            if same is not None and same(self.path):
+                raise AlreadyDone(
+                    f"{flag} {self.path} already holds this run's results ({held}): nothing done; --overwrite "
+                    "makes them again"
+                )
+            raise OutputDirError(
+                f"{flag} {self.path} holds an earlier run's results ({held}): --overwrite replaces them, or "
+                f"choose another {flag}"
+            )
         removed = remove_previous(self.path)
         if removed:
             print(
@@ -89,6 +159,26 @@ class OutputFolder:
         Called before writing them, so an interrupted run's files are listed too."""
         with open(self.path / OUTPUT_LIST, "a") as fh:
             fh.writelines(f"{name}\n" for name in names)
+
+
+def describe_previous(folder: Path) -> str:
+    """What of a run's results the folder holds ('' if none): 'metrics.json, params.json, 41 PNGs, flights/'."""
+    listing = folder / OUTPUT_LIST
+    if not listing.is_file():
+        return "metrics.json" if (folder / "metrics.json").is_file() else ""
+    names, pngs = [], 0
+    for line in dict.fromkeys(listing.read_text().splitlines()):
+        rel = Path(line.rstrip("/"))
+        if not line.strip() or rel.is_absolute() or ".." in rel.parts or not (folder / rel).exists():
+            continue
+        if len(rel.parts) > 1:
+            names.append(f"{rel.parts[0]}/")
+        elif rel.suffix == ".png":
+            pngs += 1
+        else:
+            names.append(line)
+    names = list(dict.fromkeys(names)) + ([f"{pngs} PNG{'s' if pngs != 1 else ''}"] if pngs else [])
+    return ", ".join(names)
 
 
 def remove_previous(folder: Path) -> str:

@@ -7,6 +7,7 @@ import shutil
 import sys
 
 from sitl_iasmc.cli import common
+from sitl_iasmc.cli.outputs import add_overwrite_arg
 
 STACKS = ("betaflight",)
 
@@ -29,6 +30,7 @@ def register(sub) -> None:
     common.add_param_args(p)
     p.add_argument("--duration", type=float, metavar="S", help="seconds to fly (default: the scenario's)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/stack-betaflight)")
+    add_overwrite_arg(p)
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument(
         "--gyropid-sync",
@@ -49,7 +51,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sitl_iasmc.cli.outputs import OutputFolder, run_info, write_json
+    from sitl_iasmc.cli.outputs import OutputFolder, run_info, same_run, write_json
     from sitl_iasmc.params import ParamError
     from sitl_iasmc.stacks import StackError
     from sitl_iasmc.stacks.betaflight import build, flight
@@ -68,7 +70,11 @@ def run(args: argparse.Namespace) -> int:
         if not 0.05 <= args.speed <= 2.0:
             raise ParamError(f"--speed must be within 0.05..2 (got {args.speed:g})")
         params = common.load(args)
-        folder = OutputFolder(args.out or f"out/stack-{args.stack}")
+        folder = OutputFolder(
+            args.out or f"out/stack-{args.stack}",
+            overwrite=args.overwrite,
+            same=lambda f: same_run(f, getattr(args, "argv", []), flight.stack_params(params)),
+        )
         out = folder.path
         folder.claim("firmware.log")
         sc = params.scenario

@@ -14,7 +14,15 @@ from pathlib import Path
 from typing import Any
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, resumed, write_json
+from sitl_iasmc.cli.outputs import (
+    OUTPUT_LIST,
+    OutputFolder,
+    add_overwrite_arg,
+    git_commit,
+    kept_run,
+    resumed,
+    write_json,
+)
 from sitl_iasmc.params import ParamError
 
 SWEEP_JSON = "sweep.json"
@@ -53,6 +61,7 @@ def register(sub) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/sweep-SCENARIO)")
     p.add_argument("--resume", action="store_true", help="fly only what an interrupted sweep into --out left")
+    add_overwrite_arg(p)
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=run, stop_on_sigterm=True)
 
@@ -109,7 +118,9 @@ def _folder(args: argparse.Namespace, spec) -> tuple[Path, dict[str, Any] | None
 
     path = Path(args.out or Path("out") / f"sweep-{spec.scenario}")
     if not args.resume:
-        return OutputFolder(path).path, None
+        if not args.overwrite:
+            kept_run(path, SWEEP_JSON, "sweep", spec.identity(), "flown")
+        return OutputFolder(path, overwrite=args.overwrite).path, None
     return resumed(path, SWEEP_JSON, "sweep", spec.identity(), difference)
 
 

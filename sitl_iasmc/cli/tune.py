@@ -14,7 +14,15 @@ from pathlib import Path
 from typing import Any
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.cli.outputs import OUTPUT_LIST, OutputFolder, git_commit, resumed, write_json
+from sitl_iasmc.cli.outputs import (
+    OUTPUT_LIST,
+    OutputFolder,
+    add_overwrite_arg,
+    git_commit,
+    kept_run,
+    resumed,
+    write_json,
+)
 from sitl_iasmc.params import ParamError
 
 TUNE_JSON = "tune.json"
@@ -88,6 +96,7 @@ def register(sub) -> None:
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="fly on a running Dask cluster instead")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/tune-CONTROLLER)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out (the same spec; budget may grow)")
+    add_overwrite_arg(p)
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=run, stop_on_sigterm=True)
 
@@ -127,7 +136,9 @@ def _folder(args, spec) -> tuple[Path, dict[str, Any] | None, list[dict[str, Any
 
     path = Path(args.out or Path("out") / f"tune-{spec.controller}")
     if not args.resume:
-        folder = OutputFolder(path)
+        if not args.overwrite:
+            kept_run(path, TUNE_JSON, "tuning run", spec.identity(), "done")
+        folder = OutputFolder(path, overwrite=args.overwrite)
         folder.claim(TUNE_JSON, history.HISTORY, history.BEST)
         return folder.path, None, []
     out, doc = resumed(path, TUNE_JSON, "tuning run", spec.identity(), difference)

@@ -45,6 +45,9 @@ def register(sub) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="write vehicle_record.npz and a truth-only metrics.json here")
     p.add_argument(
+        "--overwrite", action="store_true", help="with --physics-for: replace an earlier flight's results in --out"
+    )
+    p.add_argument(
         "--physics-for",
         choices=PHYSICS_FOR,
         metavar="STACK",
@@ -113,7 +116,7 @@ def _physics_for(args: argparse.Namespace) -> int:
         common.nonneg(args.duration, "--duration")
         args.overrides = [*args.overrides, f"scenario.duration_s={args.duration}"]
     params = simulators.stack_params(args.physics_for, common.load(args))
-    folder = OutputFolder(args.out) if args.out else None
+    folder = OutputFolder(args.out, overwrite=args.overwrite) if args.out else None
 
     def say(text: str) -> None:
         print(f"sitl-iasmc vehicle: {text}", file=sys.stderr, flush=True)

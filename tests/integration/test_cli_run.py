@@ -24,7 +24,9 @@ def test_run_writes_params_json_and_a_second_run_replaces_only_its_own_files(tmp
     (out / "notes.txt").write_text("mine")
     (out / "flights" / "mine").mkdir()
 
-    second = cli("run", "--controller", "pid", *SHORT, "--out", str(out))
+    refused = cli("run", "--controller", "pid", *SHORT, "--out", str(out))
+    assert refused.returncode == 2 and "--overwrite replaces them" in refused.stderr, refused.stderr
+    second = cli("run", "--controller", "pid", *SHORT, "--out", str(out), "--overwrite")
     assert second.returncode == 0, second.stderr + second.stdout
     assert "removed the previous run's metrics.json, params.json, 1 entry in flights/" in second.stderr
     assert sorted(p.name for p in (out / "flights").iterdir()) == ["mine", "pid_seed1"]

@@ -203,8 +203,12 @@ def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
     ]
     assert "sitl-iasmc: warning: actuator.torque_limit_nm yaw 0.4 N m exceeds what the rotors give" in err
     assert not (tmp_path / "metrics.json").exists()
-    # what it kept is listed: the next sim into the folder removes it
+    # what it kept is listed: a sim into the folder keeps it unless told to replace it
     proc = run("sim", "--set", "scenario.duration_s=0.5", "--records", "--no-figures", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "holds an earlier run's results (records/)" in proc.stderr, proc.stderr
+    proc = run(
+        "sim", "--set", "scenario.duration_s=0.5", "--records", "--no-figures", "--overwrite", "--out", str(tmp_path)
+    )
     assert proc.returncode == 0 and f"removed the previous run's {kept} entr" in proc.stderr, proc.stderr
     assert [p.name for p in tmp_path.glob("records/*.npz")] == ["iasmc_seed1.npz"]
 

@@ -5,6 +5,7 @@ Every sweep here flies the same spec (the paper's flight cut to 4 s, two gains, 
 seeds: 1,200 flights), so each result can be compared with one undisturbed reference, byte for byte."""
 
 import contextlib
+import json
 import math
 import os
 import re
@@ -278,3 +279,29 @@ def test_something_that_accepts_tcp_but_is_no_scheduler_is_one_line_in_seconds(s
     assert "accepted a connection but sent" in errors[0] and "not a Dask scheduler" in errors[0]
     assert took < 15, took  # (the probe's 3 s, plus the command's start-up)
     assert not (tmp_path / "s").exists()
+
+
+def test_a_finished_sweep_is_kept_when_its_command_comes_again(tmp_path):
+    """#19: the same spec finished does nothing; unfinished, it is for --resume; another spec is refused
+    unless --overwrite: a slip in shell history loses no results."""
+    small = tmp_path / "small.toml"
+    small.write_text('controllers = ["pid"]\nseeds = 4\n[set]\nscenario.duration_s = 1\n')
+    out = tmp_path / "s"
+    cmd = [*sweep_cmd(small, out), "--workers", "1"]
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    kept = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0 and "already holds this sweep, flown: nothing done" in again.stderr, again.stderr
+    other = subprocess.run([*cmd, "--seeds", "5"], capture_output=True, text=True, timeout=120)
+    errors = [ln for ln in other.stderr.splitlines() if "warning:" not in ln]
+    assert other.returncode == 2 and len(errors) == 1 and "--overwrite replaces them" in errors[0], other.stderr
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == kept  # not a byte touched
+    doc = json.loads((out / "sweep.json").read_text())
+    doc["status"] = "interrupted"
+    (out / "sweep.json").write_text(json.dumps(doc))
+    unfinished = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert unfinished.returncode == 2 and "--resume goes on with it" in unfinished.stderr, unfinished.stderr
+    replaced = subprocess.run([*cmd, "--seeds", "5", "--overwrite"], capture_output=True, text=True, timeout=300)
+    assert replaced.returncode == 0 and "removed the previous run's" in replaced.stderr, replaced.stderr
+    assert pq.read_table(out / "results.parquet").num_rows == 5

@@ -31,7 +31,7 @@ def test_params_json_holds_the_resolved_parameters_the_command_line_and_the_vers
     assert info["params"] == json.loads(json.dumps(resolved))
 
 
-def test_a_reused_out_loses_the_previous_runs_files_and_keeps_everyone_elses(capsys, tmp_path):
+def test_overwrite_replaces_the_previous_runs_files_and_keeps_everyone_elses(capsys, tmp_path):
     status, _, err = cli(capsys, "sim", "--controller", "smc", *SHORT, "--out", str(tmp_path))
     assert status == 0 and "removed" not in err
     first = {p.name for p in tmp_path.glob("*.png")}
@@ -40,7 +40,9 @@ def test_a_reused_out_loses_the_previous_runs_files_and_keeps_everyone_elses(cap
     (tmp_path / "my_plot.png").write_bytes(b"mine")
     (tmp_path / "records" / "mine.npz").write_bytes(b"mine")
 
-    status, _, err = cli(capsys, "sim", "--controller", "pid", *SHORT, "--no-figures", "--out", str(tmp_path))
+    status, _, err = cli(
+        capsys, "sim", "--controller", "pid", *SHORT, "--no-figures", "--out", str(tmp_path), "--overwrite"
+    )
     assert status == 0, err
     assert f"--out {tmp_path}: removed the previous run's metrics.json, params.json, {len(first)} PNGs, " in err
     assert "1 entry in records/" in err and "left alone" in err
@@ -52,7 +54,7 @@ def test_a_reused_out_loses_the_previous_runs_files_and_keeps_everyone_elses(cap
 
     # a third run, into a folder whose records/ then holds only what we wrote: records/ goes with it
     (tmp_path / "records" / "mine.npz").unlink()
-    status, _, err = cli(capsys, "sim", *SHORT, "--no-figures", "--out", str(tmp_path))
+    status, _, err = cli(capsys, "sim", *SHORT, "--no-figures", "--overwrite", "--out", str(tmp_path))
     assert status == 0 and "removed the previous run's metrics.json, params.json, 1 entry in records/" in err
     assert sorted(p.name for p in (tmp_path / "records").iterdir()) == ["iasmc_seed1.npz"]
 
@@ -77,10 +79,29 @@ def test_the_output_list_never_reaches_outside_its_folder(tmp_path):
     assert not (folder / OUTPUT_LIST).exists()
 
 
-def test_a_folder_with_results_but_no_list_is_said_to_be_written_over(capsys, tmp_path):
+def test_a_folder_with_results_but_no_list_is_kept_or_said_to_be_written_over(capsys, tmp_path):
     (tmp_path / "metrics.json").write_text("{}")  # e.g. from before the output list existed
     status, _, err = cli(capsys, "sim", *SHORT, "--no-figures", "--out", str(tmp_path))
+    assert status == 2 and "holds an earlier run's results (metrics.json)" in err
+    status, _, err = cli(capsys, "sim", *SHORT, "--no-figures", "--overwrite", "--out", str(tmp_path))
     assert status == 0 and "holds results without the list of files" in err
+
+
+def test_the_same_command_again_does_nothing_and_another_is_refused_unless_overwrite(capsys, tmp_path):
+    """A slip in shell history loses nothing: the finished run is left as it is."""
+    argv = ["sim", *SHORT, "--out", str(tmp_path)]
+    assert cli(capsys, *argv)[0] == 0
+    files = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()}
+    status, _, err = cli(capsys, *argv)
+    assert status == 0 and "already holds this run's results" in err and "nothing done" in err, err
+    status, _, err = cli(capsys, "sim", "--set", "scenario.duration_s=0.5", "--records", "--out", str(tmp_path))
+    assert status == 0 and "already holds" in err  # (the same parameters, flags in another order: the same run)
+    for changed in (["--seed", "2"], ["--controller", "pid"], ["--set", "scenario.duration_s=0.4"]):
+        status, _, err = cli(capsys, *argv, *changed)
+        lines = [ln for ln in err.splitlines() if "warning" not in ln]
+        assert status == 2 and len(lines) == 1, (changed, err)
+        assert "holds an earlier run's results (records/, metrics.json, params.json, " in lines[0] and "--overwrite" in lines[0]
+    assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()} == files  # untouched
 
 
 def test_a_config_with_gains_for_a_controller_not_flown_is_warned_of(tmp_path, capsys):
