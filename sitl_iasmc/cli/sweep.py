@@ -179,6 +179,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from sitl_iasmc.sweep import cluster, plan
+    from sitl_iasmc.sweep.task import step_cost
 
     spec, out = sweep.spec, sweep.out
     total, left = spec.n_flights, sum(len(b) for b in todo)
@@ -187,7 +188,12 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
     _warm(console, spec.controllers)
     try:
         with connected(args, console) as (client, workers):
-            chunk = args.chunk or plan.default_chunk(left, sweep.steps_per_flight(), max(1, workers))
+            if args.chunk:
+                chunk = args.chunk
+            else:  # sized from what a step of these flights costs here, measured on one short block
+                cost = step_cost(sweep.chunks(todo[:1], plan.BLOCK)[0])
+                chunk = plan.default_chunk(left, sweep.steps_per_flight(), max(1, workers), cost)
+                this_run["measured_step_us"] = round(cost * 1e6, 3)
             chunks = sweep.chunks(todo, chunk)
             this_run.update(workers=workers, scheduler=args.scheduler, chunk_flights=len(chunks[0].flights))
             this_run["tasks"] = len(chunks)

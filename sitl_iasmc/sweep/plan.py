@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 BLOCK = 16  # flights flown together; the fleet engine is near its best per-vehicle speed here
-COST_PER_STEP_S = 2.0e-6  # one control step of one vehicle, measured (a rough figure, for sizing tasks)
+COST_PER_STEP_S = 2.0e-6  # one control step of one vehicle: the guess when nothing was measured (task.step_cost)
 TASK_S = (1.0, 4.0)  # a task's length, seconds: long enough to dwarf the scheduling, short to balance
 TASKS_PER_WORKER = 4
 
@@ -26,9 +26,10 @@ def missing_blocks(n_flights: int, done: set[int]) -> list[range]:
     return [b for b in blocks(n_flights) if not all(f in done for f in b)]
 
 
-def default_chunk(n_flights: int, steps_per_flight: int, workers: int) -> int:
-    """Flights per task: about TASKS_PER_WORKER tasks per worker, each between TASK_S seconds."""
-    per_flight_s = max(1e-9, steps_per_flight * COST_PER_STEP_S)
+def default_chunk(n_flights: int, steps_per_flight: int, workers: int, cost_per_step_s: float = COST_PER_STEP_S) -> int:
+    """Flights per task: about TASKS_PER_WORKER tasks per worker, each between TASK_S seconds at
+    `cost_per_step_s` (measured: task.step_cost) per vehicle control step."""
+    per_flight_s = max(1e-9, steps_per_flight * cost_per_step_s)
     lo, hi = (max(1, int(t / per_flight_s)) for t in TASK_S)
     balanced = math.ceil(n_flights / (TASKS_PER_WORKER * max(1, workers)))
     return max(1, min(n_flights, max(lo, min(hi, balanced))))

@@ -55,6 +55,28 @@ def fly_chunk(chunk: Chunk) -> list[dict[str, Any]]:
     return rows
 
 
+def step_cost(chunk: Chunk, duration_s: float = 0.5) -> float:
+    """Seconds per vehicle control step of the chunk's first block, flown here for `duration_s` (at most
+    its own duration): what sizes the tasks. Nothing of it is kept (the sweep flies its flights whole)."""
+    import dataclasses
+    import time
+
+    from sitl_iasmc.fleet import Flight, fly
+
+    flights = []
+    for _, p, c, s in chunk.blocks[0]:
+        params = chunk.params[p]
+        sc = params.scenario
+        flights.append(
+            Flight(params.replace(scenario=dataclasses.replace(sc, duration_s=min(sc.duration_s, duration_s))), c, s)
+        )
+    start = time.perf_counter()
+    fly(flights)
+    wall = time.perf_counter() - start
+    steps = sum(round(f.params.scenario.duration_s / f.params.scenario.control_dt_s) for f in flights)
+    return wall / max(1, steps)
+
+
 def warm_up(controllers: tuple[str, ...] = ("iasmc",)) -> str:
     """Load (or compile) the fleet engine of these controllers in this process; its version, for the
     client to compare."""

@@ -290,6 +290,7 @@ def test_a_finished_sweep_is_kept_when_its_command_comes_again(tmp_path):
     cmd = [*sweep_cmd(small, out), "--workers", "1"]
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
+    assert json.loads((out / "sweep.json").read_text())["runs"][0]["measured_step_us"] > 0  # tasks sized from it
     kept = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0 and "already holds this sweep, flown: nothing done" in again.stderr, again.stderr

@@ -69,3 +69,12 @@ def test_a_part_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
     assert store.part_paths(tmp_path) == []
     store.remove_unfinished(tmp_path)
     assert list((tmp_path / store.PARTS).iterdir()) == []
+
+
+def test_a_measured_cost_sizes_the_tasks_to_their_seconds():
+    """#19: --controller all costs about 7 us a step here, not the 2 us guessed: tasks stay 1-4 s."""
+    steps = 2400
+    slow = 7.0e-6
+    assert plan.default_chunk(4000, steps, 2, slow) == int(4.0 / (steps * slow))  # ~238 flights: 4 s, not 14
+    assert plan.default_chunk(4000, steps, 2, slow) * steps * slow <= 4.0
+    assert plan.default_chunk(4000, steps, 2, slow) < plan.default_chunk(4000, steps, 2)
