@@ -100,7 +100,10 @@ def test_the_same_command_again_does_nothing_and_another_is_refused_unless_overw
         status, _, err = cli(capsys, *argv, *changed)
         lines = [ln for ln in err.splitlines() if "warning" not in ln]
         assert status == 2 and len(lines) == 1, (changed, err)
-        assert "holds an earlier run's results (records/, metrics.json, params.json, " in lines[0] and "--overwrite" in lines[0]
+        assert (
+            "holds an earlier run's results (records/, metrics.json, params.json, " in lines[0]
+            and "--overwrite" in lines[0]
+        )
     assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()} == files  # untouched
 
 
