@@ -50,5 +50,6 @@ $(DISSECTOR): $(STAMP)
 	$(VENV)/bin/mavgen.py --lang=WLua --wire-protocol=2.0 --output=$(basename $@) \
 		$$($(PY) -c "import pymavlink, os; print(os.path.join(os.path.dirname(pymavlink.__file__), 'dialects', 'v20', 'common.xml'))")
 
+# Build leftovers only: out/ holds your results (remove it yourself), the venv stays.
 clean:
-	rm -rf out build *.egg-info
+	rm -rf build *.egg-info out/wireshark

@@ -684,6 +684,10 @@ def uncertainty_items(source: str) -> list[str]:
     else:
         try:
             text, where = Path(source).read_text(), source
+        except UnicodeDecodeError as exc:
+            raise ParamError(
+                f"--uncertainty {source}: not UTF-8 text (byte {exc.start}): a TOML file is UTF-8"
+            ) from None
         except OSError as exc:
             known = ", ".join(scenario_names())
             raise ParamError(
@@ -759,6 +763,8 @@ def load_params(
             text = path.read_text()
         except OSError as exc:
             raise ParamError(f"--config {path}: cannot read ({exc.strerror})") from None
+        except UnicodeDecodeError as exc:
+            raise ParamError(f"--config {path}: not UTF-8 text (byte {exc.start}): a TOML file is UTF-8") from None
         params = apply_layer(params, _read_toml(text, str(path)), str(path), notes)
         sources.append(str(path))
     for item in overrides:

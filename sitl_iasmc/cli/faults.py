@@ -16,7 +16,7 @@ def register(sub) -> None:
         "that damages datagrams on purpose, each direction on its own seeded random stream. "
         "The flags apply both ways; --spec can set one direction with fwd.KEY (listen -> "
         "forward side) or back.KEY.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsWhereThereAreSome,
     )
     p.add_argument(
         "--listen",
@@ -47,6 +47,16 @@ def register(sub) -> None:
     p.add_argument("--stats", metavar="FILE", help="write what the relay did (JSON) here when it stops")
     p.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (0: until stopped)")
     p.set_defaults(func=run)
+
+
+class _DefaultsWhereThereAreSome(argparse.HelpFormatter):
+    """(default: X) after a flag's help, but not for a flag without one (required, or nothing)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.required or action.default in (None, "", argparse.SUPPRESS) or "%(default)" in text:
+            return text
+        return f"{text} (default: %(default)s)"
 
 
 def fault_plan(spec: str, flags: dict | None = None):

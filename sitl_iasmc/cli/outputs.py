@@ -32,6 +32,8 @@ OUTPUT_LIST = ".sitl-iasmc-outputs"  # one path a line, relative to the folder; 
 def out_dir(path: str | Path, flag: str = "--out") -> Path:
     """The output folder, made if needed; a clear error (not a traceback) if that cannot be."""
     p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputDirError(f"{flag} {p}: is a file, not a folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
         probe = p / ".write-test"

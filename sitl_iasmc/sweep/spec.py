@@ -195,6 +195,8 @@ def read_spec_file(path: str | Path) -> dict[str, Any]:
         doc = tomllib.loads(p.read_text())
     except OSError as exc:
         raise ParamError(f"--spec {p}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ParamError(f"--spec {p}: not UTF-8 text (byte {exc.start}): a TOML file is UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParamError(f"--spec {p}: not valid TOML ({exc})") from None
     for key, v in doc.items():
