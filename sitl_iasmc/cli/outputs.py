@@ -94,7 +94,7 @@ def same_run(folder: Path, argv: list[str], params: Params | None, json_name: st
     return (folder / "metrics.json").is_file() or doc.get("status") == "done"
 
 
-def kept_run(path: Path, json_name: str, what: str, identity: dict[str, Any], finished: str) -> None:
+def kept_run(path: Path, json_name: str, what: str, identity: dict[str, Any], finished: tuple[str, ...]) -> None:
     """A sweep's or tuning run's folder, before a fresh run into it: the same spec finished is done
     already (AlreadyDone); the same spec unfinished is for --resume; another spec falls to OutputFolder."""
     try:
@@ -103,10 +103,8 @@ def kept_run(path: Path, json_name: str, what: str, identity: dict[str, Any], fi
         return
     if doc.get("spec", {}).get("identity") != json.loads(json.dumps(identity)):
         return
-    if doc.get("status") == finished:
-        raise AlreadyDone(
-            f"--out {path} already holds this {what}, {finished}: nothing done; --overwrite makes it again"
-        )
+    if doc.get("status") in finished:
+        raise AlreadyDone(f"--out {path} already holds this {what}, finished: nothing done; --overwrite makes it again")
     raise OutputDirError(
         f"--out {path} holds an unfinished {what} of this spec ({doc.get('status')}): --resume goes on with it, "
         "--overwrite starts it over"

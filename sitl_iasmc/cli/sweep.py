@@ -119,7 +119,7 @@ def _folder(args: argparse.Namespace, spec) -> tuple[Path, dict[str, Any] | None
     path = Path(args.out or Path("out") / f"sweep-{spec.scenario}")
     if not args.resume:
         if not args.overwrite:
-            kept_run(path, SWEEP_JSON, "sweep", spec.identity(), "flown")
+            kept_run(path, SWEEP_JSON, "sweep", spec.identity(), ("flown", "done"))
         return OutputFolder(path, overwrite=args.overwrite).path, None
     return resumed(path, SWEEP_JSON, "sweep", spec.identity(), difference)
 

@@ -137,7 +137,7 @@ def _folder(args, spec) -> tuple[Path, dict[str, Any] | None, list[dict[str, Any
     path = Path(args.out or Path("out") / f"tune-{spec.controller}")
     if not args.resume:
         if not args.overwrite:
-            kept_run(path, TUNE_JSON, "tuning run", spec.identity(), "done")
+            kept_run(path, TUNE_JSON, "tuning run", spec.identity(), ("done",))
         folder = OutputFolder(path, overwrite=args.overwrite)
         folder.claim(TUNE_JSON, history.HISTORY, history.BEST)
         return folder.path, None, []

@@ -36,7 +36,7 @@ def test_run_writes_params_json_and_a_second_run_replaces_only_its_own_files(tmp
     assert sim.returncode == 0, sim.stderr
     ran, simmed = (json.loads((tmp_path / d / "params.json").read_text()) for d in ("run", "sim"))
     assert ran.keys() == simmed.keys() and ran["params"] == simmed["params"]
-    assert ran["command"] == f"sitl-iasmc run --controller pid {' '.join(SHORT)} --out {out}"
+    assert ran["command"] == f"sitl-iasmc run --controller pid {' '.join(SHORT)} --out {out} --overwrite"
     assert ran["version"] == simmed["version"] and ran["git_commit"] == simmed["git_commit"]
 
 

@@ -116,7 +116,7 @@ def test_output_paths_and_urls_are_checked_before_any_work_with_one_line(tmp_pat
     a_file.write_text("")
     cases = [
         (("gcs", "--headless", "--tlog", str(tmp_path), "--duration", "1"), "--tlog", "is a folder"),
-        (("gcs", "--headless", "--report", str(a_file), "--duration", "1"), "--report", "cannot write there"),
+        (("gcs", "--headless", "--report", str(a_file), "--duration", "1"), "--report", "is a file, not a folder"),
         (
             (
                 "faults",
@@ -128,7 +128,7 @@ def test_output_paths_and_urls_are_checked_before_any_work_with_one_line(tmp_pat
                 str(a_file / "x.json"),
             ),
             "--stats",
-            "cannot write there",
+            "is a file, not a folder",  # (its folder would be a_file)
         ),
         (("probe", "--connect", "udpin:127.0.0.1:14600"), "--connect", "takes udpout:HOST:PORT"),
         (("probe", "--timeout", "-1"), "--timeout", "must be > 0"),

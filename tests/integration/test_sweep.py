@@ -293,7 +293,7 @@ def test_a_finished_sweep_is_kept_when_its_command_comes_again(tmp_path):
     assert json.loads((out / "sweep.json").read_text())["runs"][0]["measured_step_us"] > 0  # tasks sized from it
     kept = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert again.returncode == 0 and "already holds this sweep, flown: nothing done" in again.stderr, again.stderr
+    assert again.returncode == 0 and "already holds this sweep, finished: nothing done" in again.stderr, again.stderr
     other = subprocess.run([*cmd, "--seeds", "5"], capture_output=True, text=True, timeout=120)
     errors = [ln for ln in other.stderr.splitlines() if "warning:" not in ln]
     assert other.returncode == 2 and len(errors) == 1 and "--overwrite replaces them" in errors[0], other.stderr
