@@ -66,7 +66,8 @@ def test_auto_picks_the_fleet_for_many_flights_and_records_only_when_asked(tmp_p
         "scenario.duration_s=1",
         "--no-figures",
         "--out",
-        str(tmp_path),
+        str(tmp_path / "with-records"),
     )
     assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in (tmp_path / "records").glob("*.npz")) == ["iasmc_seed1.npz", "iasmc_seed2.npz"]
+    records = sorted(p.name for p in (tmp_path / "with-records" / "records").glob("*.npz"))
+    assert records == ["iasmc_seed1.npz", "iasmc_seed2.npz"]
