@@ -2,7 +2,10 @@
 
 It reads the typed messages the ground station keeps (sitl_iasmc/messages.py). Each triple (roll pitch
 yaw, p q r) stays on one line at any width from 80 columns: those cells never wrap, and below 100
-columns the numbers take one decimal less.
+columns the numbers take one decimal less. The links table is one line per source at any width: below
+100 columns the failsafe is shown in the mode cell, message names are abbreviated (HIL_STATE_Q for
+HIL_STATE_QUATERNION) and the rates that do not fit end in an ellipsis. A STATUSTEXT repeated by its
+source is one line with a count (station.py).
 """
 
 from __future__ import annotations
@@ -21,6 +24,19 @@ DEG = 180.0 / math.pi
 
 
 WIDE_COLUMNS = 100
+SHORT_NAMES = {  # message names in the links table below WIDE_COLUMNS
+    "HIL_STATE_QUATERNION": "HIL_STATE_Q",
+    "ATTITUDE_QUATERNION": "ATT_Q",
+    "ATTITUDE_TARGET": "ATT_TARGET",
+    "DEBUG_FLOAT_ARRAY": "DEBUG_ARR",
+    "LOCAL_POSITION_NED": "LOCAL_POS",
+    "HIGHRES_IMU": "IMU",
+    "HEARTBEAT": "HB",
+    "STATUSTEXT": "TEXT",
+    "SYS_STATUS": "SYS_ST",
+    "COMMAND_ACK": "CMD_ACK",
+    "TIMESYNC": "TSYNC",
+}
 
 
 def _deg3(v, wide: bool = True) -> str:
@@ -42,24 +58,39 @@ def render(gs, width: int = 120) -> Group:
         style="bold",
     )
 
-    links = Table(title="links", expand=False)
-    for col in ("source", "kind", "mode", "armed", "failsafe", "heard", "rates [Hz]"):
-        links.add_column(escape(col))
+    head_cols = (
+        ("source", "kind", "mode", "armed", "failsafe", "heard")
+        if wide
+        else ("source", "kind", "mode", "armed", "heard")
+    )
+    rows = []
     vehicle = controller = None
     for (sysid, compid), s in sorted(gs.sources.items()):
         vehicle = s if s.name == "vehicle" else vehicle
         controller = s if s.name == "controller" else controller
         rates = sorted(((s.rate_hz(k, now), k) for k in s.arrivals), reverse=True)[:4]
-        age = now - s.last_heard
-        links.add_row(
-            f"{sysid}:{compid}",
-            s.name,
-            s.mode,
-            "yes" if s.armed else "no",
-            Text("FAILSAFE", style="bold red") if s.failsafe else "-",
-            Text(f"{age:4.1f} s ago" + (" LOST" if age > 3.0 else ""), style="bold red" if age > 3.0 else ""),
-            ", ".join(f"{k} {r:.0f}" for r, k in rates),
-        )
+        age, lost = now - s.last_heard, now - s.last_heard > 3.0
+        cells: list = [f"{sysid}:{compid}", s.name]
+        if wide:
+            cells += [s.mode, "yes" if s.armed else "no", Text("FAILSAFE", style="bold red") if s.failsafe else "-"]
+            cells.append(Text(f"{age:4.1f} s ago" + (" LOST" if lost else ""), style="bold red" if lost else ""))
+        else:
+            mode = Text(s.mode)
+            if s.failsafe:
+                mode.append(" FAILSAFE", style="bold red")
+            cells += [mode, "yes" if s.armed else "no"]
+            cells.append(Text(f"{age:.1f}s" + (" LOST" if lost else ""), style="bold red" if lost else ""))
+        cells.append(", ".join(f"{k if wide else SHORT_NAMES.get(k, k)} {r:.0f}" for r, k in rates))
+        rows.append(cells)
+    # every column but the rates as wide as its widest cell; the rates get what is left, and cut (...)
+    widths = [max([len(h), *(len(str(r[i])) for r in rows)]) for i, h in enumerate(head_cols)]
+    left = width - sum(widths) - 3 * len(widths) - 4  # "| x " per column and the last "|"
+    links = Table(title="links", expand=False)
+    for col, w in zip(head_cols, widths):
+        links.add_column(escape(col), no_wrap=True, min_width=w)
+    links.add_column(escape("rates [Hz]"), no_wrap=True, overflow="ellipsis", max_width=max(10, left))
+    for cells in rows:
+        links.add_row(*cells)
 
     att = Table(title=escape("attitude [deg] and rates [deg/s]: roll pitch yaw"), expand=False)
     att.add_column("", justify="right")
@@ -106,6 +137,7 @@ def render(gs, width: int = 120) -> Group:
     texts.add_column("t")
     texts.add_column("from")
     texts.add_column("text")
-    for t, sysid, compid, text in list(gs.statustext)[-8:]:
-        texts.add_row(f"{t:7.1f}", f"{sysid}:{compid}", Text(text, style="red" if "ail" in text else ""))
+    for t, sysid, compid, text, count in list(gs.statustext)[-8:]:
+        times = f" (x{count})" if count > 1 else ""
+        texts.add_row(f"{t:7.1f}", f"{sysid}:{compid}", Text(text + times, style="red" if "ail" in text else ""))
     return Group(head, links, att, inner, health, texts)

@@ -6,6 +6,10 @@ default, it relays every frame between them and what it listens to, unchanged (s
 `sitl-iasmc param` tunes through a running ground station, which keeps recording (the clients' own
 messages go into the tlog too).
 
+A STATUSTEXT that repeats its source's previous one is not a new event: the dashboard shows it once with
+a count ("(x3)") and moves it to the bottom, and the log has its first time only (the tlog keeps every
+copy).
+
 A .tlog is the standard MAVProxy/QGC telemetry log: per message an 8-byte big-endian timestamp
 (microseconds since the Unix epoch) and the raw MAVLink frame. It is flushed at least every 50 ms, so
 a SIGKILL loses at most that much, and a cut file still parses up to its last whole record.
@@ -149,7 +153,9 @@ class GroundStation:
         self.tlog = TlogWriter(opts.tlog) if opts.tlog else None
         self.health = HealthPort(opts.health_url, GCS_SYSID, GCS_COMPID) if opts.health_url else None
         self.sources: dict[tuple[int, int], Source] = {}
-        self.statustext: collections.deque[tuple[float, int, int, str]] = collections.deque(maxlen=12)
+        # [t since start, sysid, compid, text, times heard in a row], the latest last
+        self.statustext: collections.deque[list] = collections.deque(maxlen=12)
+        self._last_text: dict[tuple[int, int], list] = {}  # each source's latest entry
         self.stop = False
         self.started = time.monotonic()
         self.messages = 0
@@ -182,8 +188,20 @@ class GroundStation:
             log.info("new source: system %d component %d (%s)", key[0], key[1], m.kind)
         src.heard(m, now)
         if isinstance(m, StatusText):
-            self.statustext.append((now - self.started, key[0], key[1], m.text))
-            log.info("[%d:%d] %s", key[0], key[1], m.text)
+            self._statustext(key, m.text, now)
+
+    def _statustext(self, key: tuple[int, int], text: str, now: float) -> None:
+        last = self._last_text.get(key)
+        if last is not None and last[3] == text:  # the same again: counted, not a new line
+            last[0], last[4] = now - self.started, last[4] + 1
+            if last in self.statustext:
+                self.statustext.remove(last)
+            self.statustext.append(last)
+            return
+        entry = [now - self.started, key[0], key[1], text, 1]
+        self._last_text[key] = entry
+        self.statustext.append(entry)
+        log.info("[%d:%d] %s", key[0], key[1], text)
 
     def _serving(self, now: float) -> bool:
         """A client spoke within CLIENT_EXPIRY_S: relay to it (else nobody listens there any more)."""

@@ -4,9 +4,9 @@ passed in (`now` in seconds, `now_ns` where MAVLink wants nanoseconds), no socke
 - `SampleGate`: which IMU samples the controller computes, answers from its cache (a lockstep resend,
   the pre-flight hold), ignores (older than the newest answered: a duplicate or a reordered datagram)
   or takes as a rebooted vehicle's (time back to t = 0, and staying there).
-- `Handshake`: the autopilot's heartbeat, the stream requests, OFFBOARD after >= 1.2 s of setpoints
-  (PX4 refuses it before 1 s), arming, commands resent until acknowledged with MAVLink's confirmation
-  count.
+- `Handshake`: the autopilot's heartbeat, the stream requests (with `vehicle_state`, also our vehicle's
+  per-step DEBUG_FLOAT_ARRAY, for the results at the end), OFFBOARD after >= 1.2 s of setpoints (PX4
+  refuses it before 1 s), arming, commands resent until acknowledged with MAVLink's confirmation count.
 - `TimeSyncClock`: TIMESYNC requests and their answers: round trip and clock offset.
 """
 
@@ -21,6 +21,7 @@ from sitl_iasmc.mavconst import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_RESULT_ACCEPTED,
     MAVLINK_MSG_ID_ATTITUDE,
+    MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY,
     MAVLINK_MSG_ID_HIGHRES_IMU,
     PX4_MAIN_MODE_OFFBOARD,
     VEHICLE_COMPID,
@@ -127,9 +128,10 @@ class SampleGate:
 class Handshake:
     """From the autopilot's first heartbeat to flying OFFBOARD, armed, by PX4's rules."""
 
-    def __init__(self, control_dt_s: float, attitude_rate_hz: float):
+    def __init__(self, control_dt_s: float, attitude_rate_hz: float, vehicle_state: bool = False):
         self.imu_interval_us = int(round(control_dt_s * 1e6))
         self.attitude_interval_us = int(round(1e6 / attitude_rate_hz))
+        self.vehicle_state = vehicle_state  # ask for the vehicle's DEBUG_FLOAT_ARRAY every control step
         self.target: Address | None = None  # the autopilot, from its heartbeat
         self.reset()
 
@@ -190,6 +192,15 @@ class Handshake:
             log.info("requesting streams: HIGHRES_IMU every %d us, ATTITUDE every %d us", dt_us, att_us)
             out.append(self._command(now, MAV_CMD_SET_MESSAGE_INTERVAL, MAVLINK_MSG_ID_HIGHRES_IMU, dt_us, retry=True))
             out.append(self._command(now, MAV_CMD_SET_MESSAGE_INTERVAL, MAVLINK_MSG_ID_ATTITUDE, att_us, retry=True))
+            if self.vehicle_state:  # our vehicle's truth each step; an autopilot without it refuses, nothing else
+                log.info(
+                    "requesting the vehicle's state (DEBUG_FLOAT_ARRAY VEHICLE) every %d us, for the results", dt_us
+                )
+                out.append(
+                    self._command(
+                        now, MAV_CMD_SET_MESSAGE_INTERVAL, MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, dt_us, retry=True
+                    )
+                )
             self.streams_requested = True
         if self.first_reply_at is None or now - self.first_reply_at < STREAM_BEFORE_OFFBOARD_S:
             return out

@@ -7,6 +7,12 @@ sample (a lockstep resend) is answered with the same bytes, without touching the
 Once setpoints have streamed for longer than PX4 asks, it switches the autopilot to OFFBOARD and arms,
 retrying on refusals. Time going backwards means the vehicle rebooted: estimator and gains reset.
 
+Until the autopilot's heartbeat it says it is waiting, and reminds every 5 s. The scenario line
+(STATUSTEXT `sitl-iasmc controller=...`, for `report`) goes to the ground station at the first step and
+again whenever a new ground station heartbeats, not on a cadence. With `summary`, it also asks our
+vehicle for its state each step (DEBUG_FLOAT_ARRAY VEHICLE) and, when the flight ends, prints the
+results table `run` prints, from both sides' rows (the vehicle's crossed the wire as float32).
+
 The rules are pure and live elsewhere (sitl_iasmc/companion.py: sample gate, handshake, TIMESYNC;
 sitl_iasmc/param_server.py); this module reads the sockets, calls them, and sends what they return.
 """
@@ -27,7 +33,7 @@ from sitl_iasmc.cadence import Every
 from sitl_iasmc.companion import INVALID, REBOOT, REPEAT, STALE, Handshake, SampleGate, TimeSyncClock
 from sitl_iasmc.control.pipeline import FlightController
 from sitl_iasmc.frames import euler_to_quat, quat_to_euler
-from sitl_iasmc.layout import CONTROLLER
+from sitl_iasmc.layout import CONTROLLER, VEHICLE
 from sitl_iasmc.link import ftp, ports, telemetry
 from sitl_iasmc.link.endpoint import Endpoint
 from sitl_iasmc.link.health import HealthPort
@@ -35,6 +41,7 @@ from sitl_iasmc.mavconst import (
     ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE,
     CONTROLLER_COMPID,
     MAV_AUTOPILOT_INVALID,
+    MAV_TYPE_GCS,
     MAV_TYPE_ONBOARD_CONTROLLER,
     VEHICLE_COMPID,
     VEHICLE_SYSID,
@@ -45,7 +52,9 @@ from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import RowStore, columns
 from sitl_iasmc.runtime import (
     FlightGc,
+    GroundStations,
     HandlerErrors,
+    PeerWait,
     SpinPolicy,
     is_end_text,
     log_link_summary,
@@ -69,6 +78,9 @@ class ControllerOptions:
     exit_on_complete: bool = True
     signing_key: bytes | None = None
     health_url: str | None = None  # answers probes' heartbeats (link/health.py)
+    # ask the vehicle for its state each step and print the results at the end (the CLI's default; `run`
+    # merges the two records itself and turns it off)
+    summary: bool = False
 
 
 class ControllerProcess:
@@ -91,12 +103,16 @@ class ControllerProcess:
         self.use_truth = params.scenario.attitude_feedback == "truth"
         self.param_server = ParamServer(controller_params(self.fc), VEHICLE_SYSID, CONTROLLER_COMPID)
         self.gate = SampleGate()
-        self.handshake = Handshake(params.scenario.control_dt_s, params.sensors.attitude_rate_hz)
+        self.handshake = Handshake(params.scenario.control_dt_s, params.sensors.attitude_rate_hz, opts.summary)
+        self.waiting = PeerWait(log, "vehicle", f"on {opts.connect_url}")
+        self.stations = GroundStations()
         self.timesync = TimeSyncClock()
         self.spin = SpinPolicy()
         self.errors = HandlerErrors(log)
         self.flight_gc = FlightGc()
-        self.recording = opts.out_dir is not None
+        self.recording = opts.out_dir is not None or opts.summary
+        self.vehicle_rows: dict[int, tuple] = {}  # time_usec -> the vehicle's record row (summary)
+        self._first_reply_at: float | None = None
         self.steps = 0
         self.rows = RowStore(CONTROLLER.record_width)
         self.turnaround_us = RowStore(1)
@@ -120,6 +136,7 @@ class ControllerProcess:
             msg.ParamRequestRead: lambda m, _: self._on_param(m, self.ep),
             msg.ParamSet: lambda m, _: self._on_param(m, self.ep),
             msg.StatusText: self._on_statustext,
+            msg.DebugFloatArray: self._on_vehicle_state,
         }
 
     # --- samples -----------------------------------------------------------------------------------
@@ -156,6 +173,8 @@ class ControllerProcess:
         self.last_reply = self.ep.pack(reply)
         self.ep.write(self.last_reply)
         self._last_reply_at = time.perf_counter()
+        if self._first_reply_at is None and t > 0:  # the flight's first step after the pre-flight hold
+            self._first_reply_at = self._last_reply_at
         self._turnaround = (self._last_reply_at - received_at) * 1e6
         self.gate.answered(t)
         self.steps += 1
@@ -175,6 +194,16 @@ class ControllerProcess:
         euler = self.gate.truth(quat_to_euler(m.quaternion))
         if euler is not None:
             self._truth = euler
+
+    def _on_vehicle_state(self, m: msg.DebugFloatArray, _received_at: float) -> None:
+        """Our vehicle's record row of one step (asked for with `summary`): kept for the results."""
+        if (
+            self.opts.summary
+            and m.source[1] == VEHICLE_COMPID
+            and m.array_id == VEHICLE.array_id
+            and m.name == VEHICLE.name
+        ):
+            self.vehicle_rows[m.time_usec] = VEHICLE.row_from_telemetry(m.time_usec, m.data)
 
     def _on_statustext(self, m: msg.StatusText, _received_at: float) -> None:
         log.info("vehicle: %s", m.text)
@@ -219,6 +248,8 @@ class ControllerProcess:
         self.fc.reset()
         self.rows.clear()
         self.turnaround_us.clear()
+        self.vehicle_rows.clear()
+        self._first_reply_at = None
         self.steps = 0
         self.resets += 1
         self.handshake.reset()
@@ -236,8 +267,9 @@ class ControllerProcess:
         self.gcs.send(*out)
 
     def _scenario_text(self) -> msg.StatusText:
-        """What flies, for `report`: at the first step, then once a second (a ground station that started
-        late, or lost the first datagram, still learns it)."""
+        """What flies, for `report` and the dashboard: at the first step, and again to each ground station
+        that appears later (`_on_gcs_message`): a ground station started late still learns it, and nobody
+        sees it once a second."""
         return msg.StatusText(telemetry.scenario_text(controller=self.opts.controller, output=self.opts.output))
 
     # --- parameters and the ground station ----------------------------------------------------------
@@ -254,8 +286,14 @@ class ControllerProcess:
             ep.send(r)
 
     def _on_gcs_message(self, m) -> None:
-        """The ground station's requests: parameters; MAVFTP is refused at once."""
-        if isinstance(m, msg.ParamRequestList | msg.ParamRequestRead | msg.ParamSet):
+        """The ground station's requests: parameters; MAVFTP is refused at once. A new ground station's
+        heartbeat (runtime.GroundStations) is told what flies, once the flight has begun (before, the
+        first step tells everyone)."""
+        if isinstance(m, msg.Heartbeat):
+            if m.mav_type == MAV_TYPE_GCS and self.stations.heard(m.source, time.monotonic()) and self.steps:
+                log.info("ground station %d:%d heard: telling it what flies", *m.source)
+                self.gcs.send(self._scenario_text())
+        elif isinstance(m, msg.ParamRequestList | msg.ParamRequestRead | msg.ParamSet):
             self._on_param(m, self.gcs)
         elif isinstance(m, msg.FileTransfer):
             nak = ftp.nak_for(m, VEHICLE_SYSID, CONTROLLER_COMPID)
@@ -280,7 +318,7 @@ class ControllerProcess:
         self.gate.check_silence(now)
         self.ep.send(HEARTBEAT)
         if self.gcs:
-            self.gcs.send(HEARTBEAT, self._sys_status(), *([self._scenario_text()] if self.steps else []))
+            self.gcs.send(HEARTBEAT, self._sys_status())
         self._announce_signing_rejects()
         if self.handshake.target is not None:  # TIMESYNC: clock offset and round trip, once a second
             self.ep.send(self.timesync.request(time.monotonic_ns()))
@@ -307,6 +345,11 @@ class ControllerProcess:
                     self._once_a_second(now)
                 for cmd in self.handshake.due(now):
                     self.ep.send(cmd)
+                if not self.waiting.done:  # (the handshake logs "autopilot found")
+                    if self.handshake.target is None:
+                        self.waiting.poll(now)
+                    else:
+                        self.waiting.found()
                 if self.health:
                     self.health.poll(lambda: HEARTBEAT, now)
         except KeyboardInterrupt:
@@ -315,6 +358,8 @@ class ControllerProcess:
             self._announce_signing_rejects()
             log_link_summary(log, self.counters(), (self.ep, self.gcs))
             self._write()
+            if self.opts.summary:
+                self._print_results()
         return 0
 
     def _write(self) -> None:
@@ -335,3 +380,30 @@ class ControllerProcess:
             len(self.rows),
             self.gate.repeats_answered,
         )
+
+    def _print_results(self) -> None:
+        """The results table `run` prints, from this side's rows and the vehicle's (DEBUG_FLOAT_ARRAY
+        VEHICLE, float32 on the wire) at the steps both have; or one line saying why there is none."""
+        import sys
+
+        if not len(self.rows):
+            print("results: none (no control step was flown)", file=sys.stderr)
+            return
+        if not self.vehicle_rows:
+            print(
+                "results: none (the autopilot sent no DEBUG_FLOAT_ARRAY VEHICLE: only this project's vehicle"
+                " does; `sitl-iasmc report` of a ground station's tlog has them)",
+                file=sys.stderr,
+            )
+            return
+        from sitl_iasmc.cli.common import console
+        from sitl_iasmc.orchestra import print_results, two_sided_record
+
+        ctl = columns(self.rows, CONTROLLER.record_columns)
+        ctl["turnaround_us"] = self.turnaround_us.table()[-len(self.rows) :, 0]
+        wall_s = (self._last_reply_at or 0.0) - (self._first_reply_at or 0.0)
+        rec, run = two_sided_record(self.vehicle_rows, ctl, self.params, self.opts.controller, self.opts.output, wall_s)
+        if rec is None:
+            print("results: none (the vehicle's rows and ours share no control step)", file=sys.stderr)
+            return
+        print_results(console(), run, self.params, self.opts.output, "the vehicle's side crossed the wire as float32")

@@ -125,6 +125,7 @@ def fly_two_processes(
             output,
             "--out",
             str(out),
+            "--no-summary",  # the records are merged here (merged_metrics), and run prints the results
         ],
         out,
     )
@@ -215,18 +216,7 @@ def merged_metrics(
         control_dt_s=params.scenario.control_dt_s,
         duration_s=len(veh["t_s"]) * params.scenario.control_dt_s,
     )
-    run = metrics.run_metrics(rec, vmetrics["timing"]["wall_s"], mode)
-    if output == "attitude-target":
-        run["sliding"] = run["gains"] = None
-        for key in (
-            "tv_nm_s",
-            "hf_share_20hz",
-            "saturated_fraction",
-            "saturated_fraction_after_startup",
-            "osc_peak_hz",
-            "osc_peak_share",
-        ):
-            run["torque"][key] = None
+    run = flown_metrics(rec, output, vmetrics["timing"]["wall_s"], mode)
     link = dict(vmetrics.get("link", {}))
     if len(turnaround):
         link["turnaround_us_p50"] = float(np.percentile(turnaround, 50))
@@ -240,10 +230,7 @@ def merged_metrics(
     run["link"] = link
     # how the flight went, as the vehicle flew it (the joined record may lack the last steps whose answers
     # were still on the wire when the vehicle stopped)
-    rates = rec.rate_true
-    lost = bool(len(rates)) and not (np.isfinite(rates).all() and np.abs(rates).max() <= GYRO_RANGE_RAD_S)
-    lost_control = metrics.lost_control(rec, params.lost_control, lost, output != "attitude-target")
-    run["flight"] = {**vmetrics.get("flight", {}), "diverged": lost, **metrics.flight_keys(lost_control)}
+    run["flight"] = {**vmetrics.get("flight", {}), **flight_outcome(rec, params, output)}
     if "truth" in vmetrics:
         run["truth"] = vmetrics["truth"]  # what the vehicle flew with (the controller never saw it)
     run["processes"] = {"vehicle": vmetrics.get("process")}
@@ -251,3 +238,110 @@ def merged_metrics(
         cpu_s, rss_mb, wall_s = (float(v) for v in ctl_process)
         run["processes"]["controller"] = {"cpu_s": cpu_s, "rss_mb": rss_mb, "wall_s": wall_s}
     return run, rec
+
+
+# Under attitude-target the autopilot's own rate loop made the torques: these were never applied.
+UNAPPLIED_TORQUE_KEYS = (
+    "tv_nm_s",
+    "hf_share_20hz",
+    "saturated_fraction",
+    "saturated_fraction_after_startup",
+    "osc_peak_hz",
+    "osc_peak_share",
+)
+
+
+def flown_metrics(rec: FlightRecord, output: str, wall_s: float | None, mode: str) -> dict:
+    """run_metrics of a two-process flight; with `attitude-target` the controller's inner-loop internals
+    (commanded torque, s, k) null: the vehicle's own rate loop flew."""
+    run = metrics.run_metrics(rec, wall_s, mode)
+    if output == "attitude-target":
+        run["sliding"] = run["gains"] = None
+        for key in UNAPPLIED_TORQUE_KEYS:
+            run["torque"][key] = None
+    return run
+
+
+def flight_outcome(rec: FlightRecord, params, output: str) -> dict:
+    """The `flight` group's diverged and loss-of-control keys of a two-process record."""
+    rates = rec.rate_true
+    lost = bool(len(rates)) and not (np.isfinite(rates).all() and np.abs(rates).max() <= GYRO_RANGE_RAD_S)
+    lost_control = metrics.lost_control(rec, params.lost_control, lost, output != "attitude-target")
+    return {"diverged": lost, **metrics.flight_keys(lost_control)}
+
+
+def flown_by(controller: str, output: str) -> str:
+    """What a results column is headed (upper-cased): the controller, or under attitude-target what
+    really flew: its outer loop's rate setpoints, tracked by the vehicle's own PID rate loop."""
+    return f"{controller} outer + vehicle PID rates" if output == "attitude-target" else controller
+
+
+def two_sided_record(
+    vehicle_rows: dict[int, tuple],
+    controller_data: dict[str, np.ndarray],
+    params,
+    controller: str,
+    output: str,
+    wall_s: float,
+) -> tuple[FlightRecord | None, dict | None]:
+    """The controller's record joined with the vehicle's rows as they came over the wire (time_usec ->
+    layout.VEHICLE row) at the steps both have, and its RUN (None, None if they share none)."""
+    from sitl_iasmc.layout import VEHICLE
+    from sitl_iasmc.record import columns
+
+    ctl_usec = np.rint(controller_data["t_s"] * 1e6).astype(np.int64)
+    keep = np.isin(ctl_usec, np.fromiter(vehicle_rows, dtype=np.int64, count=len(vehicle_rows)))
+    if not keep.any():
+        return None, None
+    veh = columns([vehicle_rows[int(t)] for t in ctl_usec[keep]], VEHICLE.record_columns)
+    ctl = {k: v[keep] for k, v in controller_data.items()}
+    turnaround = ctl.pop("turnaround_us", np.zeros(0))
+    dt = params.scenario.control_dt_s
+    rec = FlightRecord.from_parts(
+        veh,
+        ctl,
+        scenario=params.scenario.name,
+        controller=controller,
+        seed=params.scenario.seed,
+        mode="bridge",
+        control_dt_s=dt,
+        duration_s=len(veh["t_s"]) * dt,
+    )
+    run = flown_metrics(rec, output, wall_s if wall_s > 0 else None, "bridge")
+    run["flight"] = flight_outcome(rec, params, output)
+    if len(turnaround):
+        run["link"] = {
+            "turnaround_us_p50": float(np.percentile(turnaround, 50)),
+            "turnaround_us_p99": float(np.percentile(turnaround, 99)),
+        }
+    return rec, run
+
+
+def print_results(console, run: dict, params, output: str, note: str = "") -> None:
+    """One flight's results as `run` prints them: the table (its column headed by what flew), a loss of
+    control, the paper's claims where they apply, the link's turnaround."""
+    from sitl_iasmc import claims
+    from sitl_iasmc.cli.flights import lost_control_line
+    from sitl_iasmc.tables import claims_table, results_table
+
+    shown = {**run, "controller": flown_by(run["controller"], output)}
+    flight = run.get("flight") or {}
+    if flight.get("diverged"):
+        console.print(f"{shown['controller'].upper()}: the flight diverged")
+    else:
+        console.print(results_table([shown], params.scenario.name))
+    if line := lost_control_line(shown["controller"], [shown]):
+        console.print(line)
+    if params.scenario.name == "paper-attitude":
+        if params.scenario.duration_s < 12.0 or run["duration_s"] < 12.0 - 1e-9:
+            console.print("claims: the paper's claims are checked on its full 12 s run only")
+        elif output == "attitude-target":
+            console.print("claims: not checked: with --output attitude-target the vehicle's own rate loop flew")
+        elif not flight.get("diverged") and (rows := claims.check([run], params)):
+            console.print(claims_table(rows))
+    link = run.get("link") or {}
+    if link:
+        console.print(
+            f"link: turnaround p50 {link['turnaround_us_p50']:.0f} us, p99 {link['turnaround_us_p99']:.0f} us"
+            + (f"; {note}" if note else "")
+        )

@@ -1,6 +1,7 @@
 """What the vehicle and the controller processes share: how a flight ends on the wire, when to spin
-instead of sleeping, no garbage collector in flight, how many handler tracebacks a flood may cause, and
-what each logs about its links when it stops.
+instead of sleeping, no garbage collector in flight, how many handler tracebacks a flood may cause,
+what each logs about its links when it stops, how each says it waits for its peer, and when a ground
+station is new (to tell it again what flies).
 """
 
 from __future__ import annotations
@@ -104,3 +105,58 @@ def log_link_summary(log: logging.Logger, counters: dict[str, int], endpoints) -
     for ep in endpoints:
         if ep is not None and ep.parser.stats.signing_rejects:
             log.info("signing rejects on %s: %s", ep.url, ep.parser.stats.signing_summary())
+
+
+# Waiting for the peer: said at start, reminded every WAIT_REMIND_S (not a flood), and its end said once.
+WAIT_REMIND_S = 5.0
+
+
+class PeerWait:
+    """'waiting for a vehicle on URL (Ctrl-C to stop)' at the first poll, 'still waiting ...' every
+    remind_s after it, until found() (which logs `found_text` once)."""
+
+    def __init__(self, log: logging.Logger, what: str, where: str, remind_s: float = WAIT_REMIND_S):
+        self.log, self.what, self.where = log, what, where
+        self.remind_s = remind_s
+        self.done = False
+        self._since: float | None = None
+        self._next = 0.0
+
+    def poll(self, now: float) -> None:
+        if self.done:
+            return
+        if self._since is None:
+            self._since, self._next = now, now + self.remind_s
+            self.log.info("waiting for a %s %s (Ctrl-C to stop)", self.what, self.where)
+        elif now >= self._next:
+            self._next = now + self.remind_s
+            self.log.info(
+                "still waiting for a %s %s (%.0f s so far; Ctrl-C to stop)", self.what, self.where, now - self._since
+            )
+
+    def found(self, found_text: str = "") -> bool:
+        """True the first time (and logs found_text, if any); False after."""
+        if self.done:
+            return False
+        self.done = True
+        if found_text:
+            self.log.info("%s", found_text)
+        return True
+
+
+STATION_LOST_S = 3.0  # a ground station's heartbeat (1 Hz) silent this long: when it beats again, it is new
+
+
+class GroundStations:
+    """Which ground stations (MAV_TYPE_GCS heartbeat sources) are listening: `heard` says when one
+    appears, the first heartbeat of a (sysid, compid), or its first after STATION_LOST_S of silence (a
+    restarted ground station). What is said once per flight (the scenario line) is said again then."""
+
+    def __init__(self, lost_s: float = STATION_LOST_S):
+        self.lost_s = lost_s
+        self._last: dict[tuple[int, int], float] = {}
+
+    def heard(self, source: tuple[int, int], now: float) -> bool:
+        last = self._last.get(source)
+        self._last[source] = now
+        return last is None or now - last > self.lost_s

@@ -6,6 +6,12 @@ applies PX4's rules to what arrives; the onboard controllers (vehicle/onboard.py
 and the failsafe; the parameter server (sitl_iasmc/param_server.py) answers PARAM_*. This module owns
 the sockets and the clocks: the autopilot's rules (streaming, COM_OF_LOSS_T) run on the wall clock in
 both modes.
+
+Until a controller is heard it says it is waiting, and reminds every 5 s. The scenario line (STATUSTEXT
+`sitl-iasmc scenario=...`) goes out when the flight starts and again to each ground station that
+heartbeats later. A controller may ask (SET_MESSAGE_INTERVAL, offboard link) for the per-step
+DEBUG_FLOAT_ARRAY VEHICLE the ground station gets: it then rides in each sample's datagram, and the
+last one is sent again before the end, so the controller can print the flight's results.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from sitl_iasmc.mavconst import (
     MAV_SYS_STATUS_SENSOR_3D_ACCEL,
     MAV_SYS_STATUS_SENSOR_3D_GYRO,
     MAV_SYS_STATUS_SENSOR_3D_MAG,
+    MAV_TYPE_GCS,
     MAV_TYPE_QUADROTOR,
     MAVLINK_MSG_ID_ATTITUDE,
     MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
@@ -46,7 +53,15 @@ from sitl_iasmc.params import Params
 from sitl_iasmc.procutil import process_usage
 from sitl_iasmc.record import RowStore, columns
 from sitl_iasmc.reference import HarmonicReference
-from sitl_iasmc.runtime import FlightGc, HandlerErrors, end_text, log_link_summary, signing_announcements
+from sitl_iasmc.runtime import (
+    FlightGc,
+    GroundStations,
+    HandlerErrors,
+    PeerWait,
+    end_text,
+    log_link_summary,
+    signing_announcements,
+)
 from sitl_iasmc.truth import group as truth_group
 from vehicle.autopilot import Autopilot
 from vehicle.model import VehicleModel
@@ -81,7 +96,8 @@ class VehicleProcess:
         self.model = VehicleModel(params)
         dt_us = int(round(params.scenario.control_dt_s * 1e6))
         att_us = int(round(1e6 / params.sensors.attitude_rate_hz))
-        self.offboard_streams = StreamRates({MAVLINK_MSG_ID_ATTITUDE: att_us})
+        # the vehicle's state each step (DEBUG_FLOAT_ARRAY VEHICLE) only if the controller asks for it
+        self.offboard_streams = StreamRates({MAVLINK_MSG_ID_ATTITUDE: att_us, MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: OFF})
         self.gcs_streams = StreamRates(
             {
                 # ground truth at every control step in lockstep (a tlog then holds the whole flight), else 50 Hz
@@ -125,6 +141,10 @@ class VehicleProcess:
         self._last_state = None
         self.failsafe_steps = 0
         self._attitude = None
+        self._state_msg = None  # the latest DEBUG_FLOAT_ARRAY VEHICLE sent to the controller
+        self._scenario_text: msg.StatusText | None = None  # once the flight has started
+        self.waiting = PeerWait(log, "controller", f"on {opts.offboard_url}")
+        self.stations = GroundStations()
         self.schedule = Schedule(
             self, time.monotonic, self.dt_s, self.model.rotors.delay_us >= self.model.control_dt_us
         )
@@ -181,9 +201,17 @@ class VehicleProcess:
         if self.recording:  # ~160 bytes a step, kept only when there is somewhere to write it
             self.rows.append(VEHICLE.record_row(self._truth, self._bias_true, m.applied_wrench))
             self.eta_d.append(self.reference.at(self._truth.time_usec * 1e-6).eta)
-        if self.gcs and self.gcs_streams.due(MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, self._truth.time_usec):
-            self.gcs.send(telemetry.message(VEHICLE, self._truth, self._bias_true, m.applied_wrench))
-        self._sample = self._sense()
+        t_usec = self._truth.time_usec
+        to_gcs = self.gcs is not None and self.gcs_streams.due(MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, t_usec)
+        to_offboard = self.offboard_streams.due(MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, t_usec)
+        state = None
+        if to_gcs or to_offboard:
+            state = telemetry.message(VEHICLE, self._truth, self._bias_true, m.applied_wrench)
+            if to_gcs:
+                self.gcs.send(state)
+        if to_offboard:
+            self._state_msg = state
+        self._sample = self._sense(state if to_offboard else None)
         if self.gcs:
             self._gcs_telemetry()
 
@@ -210,12 +238,15 @@ class VehicleProcess:
             self._handle(self.gcs.receive_typed(0.0), now, "gcs")
         if self.health:
             self.health.poll(self._heartbeat, now)
+        self.waiting.poll(now)
         for text in signing_announcements(log, (self.offboard, self.gcs)):  # signing rejects, once per source
             self.broadcast(text)
 
     # --- messages ----------------------------------------------------------------------------------
 
-    def _sense(self):
+    def _sense(self, state=None):
+        """The next sample's datagram (with `state`, the step just flown's DEBUG_FLOAT_ARRAY VEHICLE, if
+        the controller asked for it)."""
         imu, attitude, truth = self.model.sense()
         self._gyro = imu.gyro_rad_s
         self._bias_true = self.model.gyro.total_bias
@@ -229,6 +260,8 @@ class VehicleProcess:
         out.append(msg.HighresImu(imu))
         if self.send_truth:
             out.append(msg.HilStateQuaternion.of(truth))
+        if state is not None:
+            out.append(state)
         return self.offboard.pack(*out)
 
     def _heartbeat(self) -> msg.Heartbeat:
@@ -294,6 +327,9 @@ class VehicleProcess:
     def _handle(self, msgs, now: float, link: str = "offboard"):
         """Dispatch received messages; returns the newest accepted setpoint (or None)."""
         accepted = None
+        if msgs and link == "offboard" and not self.waiting.done:
+            src = msgs[0].source
+            self.waiting.found(f"controller found: system {src[0]} component {src[1]}")
         for m in msgs:
             try:
                 got = self._dispatch(m, now, link)
@@ -319,6 +355,8 @@ class VehicleProcess:
             nak = ftp.nak_for(m, VEHICLE_SYSID, VEHICLE_COMPID)
             if nak is not None:
                 reply_to.send(nak)
+        elif isinstance(m, msg.Heartbeat) and link == "gcs" and m.mav_type == MAV_TYPE_GCS:
+            self._on_ground_station(m, now)
         elif isinstance(m, msg.TimeSync) and m.tc1_ns == 0:  # a request: answer with our clock (ns since boot)
             self.broadcast(msg.TimeSync(time.monotonic_ns() - self.boot_ns, m.ts1_ns))
         elif isinstance(m, msg.CommandLong):
@@ -334,6 +372,12 @@ class VehicleProcess:
                 if replies[1:]:
                     self.broadcast(*replies[1:])
         return None
+
+    def _on_ground_station(self, hb: msg.Heartbeat, now: float) -> None:
+        """A ground station that appears once the flight has started learns what flies (runtime.GroundStations)."""
+        if self.stations.heard(hb.source, now) and self._scenario_text is not None:
+            log.info("ground station %d:%d heard: telling it what flies", *hb.source)
+            self.gcs.send(self._scenario_text)
 
     # --- the flight --------------------------------------------------------------------------------
 
@@ -358,7 +402,8 @@ class VehicleProcess:
                 log.info("armed in OFFBOARD: flight starts")
                 sc = self.params.scenario
                 text = telemetry.scenario_text(scenario=sc.name, seed=sc.seed, dt=sc.control_dt_s, T=self.duration_s)
-                self.broadcast(msg.StatusText(text))
+                self._scenario_text = msg.StatusText(text)
+                self.broadcast(self._scenario_text)
                 start = time.monotonic()
                 if self.opts.lockstep:
                     self.schedule.lockstep()
@@ -378,6 +423,8 @@ class VehicleProcess:
                 self.steps * self.dt_s,
                 fs,
             )
+            if self._state_msg is not None:  # the last step's state may not have gone out with a sample
+                self.offboard.send(self._state_msg)
             self.broadcast(self._heartbeat(), msg.StatusText(end_text(done, self.steps * self.dt_s)))
             log_link_summary(log, self.counters(), (self.offboard, self.gcs))
             self._write()

@@ -43,6 +43,13 @@ def register(sub) -> None:
         "attitude-target: SET_ATTITUDE_TARGET body rates + thrust, for PX4 >= 1.14 and ArduPilot",
     )
     p.add_argument("--out", metavar="DIR", help="write controller_record.npz here")
+    p.add_argument(
+        "--no-summary",
+        dest="summary",
+        action="store_false",
+        help="do not ask the vehicle for its state each step nor print the results table at the end "
+        "(`run` merges the two records itself)",
+    )
     common.add_signing_arg(p)
     common.add_health_arg(p)
     common.add_verbose_arg(p)
@@ -64,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
         out_dir(args.out) if args.out else None,
         signing_key=common.signing_key(args.signing_key),
         health_url=common.url(args.health, "--health", optional=True),
+        summary=args.summary,
     )
     try:
         return ControllerProcess(params, opts).run()

@@ -34,7 +34,7 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from sitl_iasmc.cli.faults import fault_plan
-    from sitl_iasmc.orchestra import RunError, fly_two_processes, merged_metrics
+    from sitl_iasmc.orchestra import RunError, flown_by, fly_two_processes, merged_metrics
 
     params = common.load(args)
     if args.faults is not None and not args.faults.strip():
@@ -79,9 +79,16 @@ def run(args: argparse.Namespace) -> int:
         )
         raise common.Interrupted(f"child processes stopped; {batch.interrupted(len(batch.runs), kept)}") from None
     attitude_target = args.output == "attitude-target"
-    batch.print_tables(
-        console, "with --output attitude-target the vehicle's own rate loop flew" if attitude_target else ""
-    )
+    flown = batch.runs
+    # each column headed by what flew (metrics.json keeps the controller's name): under attitude-target
+    # the controller's outer loop and the vehicle's own PID rate loop, not the controller's inner loop
+    batch.runs = [{**r, "controller": flown_by(r["controller"], args.output)} for r in flown]
+    try:
+        batch.print_tables(
+            console, "with --output attitude-target the vehicle's own rate loop flew" if attitude_target else ""
+        )
+    finally:
+        batch.runs = flown
     _print_link(console, batch.runs[0].get("link", {}), args.realtime)
     batch.print_where(console)
     return 0

@@ -189,6 +189,12 @@ def test_each_output_format_drives_the_vehicle(tmp_path, output):
     assert proc.returncode == 0, proc.stderr + proc.stdout
     run = json.loads((tmp_path / "metrics.json").read_text())["runs"][0]
     assert all(v < 1.0 for v in run["angles"]["rmse_after_2s_deg"]), run["angles"]
+    assert run["controller"] == "iasmc"  # metrics.json names the controller; the printed table what flew
+    header = next(line for line in proc.stdout.splitlines() if "metric" in line)
+    if output == "attitude-target":  # the vehicle's own PID flew the rate loop, not the IASMC
+        assert "IASMC OUTER + VEHICLE PID RATES" in header, proc.stdout
+    else:
+        assert header.split("┃")[2].strip() == "IASMC", header
 
 
 def test_the_controller_notices_a_vehicle_restart_and_flies_the_new_one(tmp_path):
