@@ -27,6 +27,31 @@ class ParamError(ValueError):
     """A parameter that cannot be used; the message names the key and where it came from."""
 
 
+def value_text(value: Any) -> str:
+    """A value as a user writes it after `--set KEY=` (TOML): `[-1.0, -1.0, -1.0]`, `true`, `0.01`,
+    `'white'`; not Python's `(-1.0, -1.0, -1.0)` or `True`. What every message showing a value uses
+    (ParamError's `(got ...)`), and `sitl-iasmc params` for its values."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(value_text(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {value_text(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, float):
+        return (
+            repr(float(value))
+            if math.isfinite(value)
+            else "nan"
+            if math.isnan(value)
+            else "inf"
+            if value > 0
+            else "-inf"
+        )
+    if isinstance(value, str):
+        return repr(value)
+    return str(value)
+
+
 def _spec(
     default: Any, *, check: str = "", choices: tuple[str, ...] = (), doc: str = "", unit: str = "", **more: Any
 ) -> Any:
@@ -71,7 +96,7 @@ class ScenarioParams:
         "ekf",
         doc="the attitude estimator the controller feeds back (`--estimator NAME`): ekf, gyro, mahony, or an installed one",
     )
-    seed: int = _spec(1, check="nonneg_int", doc="noise seed: every noise stream derives from it")
+    seed: int = _spec(1, check="nonneg_int", doc="noise seed: every noise stream derives from it", unit="1")
 
 
 @dataclass(frozen=True)
@@ -215,7 +240,10 @@ class LostControlParams:
     angle_bound_deg: float = _spec(5.0, check="positive", doc="angle error bound (deg)")
     angle_window_s: float = _spec(0.5, check="positive", doc="longest time beyond the angle bound (s)")
     saturated_share: float = _spec(
-        0.5, check="positive", doc="share of a window's steps with a torque axis at its limit that loses control"
+        0.5,
+        check="positive",
+        doc="share of a window's steps with a torque axis at its limit that loses control",
+        unit="1",
     )
     saturated_window_s: float = _spec(1.0, check="positive", doc="window of the saturation rule (s)")
 
@@ -279,7 +307,7 @@ def parse_draw(text: Any, where: str) -> Draw:
     form = "expected e.g. 'uniform(0.004, 0.016)', 'loguniform(0.5, 2) * nominal' or 'normal(1, 0.1) * nominal'"
     m = _DRAW.match(text) if isinstance(text, str) else None
     if m is None:
-        raise ParamError(f"{where}: {form} (got {text!r})")
+        raise ParamError(f"{where}: {form} (got {value_text(text)})")
     if m["dist"] not in DISTRIBUTIONS:
         close = difflib.get_close_matches(m["dist"], DISTRIBUTIONS, n=1)
         hint = f"did you mean {close[0]}? " if close else ""
@@ -287,9 +315,9 @@ def parse_draw(text: Any, where: str) -> Draw:
     try:
         a, b = float(m["a"]), float(m["b"])
     except ValueError:
-        raise ParamError(f"{where}: {form} (got {text!r})") from None
+        raise ParamError(f"{where}: {form} (got {value_text(text)})") from None
     if not (math.isfinite(a) and math.isfinite(b)):
-        raise ParamError(f"{where}: the bounds must be finite (got {text!r})")
+        raise ParamError(f"{where}: the bounds must be finite (got {value_text(text)})")
     if m["dist"] == "normal" and not b >= 0:
         raise ParamError(f"{where}: normal's standard deviation must be >= 0 (got {b:g})")
     if m["dist"] != "normal" and not a <= b:
@@ -375,7 +403,7 @@ def _apply_uncertainty(base: UncertaintyParams, values: dict[str, Any], source: 
         where = f"{full} in {source}"
         if isinstance(raw, (list, tuple)):
             if not _is_vec3(tp) or len(raw) != 3:
-                raise ParamError(f"{where}: a list needs a 3-vector key and 3 distributions (got {raw!r})")
+                raise ParamError(f"{where}: a list needs a 3-vector key and 3 distributions (got {value_text(raw)})")
             draw: Any = tuple(parse_draw(r, where) for r in raw)
         else:
             draw = parse_draw(raw, where)
@@ -528,26 +556,26 @@ def _coerce(value: Any, tp: Any, key: str, source: str) -> Any:
         if isinstance(value, tuple):
             value = list(value)
         if not isinstance(value, list) or len(value) != 3:
-            raise ParamError(f"{where}: expected a number or a list of 3 numbers (got {value!r})")
+            raise ParamError(f"{where}: expected a number or a list of 3 numbers (got {value_text(value)})")
         return tuple(_coerce(v, float, key, source) for v in value)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParamError(f"{where}: expected a number (got {value!r})")
+            raise ParamError(f"{where}: expected a number (got {value_text(value)})")
         value = float(value)
         if not math.isfinite(value):
-            raise ParamError(f"{where}: must be finite (got {value})")
+            raise ParamError(f"{where}: must be finite (got {value_text(value)})")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ParamError(f"{where}: expected an integer (got {value!r})")
+            raise ParamError(f"{where}: expected an integer (got {value_text(value)})")
         return value
     if tp is bool:
         if not isinstance(value, bool):
-            raise ParamError(f"{where}: expected true or false (got {value!r})")
+            raise ParamError(f"{where}: expected true or false (got {value_text(value)})")
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ParamError(f"{where}: expected a string (got {value!r})")
+            raise ParamError(f"{where}: expected a string (got {value_text(value)})")
         return value
     raise ParamError(f"{where}: unsupported type {tp}")  # pragma: no cover - schema bug
 
@@ -557,12 +585,12 @@ def _check(value: Any, f: dataclasses.Field, key: str, source: str) -> None:
     values = value if isinstance(value, tuple) else (value,)
     where = f"{key} in {source}"
     if choices and value not in choices:
-        raise ParamError(f"{where}: must be one of {', '.join(choices)} (got {value!r})")
+        raise ParamError(f"{where}: must be one of {', '.join(choices)} (got {value_text(value)})")
     for v in values:
         if check == "positive" and not v > 0:
-            raise ParamError(f"{where}: must be > 0 (got {value})")
+            raise ParamError(f"{where}: must be > 0 (got {value_text(value)})")
         if check in ("nonneg", "nonneg_int") and not v >= 0:
-            raise ParamError(f"{where}: must be >= 0 (got {value})")
+            raise ParamError(f"{where}: must be >= 0 (got {value_text(value)})")
 
 
 def _apply_section(base: Any, section: str, values: dict[str, Any], source: str) -> Any:
@@ -696,14 +724,39 @@ def uncertainty_items(source: str) -> list[str]:
     table = _read_toml(text, where).get("uncertainty")
     if not isinstance(table, dict) or not flatten_keys(table):
         raise ParamError(f"--uncertainty {source}: {where} has no [uncertainty] section")
-    return [f"uncertainty.{k}={json.dumps(v)}" for k, v in flatten_keys(table).items()]
+    return [
+        SetItem(f"uncertainty.{k}={json.dumps(v)}", f"--uncertainty {source} ({where} [uncertainty] {k})")
+        for k, v in flatten_keys(table).items()
+    ]
+
+
+class SetItem(str):
+    """A `section.key=value` override that did not come from `--set`: a `--grid` value, a `--spec` file's
+    [set] entry, a key of `--uncertainty FILE`. It is the item's text (it goes wherever a --set item
+    goes); load_params names its `source` in errors and notes, not `--set ITEM`."""
+
+    source: str
+
+    def __new__(cls, item: str, source: str = "") -> SetItem:
+        self = super().__new__(cls, item)
+        self.source = source or f"--set {item}"
+        return self
+
+    def __reduce__(self):  # (pickled to sweep workers with its source)
+        return SetItem, (str(self), self.source)
+
+
+def set_source(item: str) -> str:
+    """Where an override came from, as messages name it: `--set ITEM`, or a SetItem's own source."""
+    return getattr(item, "source", "") or f"--set {item}"
 
 
 def parse_set(item: str) -> tuple[str, str, Any]:
     """`section.key=value` -> (section, key, value); value parsed as TOML (a 3-vector as `[a,b,c]` or
     `a,b,c`; a scalar sets all three axes), else taken as a string (bare words such as `none`)."""
     if "=" not in item or "." not in item.split("=", 1)[0]:
-        raise ParamError(f"--set {item!r}: expected section.key=value (e.g. actuator.delay_s=0.01)")
+        where = set_source(item) if isinstance(item, SetItem) else f"--set {item!r}"
+        raise ParamError(f"{where}: expected section.key=value (e.g. actuator.delay_s=0.01)")
     path, text = item.split("=", 1)
     section, key = path.strip().split(".", 1)
     text = text.strip()
@@ -769,8 +822,9 @@ def load_params(
         sources.append(str(path))
     for item in overrides:
         section, key, value = parse_set(item)
-        params = apply_layer(params, {section: {key: value}}, f"--set {item}", notes)
-        sources.append("--set")
+        source = set_source(item)
+        params = apply_layer(params, {section: {key: value}}, source, notes)
+        sources.append(source.split(" ", 1)[0])  # --set, --grid, --spec, --uncertainty
     if seed is not None:
         if seed < 0:
             raise ParamError(f"--seed must be >= 0 (got {seed})")

@@ -9,7 +9,6 @@ The clusters are started and their workers have loaded the fleet engine before a
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import statistics
 import subprocess
@@ -51,10 +50,11 @@ def machine() -> dict[str, Any]:
                 break
     except OSError:
         pass
+    from sitl_iasmc.bench import load
+
     return {
         "cpu": model,
-        "cores": os.cpu_count(),
-        "load_1min": round(os.getloadavg()[0], 2),
+        **load(),
         "python": platform.python_version(),
         "host": platform.node(),
     }
@@ -75,8 +75,8 @@ def bench_sweep(n_flights: int, repeat: int, end_to_end: int) -> dict[str, Any]:
     from sitl_iasmc.sweep.runner import Sweep
     from sitl_iasmc.sweep.task import fly_chunk, warm_up
 
-    cores = os.cpu_count() or 1
-    where = machine()  # (its load before this bench adds its own)
+    where = machine()
+    cores = where["cores"]  # (its load before this bench adds its own)
     spec = _spec(n_flights)
     warm_up()
     times: dict[str, list[float]] = {"fleet": [], "1": [], str(cores): []}
@@ -158,11 +158,13 @@ def _end_to_end(n: int) -> dict[str, Any]:
 
 
 def describe(s: dict[str, Any]) -> str:
+    from sitl_iasmc.bench import load_text
+
     m = s["machine"]
     lines = [
         f"bench sweep: {s['flights']} {s['scenario']} {s['controller'].upper()} flights (12 s each), "
         f"median of {s['repeats']} interleaved runs",
-        f"  machine: {m['cpu']}, {m['cores']} cores, load {m['load_1min']} at the start",
+        f"  machine: {m['cpu']}, {load_text(m)} at the start",
         f"  fleet engine alone, this process:  {s['fleet_alone_flights_per_s']:8.1f} flights/s",
         f"  sweep, 1 worker:                    {s['sweep_1_worker_flights_per_s']:8.1f} flights/s "
         f"(Dask overhead {100 * s['overhead_1_worker']:+.1f} %)",

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
-from sitl_iasmc.bench import BENCHES, bench
+from sitl_iasmc.bench import BENCHES, bench, busy, load, load_text
 
 
 def register(sub) -> None:
@@ -25,16 +24,15 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    load = os.getloadavg()[0]
-    if load > 0.5:
-        print(
-            f"bench: warning: the machine is busy (1-minute load {load:.1f}); these numbers mean little",
-            file=sys.stderr,
-        )
+    machine = load()  # before the benches add their own
+    warning = busy(machine)
+    if warning:
+        print(f"sitl-iasmc: warning: {warning}", file=sys.stderr, flush=True)
     names = BENCHES if args.what == "all" else (args.what,)
-    result = {name: bench(name).run(args) for name in names}
+    result = {name: {**bench(name).run(args), **machine} for name in names}  # each result with the load
     if args.json:
         print(json.dumps(result if args.what == "all" else result[args.what], indent=2))
     else:
+        print(f"machine: {load_text(machine)} (1-minute average) at the start")
         print("\n".join(bench(name).describe(result[name]) for name in names))
     return 0

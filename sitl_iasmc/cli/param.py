@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
             (sysid, compid), value, reason = client.set(args.name, args.value)
             print(f"{sysid}:{compid}  {args.name:<16} {value:g}")
             if reason:
-                print(f"sitl-iasmc param: {reason}", file=sys.stderr)
+                print(f"sitl-iasmc param: error: {reason}", file=sys.stderr)
                 return 1
     except (ParamClientError, EndpointError) as exc:
         print(f"sitl-iasmc param: error: {exc}", file=sys.stderr)

@@ -12,7 +12,7 @@ import json
 from typing import Any, get_origin, get_type_hints
 
 from sitl_iasmc.cli import common
-from sitl_iasmc.params import SECTIONS, TRUTH_KEYS, ParamError
+from sitl_iasmc.params import SECTIONS, TRUTH_KEYS, ParamError, value_text
 
 # A key's unit is its name's suffix (names say what and in which unit); longest suffix first.
 UNITS = {
@@ -61,11 +61,13 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def unit(name: str, f: dataclasses.Field | None = None) -> str:
-    """The field's declared unit, else the one its name's suffix says."""
+def unit(name: str, f: dataclasses.Field | None = None, tp: Any = None) -> str:
+    """The field's declared unit, else the one its name's suffix says, else `bool` or `text` for a key of
+    that type; "" for a number that says none (every shipped one does: tests/sitl_iasmc/test_cli_params.py)."""
     if f is not None and f.metadata.get("unit"):
         return f.metadata["unit"]
-    return next((u for suffix, u in UNITS.items() if name.endswith(suffix)), "")
+    by_name = next((u for suffix, u in UNITS.items() if name.endswith(suffix)), "")
+    return by_name or {bool: "bool", str: "text"}.get(tp, "")
 
 
 def allowed(f: dataclasses.Field, tp: Any) -> str:
@@ -84,12 +86,8 @@ def allowed(f: dataclasses.Field, tp: Any) -> str:
 
 
 def toml(value: Any) -> str:
-    """A value as --set takes it."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, tuple):
-        return "[" + ", ".join(toml(v) for v in value) + "]"
-    return str(value)
+    """A value as --set takes it (params.value_text, as the errors show values), a word without quotes."""
+    return value if isinstance(value, str) else value_text(value)
 
 
 def rows(params, only: str | None = None) -> list[dict[str, Any]]:
@@ -99,7 +97,7 @@ def rows(params, only: str | None = None) -> list[dict[str, Any]]:
         return _plant_side_rows(params, section_only, key_only, only)
     if section_only and section_only not in SECTIONS:
         known = ", ".join([*SECTIONS, "truth", "uncertainty"])
-        raise ParamError(f"params {only}: unknown section {section_only!r} (known: {known})")
+        raise ParamError(f"{only}: unknown section {section_only!r} (known: {known})")
     out = []
     for section, cls in SECTIONS.items():
         if section_only and section != section_only:
@@ -108,7 +106,7 @@ def rows(params, only: str | None = None) -> list[dict[str, Any]]:
         fields = dataclasses.fields(cls)
         if key_only and key_only not in {f.name for f in fields}:
             known = ", ".join(sorted(f.name for f in fields))
-            raise ParamError(f"params {only}: unknown key (known keys of [{section}]: {known})")
+            raise ParamError(f"{only}: unknown key (known keys of [{section}]: {known})")
         for f in fields:
             if key_only and f.name != key_only:
                 continue
@@ -118,7 +116,7 @@ def rows(params, only: str | None = None) -> list[dict[str, Any]]:
                     "key": f"{section}.{f.name}",
                     "value": getattr(getattr(params, section), f.name),
                     "default": default,
-                    "unit": unit(f.name, f),
+                    "unit": unit(f.name, f, hints[f.name]),
                     "allowed": allowed(f, hints[f.name]),
                     "doc": f.metadata.get("doc", "") or "",
                 }
@@ -132,7 +130,7 @@ def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> l
     """[truth]: every plant-side key, at the vehicle's value (the believed one where unset); [uncertainty]:
     `enabled` and each key the set draws (sitl_iasmc/truth.py)."""
     if key_only and key_only != "enabled" and key_only not in TRUTH_KEYS:
-        raise ParamError(f"params {only}: unknown key (the plant-side keys: {', '.join(TRUTH_KEYS)})")
+        raise ParamError(f"{only}: unknown key (the plant-side keys: {', '.join(TRUTH_KEYS)})")
     out = []
     if section == "uncertainty":
         draws = dict(params.uncertainty.draws)
@@ -142,8 +140,8 @@ def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> l
                     "key": "uncertainty.enabled",
                     "value": params.uncertainty.enabled,
                     "default": True,
-                    "unit": "",
-                    "allowed": "true or false",
+                    "unit": "bool",
+                    "allowed": "true | false",
                     "doc": "false: fly the nominal plant, nothing drawn",
                 }
             )
@@ -151,7 +149,8 @@ def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> l
             if key in draws or key_only:
                 d = draws.get(key)
                 text = "[" + ", ".join(f'"{x}"' for x in d) + "]" if isinstance(d, tuple) else (str(d) if d else "none")
-                unit_ = unit(key.split(".", 1)[1])
+                sec, name = key.split(".", 1)
+                unit_ = unit(name, {x.name: x for x in dataclasses.fields(SECTIONS[sec])}[name])
                 doc = "drawn per flight (`* nominal`: times the believed value)" if d else "not drawn"
                 out.append(
                     {
@@ -174,7 +173,7 @@ def _plant_side_rows(params, section: str, key_only: str, only: str | None) -> l
                 "key": f"truth.{key}",
                 "value": params.value(f"truth.{key}"),
                 "default": params.value(key),
-                "unit": unit(name, f),
+                "unit": unit(name, f, get_type_hints(SECTIONS[sec])[name]),
                 "allowed": allowed(f, get_type_hints(SECTIONS[sec])[name]),
                 "doc": f"the vehicle's own; the controller keeps {key}"
                 + (

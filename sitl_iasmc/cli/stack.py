@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         )
         done = flight.fly(params, params.scenario.seed, out, say, sync=args.gyropid_sync, speed=args.speed)
     except StackError as exc:
-        print(f"sitl-iasmc: error: {exc}", file=sys.stderr, flush=True)
+        print(f"sitl-iasmc stack: error: {exc}", file=sys.stderr, flush=True)
         return 1
     from sitl_iasmc import metrics
 
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     st = done.run["stack"]
     if st["lost_at_s"] is not None:
         print(
-            f"sitl-iasmc: error: Betaflight {st['lost_why']} at t = {st['lost_at_s']:.2f} s: the vehicle flew its own "
+            f"sitl-iasmc stack: error: Betaflight {st['lost_why']} at t = {st['lost_at_s']:.2f} s: the vehicle flew its own "
             f"failsafe (level, descending) to the end; results in {out}",
             file=sys.stderr,
             flush=True,

@@ -39,9 +39,9 @@ class PidParams:
     )
     kd: Vec3 = gain(
         (0.3, 0.3, 0.0),
-        unit="1 (rad/s^2 per rad/s^2)",
+        unit="1",
         check="nonneg",
-        doc="rate D, on the filtered measured rate",
+        doc="rate D, on the filtered measured rate (rad/s^2 of command per rad/s^2 of rate change)",
         param=("PID_D", 0.0, 10.0),
         tune=("D", 0.0, 3.0, "log0", 1e-3),
     )

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 from sitl_iasmc.control.rate import RateStatus, Vec3
-from sitl_iasmc.params import ParamError, _spec, update_section
+from sitl_iasmc.params import ParamError, _spec, update_section, value_text
 
 # The widest constants and state a controller may have: the fleet kernel keeps fixed-width rows.
 MAX_CONSTANTS = 64
@@ -151,7 +151,7 @@ class RateLoop:
 
     def set_torque_limit(self, limit_nm: Vec3) -> None:
         if len(limit_nm) != 3 or not all(v > 0.0 for v in limit_nm):
-            raise ParamError(f"torque limit must be three numbers > 0 (got {', '.join(f'{v:g}' for v in limit_nm)})")
+            raise ParamError(f"torque limit must be three numbers > 0 (got {value_text(list(limit_nm))})")
         self.limit = tuple(float(v) for v in limit_nm)  # type: ignore[assignment]
 
     def set_saturation(self, saturation: Vec3) -> None:

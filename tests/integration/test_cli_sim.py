@@ -31,7 +31,8 @@ def test_help_lists_the_commands():
 
 def test_bad_flag_and_bad_choice_exit_2():
     proc = run("sim", "--no-such-flag")
-    assert proc.returncode == 2 and "unrecognized arguments: --no-such-flag" in proc.stderr
+    assert proc.returncode == 2
+    assert proc.stderr == "sitl-iasmc sim: error: unrecognised --no-such-flag (see sitl-iasmc sim --help)\n"
     proc = run("sim", "--controller", "lqr")
     assert proc.returncode == 2 and "unknown controller 'lqr' (known: iasmc, smc, pid, esmc" in proc.stderr
     proc = run("sim", "--scenario", "nope", "--no-figures")
@@ -105,10 +106,13 @@ def test_bench_json_has_the_promised_keys(what):
     assert result["steps"] == 2400 and result["wall_s"] > 0
 
 
-def test_bench_refuses_a_repeat_below_one_with_its_own_usage():
+def test_bench_refuses_a_repeat_below_one_in_one_line_of_its_own():
     proc = run("bench", "sim", "--repeat", "0", timeout=60)
-    assert proc.returncode == 2 and proc.stderr.startswith("usage: sitl-iasmc bench ")
-    assert "argument --repeat: must be >= 1 (got 0)" in proc.stderr
+    assert proc.returncode == 2
+    assert (
+        proc.stderr
+        == "sitl-iasmc bench: error: argument --repeat: must be >= 1 (got 0) (see sitl-iasmc bench --help)\n"
+    )
 
 
 def test_output_paths_and_urls_are_checked_before_any_work_with_one_line(tmp_path):
@@ -158,12 +162,11 @@ def test_a_udp_port_taken_by_another_process_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("command", ["sim", "run", "params", "bench sim", "param list"])
-def test_a_bad_flag_prints_the_commands_usage_not_the_top_levels(command):
+def test_a_bad_flag_is_one_line_naming_the_command_not_the_top_level(command):
     proc = run(*command.split(), "--bogus", timeout=60)
     name = command.split()[0]
     assert proc.returncode == 2
-    assert proc.stderr.startswith(f"usage: sitl-iasmc {name} "), proc.stderr
-    assert proc.stderr.splitlines()[-1] == f"sitl-iasmc {name}: error: unrecognized arguments: --bogus"
+    assert proc.stderr == f"sitl-iasmc {name}: error: unrecognised --bogus (see sitl-iasmc {name} --help)\n"
 
 
 def test_every_entry_point_reaches_the_same_command_line():

@@ -76,7 +76,7 @@ def test_set_and_one_section_or_key(capsys):
 def test_an_unknown_section_or_key_is_one_line_and_exit_2(capsys, what, words):
     status, out, err = params_cmd(capsys, what)
     assert status == 2 and out == ""
-    assert err.startswith("sitl-iasmc: error: params ") and words in err and err.count("\n") == 1
+    assert err.startswith(f"sitl-iasmc params: error: {what}: ") and words in err and err.count("\n") == 1
 
 
 def test_a_bad_set_is_refused_as_everywhere(capsys):
@@ -112,3 +112,24 @@ def test_what_loading_warns_about_is_printed_once_a_line_on_stderr(capsys, monke
     status, out, err = params_cmd(capsys, "scenario.name")
     assert status == 0 and "paper-attitude" in out
     assert err == "sitl-iasmc: warning: paper-attitude one\nsitl-iasmc: warning: two\n"
+
+
+@pytest.mark.parametrize("scenario", ["paper-attitude", "paper-attitude-robust"])
+def test_every_key_has_a_unit_and_a_doc(capsys, scenario):
+    """A number without a unit in its name says it in its declaration (`1` where it has none); a switch is
+    `bool`, a word `text`: no key is listed with an empty unit or doc (the table would show `-`)."""
+    status, out, _ = params_cmd(capsys, "--scenario", scenario, "--json")
+    assert status == 0
+    rows = json.loads(out)
+    assert [r["key"] for r in rows if not r["unit"]] == []
+    assert [r["key"] for r in rows if not r["doc"].strip()] == []
+    units = {r["key"]: r["unit"] for r in rows}
+    assert units["scenario.seed"] == units["lost_control.saturated_share"] == units["pid.kd"] == "1"
+    assert units["outer_loop.feedforward"] == units["uncertainty.enabled"] == "bool"
+    assert units["iasmc.surface"] == units["scenario.name"] == "text"
+    if scenario == "paper-attitude-robust":
+        assert units["uncertainty.actuator.delay_s"] == "s"
+    status, out, _ = params_cmd(capsys, "--scenario", scenario)  # the table: its unit column, as in the JSON
+    lines = {line.split()[0]: line for line in out.splitlines() if line and not line.startswith(("#", "["))}
+    start = lines["airframe.mass_kg"].index("  kg  ") + 2  # where the unit column begins
+    assert {k: line[start:].split("  ")[0] for k, line in lines.items()} == units
