@@ -4,10 +4,11 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
+DOCS_STAMP := $(VENV)/.installed-docs
 
 DISSECTOR := out/wireshark/mavlink_2_common.lua
 
-.PHONY: venv test-deps run test test-fast lint bench dissector firmware clean
+.PHONY: venv test-deps run test test-fast lint bench dissector firmware docs docs-serve clean
 
 venv: $(STAMP)
 
@@ -47,6 +48,18 @@ lint: test-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# The documentation site (mkdocs.yml): built into site/ with --strict (a broken link or reference fails),
+# or served at http://127.0.0.1:8000 while you write. The reference pages are generated from the code.
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[docs]'
+	@touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
+
+docs-serve: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs serve --dev-addr 127.0.0.1:8000
+
 bench: venv
 	$(VENV)/bin/sitl-iasmc bench all
 
@@ -60,4 +73,4 @@ $(DISSECTOR): $(STAMP)
 
 # Build leftovers only: out/ holds your results (remove it yourself), the venv stays.
 clean:
-	rm -rf build *.egg-info out/wireshark
+	rm -rf build *.egg-info out/wireshark site

@@ -475,3 +475,77 @@ def without_timing(doc: dict[str, Any]) -> dict[str, Any]:
     """The document minus wall-clock timing: what must be identical for identical seeds."""
     rest = {k: v for k, v in doc.items() if k != "timing"}
     return {**rest, "runs": [{k: v for k, v in run.items() if k != "timing"} for run in doc["runs"]]}
+
+
+# What each key of a metrics.json RUN means: (unit, doc), by its path. The reference page of the
+# documentation is generated from this table, and a test flies real flights and checks that every key
+# they write is here and every key here is written, so the page cannot fall behind the code.
+# "[3]": a 3-list, [roll, pitch, yaw] for angles and torques, [p, q, r] for body rates and gains.
+RUN_FIELDS = {
+    "scenario": ("", "the scenario's name"),
+    "controller": ("", "the controller that flew (null in the vehicle's own metrics)"),
+    "seed": ("", "the flight's seed: every noise stream and any drawn vehicle come from it"),
+    "mode": ("", "`inprocess` (sim, sweep, tune), `lockstep` or `realtime` (the processes)"),
+    "duration_s": ("s", "simulated time flown"),
+    "control_dt_s": ("s", "the control period"),
+}
+GROUP_DOCS = {
+    "angles": "the true attitude against the reference (null when the flight diverged)",
+    "rates": "the true body rates against the rate setpoint",
+    "torque": "the commanded torque (its chattering and effort) and saturation",
+    "sliding": "the rate loop's sliding variable s; each controller's spec says what it is (`Controller.sliding`)",
+    "gains": "the rate loop's gain k, as its spec reports it (`Controller.gain_block`); adaptive for the IASMC",
+    "ekf": "the attitude estimate the controller flew on, against the truth",
+    "gyro_only": "the raw gyro integrated, against the truth: the baseline the estimator must beat",
+    "flight": "how the flight went: completed, diverged, lost control",
+    "timing": "wall-clock time of the flight (the one group that differs between two equal runs)",
+    "truth": "the vehicle's own values where it differs from the controller's belief ([truth] and the "
+    "[uncertainty] draw), by key; only when some differ",
+    "link": "the processes' link counters (`run`, `vehicle`, `controller`): datagrams, retransmits, faults",
+    "stack": "another flight stack's flight (`stack betaflight`, `vehicle --physics-for`): the firmware, "
+    "its build and configuration, how its real time held",
+}
+FIELDS = {
+    "angles.rmse_deg": ("deg [3]", "angle error RMS over the whole flight"),
+    "angles.rmse_after_2s_deg": ("deg [3]", "angle error RMS from 2 s to the end (the headline metric)"),
+    "angles.max_abs_after_2s_deg": ("deg [3]", "largest absolute angle error from 2 s on"),
+    "angles.settle_0p5deg_s": (
+        "s [3]",
+        f"the time after which the error stays within {ANGLE_BAND_DEG} deg (null: it is outside at the end)",
+    ),
+    "rates.rmse_deg_s": ("deg/s [3]", "body-rate error RMS (setpoint minus truth) over the whole flight"),
+    "rates.rmse_after_2s_deg_s": ("deg/s [3]", "the same from 2 s on"),
+    "torque.tv_nm_s": ("N m/s [3]", "total variation of the commanded torque per second, from 3 s: chattering"),
+    "torque.hf_share_20hz": ("1 [3]", "share of the commanded torque's power above 20 Hz, from 3 s"),
+    "torque.effort_mean_after_3s_nm": ("N m", "mean norm of the applied torque from 3 s"),
+    "torque.saturated_fraction": ("1 [3]", "share of control steps with the axis at its torque limit"),
+    "torque.saturated_fraction_after_startup": ("1 [3]", f"the same from {STARTUP_S} s on"),
+    "torque.osc_peak_hz": ("Hz [3]", "the commanded torque's strongest frequency from 1 Hz up, from 3 s"),
+    "torque.osc_peak_share": (
+        "1 [3]",
+        "share of the torque's power within 0.5 Hz of that peak (a limit cycle reads 0.8-0.95)",
+    ),
+    "sliding.norm_peak": ("rad/s", "largest ||s|| over the flight"),
+    "sliding.norm_mean_after_3s": ("rad/s", "mean ||s|| from 3 s"),
+    "gains.k_final": ("rad/s^2 [3]", "the gain at the end"),
+    "gains.k_max_seen": ("rad/s^2 [3]", "the largest gain over the flight"),
+    "ekf.rmse_deg": ("deg [3]", "estimate error RMS"),
+    "ekf.mae_deg": ("deg [3]", "estimate error mean absolute value"),
+    "ekf.bias_deg": ("deg [3]", "estimate error mean"),
+    "ekf.std_deg": ("deg [3]", "estimate error standard deviation"),
+    "gyro_only.rmse_deg": ("deg [3]", "integrated-gyro error RMS"),
+    "gyro_only.mae_deg": ("deg [3]", "integrated-gyro error mean absolute value"),
+    "gyro_only.bias_deg": ("deg [3]", "integrated-gyro error mean"),
+    "gyro_only.std_deg": ("deg [3]", "integrated-gyro error standard deviation"),
+    "flight.completed": ("", "flown to the scenario's end"),
+    "flight.steps": ("", "control steps flown"),
+    "flight.failsafe_steps": ("", "steps the vehicle flew its own failsafe (the processes; 0 in-process)"),
+    "flight.diverged": ("", "stopped early: a body rate beyond the gyro's range or a state no longer a number"),
+    "flight.lost_control": ("", "lost control by the [lost_control] rule (a diverged flight has too)"),
+    "flight.lost_control_at_s": ("s", "when it lost control (null: it did not)"),
+    "flight.lost_control_by": ("", f"the rule that fired first: {', '.join(LOST_BY)} or diverged"),
+    "timing.wall_s": ("s", "wall-clock time"),
+    "timing.steps": ("", "control steps"),
+    "timing.steps_per_s": ("1/s", "control steps per wall-clock second"),
+    "timing.realtime_factor": ("", "simulated seconds per wall-clock second"),
+}
