@@ -1,10 +1,13 @@
 """The paper's figures (2-9, plus k_i(t)), the EKF figures and controller comparisons, as PNGs.
 
-The only module that imports matplotlib (with the Agg backend: no display needed).
+The only module that imports matplotlib (with the Agg backend: no display needed). `save` writes every
+figure of this package whole or not at all; a file it cannot write (a full disk, a folder in the way, no
+permission) is a FigureError naming the file and why: one line from the command, not a traceback.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -14,7 +17,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from sitl_iasmc.cli.common import OutputDirError  # noqa: E402
 from sitl_iasmc.control import registry  # noqa: E402
+from sitl_iasmc.control.spec import Controller  # noqa: E402
 from sitl_iasmc.metrics import wrap  # noqa: E402
 from sitl_iasmc.record import FlightRecord  # noqa: E402
 
@@ -24,6 +29,15 @@ TORQUES = ("roll $\\tau_\\phi$", "pitch $\\tau_\\theta$", "yaw $\\tau_\\psi$")
 
 
 ERROR_SIGN = "e = desired - actual"
+RATE_COLOURS = {"measured": "tab:blue", "actual": "tab:orange", "desired": "black"}  # Fig. 4
+DEFAULT_SLIDING = Controller.__dataclass_fields__["sliding"].default  # a sliding mode's s
+
+
+def sliding_meaning(controller: str) -> str | None:
+    """What a controller's `sliding` telemetry is when it is not a sliding surface s (its spec says so:
+    a PID's is its rate error), else None."""
+    spec = registry.controllers().get(controller)
+    return None if spec is None or spec.sliding == DEFAULT_SLIDING else spec.sliding
 
 
 def _three(title: str, ylabels: tuple[str, ...]):
@@ -51,10 +65,30 @@ def _legend(ax) -> None:
     ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=n, frameon=False, borderaxespad=0.2)
 
 
-def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+class FigureError(OutputDirError):
+    """A figure that could not be written: `cannot write the figure out/fig2_angles.png: No space left on
+    device`."""
+
+
+def save(fig, path: Path, dpi: int = 100) -> Path:
+    """Write `fig` to `path` through a file beside it (a failed write leaves no half a PNG, and an earlier
+    figure of that name as it was), then close it; an OSError is a FigureError naming the file."""
+    part = path.with_name(f".{path.name}.part")
+    try:
+        fig.savefig(part, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+        os.replace(part, path)
+    except OSError as exc:
+        try:
+            part.unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise FigureError(f"cannot write the figure {path}: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
     return path
+
+
+_save = save
 
 
 def _running_rms(x: np.ndarray, dt: float, window_s: float = 1.0) -> np.ndarray:
@@ -94,10 +128,11 @@ def flight_figures(rec: FlightRecord, out: Path, tag: str = "", k_max: Sequence[
     paths.append(_save(fig, out / f"fig3_angle_errors{sfx}.png"))
 
     fig, axes = _three(f"Fig. 4 - Body rates: actual, desired, measured ({name})", tuple(f"{r} [deg/s]" for r in RATES))
-    for i, ax in enumerate(axes):
-        ax.plot(t, np.degrees(rec.rate_meas[:, i]), color="0.7", lw=0.6, label="measured (gyro)")
-        ax.plot(t, np.degrees(rec.rate_true[:, i]), lw=1.0, label="actual")
-        ax.plot(t, np.degrees(rec.rate_d[:, i]), "k--", lw=1.0, label="desired")
+    for i, ax in enumerate(axes):  # the actual a pale band under the measured line (they nearly coincide),
+        # the desired thin on top: three colours, each visible
+        ax.plot(t, np.degrees(rec.rate_true[:, i]), color=RATE_COLOURS["actual"], lw=3.0, alpha=0.45, label="actual")
+        ax.plot(t, np.degrees(rec.rate_meas[:, i]), color=RATE_COLOURS["measured"], lw=1.1, label="measured (gyro)")
+        ax.plot(t, np.degrees(rec.rate_d[:, i]), color=RATE_COLOURS["desired"], lw=0.6, alpha=0.8, label="desired")
     _legend(axes[0])
     paths.append(_save(fig, out / f"fig4_rates{sfx}.png"))
 
@@ -135,7 +170,11 @@ def flight_figures(rec: FlightRecord, out: Path, tag: str = "", k_max: Sequence[
     _legend(ax)
     paths.append(_save(fig, out / f"fig8_effort{sfx}.png"))
 
-    fig, ax = _one(f"Fig. 9 - Sliding-surface norm ||s(t)||_2 ({name})", "rad/s")
+    meaning = sliding_meaning(rec.controller)
+    if meaning is None:
+        fig, ax = _one(f"Fig. 9 - Sliding-surface norm ||s(t)||_2 ({name})", "||s|| [rad/s]")
+    else:  # the file keeps its name; the figure says what was drawn
+        fig, ax = _one(f"Fig. 9 - {name}: ||s(t)||_2, s = {meaning}", "||s|| [rad/s]")
     ax.plot(t, np.linalg.norm(rec.sliding, axis=1), lw=0.8)
     paths.append(_save(fig, out / f"fig9_sliding{sfx}.png"))
 

@@ -23,6 +23,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import FixedFormatter, FixedLocator, NullFormatter  # noqa: E402
 
+from groundstation.figures import save  # noqa: E402
+
 FIGURE = "margins.png"
 AXES = ("roll", "pitch", "yaw")
 
@@ -156,6 +158,4 @@ def figure(doc: dict[str, Any], path: Path) -> Path:
     where = list(axes.flat)[len(names)] if len(names) < rows * cols else axes.flat[0]
     where.legend(handles=handles, loc="center" if where is not axes.flat[0] else "best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path)  # a file it cannot write: one line naming it (figures.FigureError)

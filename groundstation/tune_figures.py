@@ -16,16 +16,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from groundstation.figures import save  # noqa: E402
 from groundstation.sweep_figures import pareto  # noqa: E402
+from sitl_iasmc.tune.history import FIGURES  # noqa: E402
 
 AXES = ("roll", "pitch", "yaw")
+CONVERGENCE, FRONT = FIGURES  # every figure a tuning run draws (`tune` lists them, and removes them stale)
 
 
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path)  # a file it cannot write: one line naming it (figures.FigureError)
 
 
 def figures(spec, result, out: Path) -> list[Path]:
@@ -63,7 +64,7 @@ def convergence(spec, result, out: Path) -> Path:
     ax.set_ylabel("objective: mean angle RMSE after 2 s [deg]")
     ax.set_title(f"{spec.controller} tuning ({spec.optimiser}, {spec.n_seeds} seeds per candidate)")
     ax.legend(fontsize=8)
-    return _save(fig, out / "tune_convergence.png")
+    return _save(fig, out / CONVERGENCE)
 
 
 def front(spec, result, out: Path) -> Path:
@@ -101,4 +102,4 @@ def front(spec, result, out: Path) -> Path:
         ax.set_ylabel(yl)
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{spec.controller}: angle RMSE against torque total variation, every candidate (training seeds)")
-    return _save(fig, out / "tune_front.png")
+    return _save(fig, out / FRONT)

@@ -17,6 +17,12 @@ def register(sub) -> None:
     )
     p.add_argument("tlog", metavar="TLOG")
     p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument(
+        "--flight",
+        type=int,
+        metavar="N",
+        help="which flight of a tlog holding several (1 = the first; default: the last)",
+    )
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=run, stop_on_sigterm=True)
 
@@ -27,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from sitl_iasmc.tables import results_table
 
     try:
-        doc = report(args.tlog, out_dir(args.out), not args.no_figures)
+        doc = report(args.tlog, out_dir(args.out), not args.no_figures, args.flight)
     except ReportError as exc:
         print(f"sitl-iasmc report: error: {exc}", file=sys.stderr)
         return common.EXIT_USAGE

@@ -171,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
     for line in spec.notes:
         print(f"sitl-iasmc: warning: {line}", file=sys.stderr)
     out, previous, rows = _folder(args, spec)
+    figures = _EarlierFigures(out, previous or {})
     commit, dirty = git_commit()
     doc = previous or {"schema": SCHEMA, "tool": "sitl-iasmc", "runs": []}
     doc["spec"] = {**spec.describe(), "identity": spec.identity()}  # the budget may have grown
@@ -204,17 +205,53 @@ def run(args: argparse.Namespace) -> int:
         )
     start = time.perf_counter()
     try:
-        result, tuner = _tune(args, spec, out, rows, doc, this_run, console)
+        result, tuner = _tune(args, spec, out, rows, doc, this_run, console, figures)
     finally:
         this_run["wall_s"] = round(time.perf_counter() - start, 3)
         doc["wall_s"] = round(sum(r.get("wall_s", 0.0) for r in doc["runs"]), 3)
         doc["status"] = this_run["status"]
         write_json(out / TUNE_JSON, doc)
-    _finish(args, spec, out, result, tuner, doc, console)
+    _finish(args, spec, out, result, tuner, doc, console, figures)
     return 0
 
 
-def _tune(args, spec, out, rows, doc, this_run, console):
+class _EarlierFigures:
+    """The tuning figures an earlier run drew in --out, while they are there: only files of the tune's own
+    names (history.FIGURES) that sitl-iasmc listed as its outputs (one of those names it did not write is
+    never touched), and how many candidates of the history they show (tune.json's `figures`; None if not
+    recorded). Once the history holds other candidates they show a run that is no more: they are removed,
+    saying so; figures are derived outputs a run without --no-figures draws again, not results."""
+
+    def __init__(self, out: Path, previous: dict[str, Any]):
+        from sitl_iasmc.tune import history
+
+        self.out = out
+        listing = out / OUTPUT_LIST
+        listed = set(listing.read_text().splitlines()) if listing.is_file() else set()
+        self.files = [n for n in history.FIGURES if n in listed and (out / n).is_file()]
+        drawn = previous.get("figures")
+        self.shows = drawn.get("candidates") if isinstance(drawn, dict) else None
+
+    def stale_for(self, candidates: int, finished: bool) -> bool:
+        """Whether they no longer show a history of `candidates`: a count they do not show (not recorded:
+        known only at the end, when no figures will be drawn over them)."""
+        if not self.files:
+            return False
+        return candidates != self.shows if self.shows is not None else finished
+
+    def remove(self, doc: dict[str, Any], console) -> None:
+        for name in self.files:
+            (self.out / name).unlink(missing_ok=True)
+        doc.pop("figures", None)
+        console.print(
+            f"tune: removed the earlier figures {', '.join(self.files)} from {self.out}: they showed the history "
+            "before this run (figures are derived, not results: a run without --no-figures draws them again)",
+            highlight=False,
+        )
+        self.files = []
+
+
+def _tune(args, spec, out, rows, doc, this_run, console, figures):
     from sitl_iasmc.cli.sweep import _warm, connected
     from sitl_iasmc.sweep import cluster
     from sitl_iasmc.tune import history
@@ -231,6 +268,8 @@ def _tune(args, spec, out, rows, doc, this_run, console):
 
             def saved(hist):
                 history.write(out, hist, spec.space)
+                if figures.stale_for(len(hist), finished=False):  # new candidates: an earlier run's figures
+                    figures.remove(doc, console)
                 doc["progress"] = {"generations_done": tuner.generation, "candidates": len(hist)}
                 write_json(out / TUNE_JSON, doc)
 
@@ -303,7 +342,7 @@ def _gains_doc(spec, cand) -> dict[str, Any]:
     return out
 
 
-def _finish(args, spec, out, result, tuner, doc, console) -> None:
+def _finish(args, spec, out, result, tuner, doc, console, figures) -> None:
     from sitl_iasmc.tune import history
 
     history.write(out, result.history, spec.space)
@@ -339,11 +378,17 @@ def _finish(args, spec, out, result, tuner, doc, console) -> None:
     doc["optimiser"] = result.record
     doc["status"] = "done"
     if not args.no_figures:
+        doc.pop("figures", None)  # until these are drawn: what a failed drawing leaves shows nothing known
+    write_json(out / TUNE_JSON, doc)  # the results, before any figure (a full disk there loses none of them)
+    if not args.no_figures:
         from groundstation import tune_figures
 
+        with open(out / OUTPUT_LIST, "a") as fh:  # listed before they are written, as every output is
+            fh.writelines(f"{name}\n" for name in history.FIGURES)
         paths = tune_figures.figures(spec, result, out)
-        with open(out / OUTPUT_LIST, "a") as fh:
-            fh.writelines(f"{p.name}\n" for p in paths)
+        doc["figures"] = {"files": [p.name for p in paths], "candidates": len(result.history)}
+    elif figures.stale_for(len(result.history), finished=True):
+        figures.remove(doc, console)
     write_json(out / TUNE_JSON, doc)
     _table(console, spec, named, result)
     for line in _verdict_lines(result):

@@ -19,7 +19,7 @@ from sitl_iasmc.control.spec import MAX_STATE
 from sitl_iasmc.estimation.spec import MAX_STATE as EST_STATE
 from sitl_iasmc.fleet import compose, kernel
 from sitl_iasmc.fleet import constants as K
-from sitl_iasmc.params import Params
+from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.record import FlightRecord
 from sitl_iasmc.truth import group as truth_group
 from sitl_iasmc.truth import perturbed
@@ -34,11 +34,16 @@ _STREAMS = ("disturbance", "gyro_noise", "gyro_bias_walk", "attitude_noise")  # 
 
 @dataclass(frozen=True)
 class Flight:
-    """One flight to fly: its parameters, its inner-loop controller and its noise seed."""
+    """One flight to fly: its parameters, its inner-loop controller and its noise seed (an integer >= 0,
+    as --seed: a ParamError naming it otherwise, before anything flies)."""
 
     params: Params
     controller: str = "iasmc"
     seed: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
+            raise ParamError(f"Flight seed must be an integer >= 0 (got {self.seed!r}, controller {self.controller})")
 
 
 @dataclass

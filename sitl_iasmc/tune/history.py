@@ -27,6 +27,7 @@ from sitl_iasmc.tune.objective import AXES, EFFORT, MAX, RMSE, RMSE_CI95, TV, Sc
 
 HISTORY = "history.parquet"
 BEST = "best.toml"
+FIGURES = ("tune_convergence.png", "tune_front.png")  # drawn by groundstation/tune_figures.py
 
 
 def _nan_to_none(v: float) -> float | None:

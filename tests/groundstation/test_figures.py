@@ -1,9 +1,16 @@
-"""The figures: legends off the data, the k_max line, the error sign stated."""
+"""The figures: legends off the data, the k_max line, the error sign stated, the rates legible, a PID's
+"sliding" named for what it is, and a figure that cannot be written a one-line error."""
 
+import errno
+import os
+
+import matplotlib
 import numpy as np
 import pytest
 
 from groundstation import figures
+from sitl_iasmc.cli.common import OutputDirError
+from sitl_iasmc.control import registry
 from sitl_iasmc.params import load_params
 from sitl_iasmc.sim import simulate
 
@@ -81,3 +88,73 @@ def test_error_plots_say_which_sign_the_error_has(drawn):
     np.testing.assert_allclose(
         ax.get_lines()[0].get_ydata(), np.degrees(figures.wrap(rec.eta_d[:, 2] - rec.eta_true[:, 2]))
     )
+
+
+def test_the_rates_figure_shows_the_measured_rate_and_the_desired_thin_on_top(drawn):
+    _, recs, kept, _ = drawn
+    for name in ("fig4_rates_iasmc.png", "fig4_rates_smc.png"):
+        for i, ax in enumerate(kept[name].axes):
+            lines = {line.get_label(): (n, line) for n, line in enumerate(ax.get_lines())}
+            (nm, measured), (nd, desired), (_, actual) = (lines[k] for k in ("measured (gyro)", "desired", "actual"))
+            colours = {tuple(matplotlib.colors.to_rgba(line.get_color())[:3]) for line in (measured, desired, actual)}
+            assert len(colours) == 3, name  # three colours, none of them a pale grey
+            r, g, b = matplotlib.colors.to_rgb(measured.get_color())
+            assert not (r == g == b), name
+            assert measured.get_linewidth() > desired.get_linewidth() and (measured.get_alpha() or 1.0) == 1.0
+            assert nd > nm and desired.get_linestyle() == "-"  # thin and solid, drawn over the measured
+            np.testing.assert_allclose(
+                measured.get_ydata(), np.degrees(recs[0 if "iasmc" in name else 1].rate_meas[:, i])
+            )
+
+
+def test_a_pids_sliding_figure_says_it_is_the_rate_error(tmp_path):
+    p = load_params("paper-attitude", overrides=["scenario.duration_s=1"])
+    rec = simulate(p, "pid")[0]
+    kept = {}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(figures, "_save", lambda fig, path: kept.setdefault(path.name, fig) and path)
+        figures.flight_figures(rec, tmp_path, "pid")
+    title = kept["fig9_sliding_pid.png"].get_suptitle()
+    assert title == f"Fig. 9 - PID: ||s(t)||_2, s = {registry.get('pid').sliding}"  # its spec's word for it:
+    assert "rate error" in title and "no sliding surface" in title  # 'the rate error w_d - w (rad/s): a PID has no ...'
+    assert figures.sliding_meaning("pid") == registry.get("pid").sliding and figures.sliding_meaning("iasmc") is None
+    for fig in kept.values():
+        figures.plt.close(fig)
+
+
+def test_the_sliding_figure_of_a_sliding_mode_is_its_surface(drawn):
+    _, _, kept, _ = drawn
+    assert kept["fig9_sliding_iasmc.png"].get_suptitle() == "Fig. 9 - Sliding-surface norm ||s(t)||_2 (IASMC)"
+
+
+def _a_figure():
+    fig, ax = figures.plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    return fig
+
+
+def test_a_figure_that_cannot_be_written_is_one_line_naming_it(tmp_path):
+    (tmp_path / "fig2_angles.png").mkdir()  # a folder in the way: a real OSError from the file system
+    with pytest.raises(figures.FigureError) as err:
+        figures.save(_a_figure(), tmp_path / "fig2_angles.png")
+    assert str(err.value) == f"cannot write the figure {tmp_path / 'fig2_angles.png'}: Is a directory"
+    assert isinstance(err.value, OutputDirError)  # main() prints it in one line: `sitl-iasmc: error: ...`
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig2_angles.png"]  # nothing half-written beside it
+
+
+def test_a_full_disk_leaves_the_earlier_figure_and_no_half_png(tmp_path, monkeypatch):
+    path = figures.save(_a_figure(), tmp_path / "fig3_angle_errors.png")
+    before = path.read_bytes()
+
+    def full(self, fname, **kw):
+        with open(fname, "wb") as fh:
+            fh.write(b"\x89PNG half")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
+
+    monkeypatch.setattr(figures.matplotlib.figure.Figure, "savefig", full)
+    open_before = figures.plt.get_fignums()
+    fig = _a_figure()
+    with pytest.raises(figures.FigureError, match=r"fig3_angle_errors\.png: No space left on device$"):
+        figures.save(fig, path)
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+    assert figures.plt.get_fignums() == open_before  # closed all the same

@@ -4,6 +4,7 @@ Ctrl-C then --resume ends as an uninterrupted run, a changed spec is refused, an
 usable as --config, tune.json, history.parquet, figures)."""
 
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -133,3 +134,30 @@ def test_on_a_running_dask_cluster_the_same_results(tmp_path, bad, one_worker, d
     assert r.returncode == 0, r.stderr
     assert f"dask: 2 workers ({address})" in r.stdout
     assert same_history(one_worker[0], out) and best_lines(one_worker[0]) == best_lines(out)
+
+
+def test_resume_without_figures_removes_the_earlier_runs_figures_once_they_show_another_history(
+    tmp_path, bad, one_worker
+):
+    a = tmp_path / "a"
+    shutil.copytree(one_worker[0], a)  # a finished run with its figures (72 flights)
+    (a / "notes.png").write_bytes(b"a user's own file")
+    drawn = json.loads((a / "tune.json").read_text())["figures"]
+    assert drawn == {"files": ["tune_convergence.png", "tune_front.png"], "candidates": drawn["candidates"]}
+    # the same budget: the same history, the figures still show it: kept
+    same = run(tune(a, bad, "--budget", "72", "--workers", "1", "--resume", "--no-figures"))
+    assert same.returncode == 0, same.stderr
+    assert "removed the earlier figures" not in same.stdout
+    assert (a / "tune_front.png").is_file() and json.loads((a / "tune.json").read_text())["figures"] == drawn
+    # more budget: new candidates, the figures would show the run before them: removed, and said
+    more = run(tune(a, bad, "--budget", "90", "--workers", "1", "--resume", "--no-figures"))
+    assert more.returncode == 0, more.stderr
+    said = [line for line in more.stdout.splitlines() if "removed the earlier figures" in line]
+    assert said == [
+        f"tune: removed the earlier figures tune_convergence.png, tune_front.png from {a}: they showed the history "
+        "before this run (figures are derived, not results: a run without --no-figures draws them again)"
+    ]
+    assert not (a / "tune_convergence.png").exists() and not (a / "tune_front.png").exists()
+    assert (a / "notes.png").read_bytes() == b"a user's own file"  # not ours: left alone
+    doc = json.loads((a / "tune.json").read_text())
+    assert "figures" not in doc and doc["status"] == "done" and doc["budget"]["search_flights"] == 90
