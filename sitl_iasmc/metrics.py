@@ -501,6 +501,7 @@ GROUP_DOCS = {
     "timing": "wall-clock time of the flight (the one group that differs between two equal runs)",
     "truth": "the vehicle's own values where it differs from the controller's belief ([truth] and the "
     "[uncertainty] draw), by key; only when some differ",
+    "tlog": "`report` only: the tlog it read, the flights it holds, the one reported, and its warnings",
     "link": "the processes' link counters (`run`, `vehicle`, `controller`): datagrams, retransmits, faults",
     "stack": "another flight stack's flight (`stack betaflight`, `vehicle --physics-for`): the firmware, "
     "its build and configuration, how its real time held",

@@ -131,7 +131,7 @@ def _physics_for(args: argparse.Namespace) -> int:
             raise StackError(f"{args.physics_for} never armed: no flight to write ({sim.ended or 'stopped'})")
         rec, run = sim.results()
     except StackError as exc:
-        print(f"sitl-iasmc: error: {exc}", file=sys.stderr)
+        print(f"sitl-iasmc vehicle: error: {exc}", file=sys.stderr)
         return 1
     say(f"flight ended ({run['stack']['ended_by']}): {run['flight']['steps']} steps")
     if folder is not None:

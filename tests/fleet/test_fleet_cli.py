@@ -45,7 +45,7 @@ def test_a_bad_parameter_stops_the_fleet_before_it_flies_with_the_sets_error(tmp
         proc = sim("--engine", engine, "--seeds", "500", "--set", "iasmc.gamma=-1", "--out", str(tmp_path / engine))
         assert proc.returncode == 2
         assert proc.stderr.strip().splitlines()[-1] == (
-            "sitl-iasmc: error: iasmc.gamma in --set iasmc.gamma=-1: must be >= 0 (got (-1.0, -1.0, -1.0))"
+            "sitl-iasmc sim: error: iasmc.gamma in --set iasmc.gamma=-1: must be >= 0 (got [-1.0, -1.0, -1.0])"
         ), proc.stderr
         assert not (tmp_path / engine / "metrics.json").exists()
 

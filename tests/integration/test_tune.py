@@ -115,7 +115,7 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_re
     assert changed.returncode == 2
     err = [line for line in changed.stderr.splitlines() if "warning" not in line]
     assert err == [
-        f"sitl-iasmc: error: --resume: {cut} holds a different tuning run: params.actuator.delay_s: 0.008 there, 0.01 here"
+        f"sitl-iasmc tune: error: --resume: {cut} holds a different tuning run: params.actuator.delay_s: 0.008 there, 0.01 here"
     ]
 
     resumed = run(tune(cut, bad, *budget, "--resume"))

@@ -146,7 +146,7 @@ def test_ctrl_c_says_what_was_flown_and_keeps_the_brackets(capsys, tmp_path, in_
 def test_bad_input_gets_one_line_and_no_cluster(capsys, tmp_path, no_cluster, argv, message):
     code, _, err = margins(capsys, *argv, "--out", str(tmp_path / "m"))
     assert code == 2
-    assert len(err) == 1 and err[0].startswith(f"sitl-iasmc: error: {message}"), err
+    assert len(err) == 1 and err[0].startswith(f"sitl-iasmc margins: error: {message}"), err
     assert not (tmp_path / "m").exists()
 
 

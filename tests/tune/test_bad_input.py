@@ -66,7 +66,7 @@ def test_one_line_before_any_flight(argv, needle, capsys, tmp_path):
     code = main(["tune", *argv, "--out", str(tmp_path / "t")])
     err = capsys.readouterr().err.strip().splitlines()
     errors = [line for line in err if not line.startswith("sitl-iasmc: warning:")]
-    assert code == 2 and len(errors) == 1 and errors[0].startswith("sitl-iasmc: error: ")
+    assert code == 2 and len(errors) == 1 and errors[0].startswith("sitl-iasmc tune: error: ")
     assert needle in errors[0]
     assert not (tmp_path / "t" / "history.parquet").exists()
 
