@@ -38,7 +38,8 @@ class Interrupted(Exception):
 
 def check_scheduler(address: str | None) -> None:
     """--scheduler checked before any work, so a wrong one writes nothing: its form, and that a Dask
-    scheduler answers there (within a few seconds, whatever is there)."""
+    scheduler answers there (within a few seconds, whatever is there; a refused port at once, whatever
+    the scheme: tcp, tls, ws or wss)."""
     if address:
         from sitl_iasmc.sweep.cluster import SweepError, check_address, probe
 

@@ -121,7 +121,14 @@ def _folder(args: argparse.Namespace, spec) -> tuple[Path, dict[str, Any] | None
         if not args.overwrite:
             kept_run(path, SWEEP_JSON, "sweep", spec.identity(), ("flown", "done"))
         return OutputFolder(path, overwrite=args.overwrite).path, None
-    return resumed(path, SWEEP_JSON, "sweep", spec.identity(), difference)
+    out, doc = resumed(path, SWEEP_JSON, "sweep", spec.identity(), difference)
+    if "rows" not in doc.get("spec", {}) and spec.n_flights != spec.n_rows:
+        # parts/ of a sitl-iasmc that flew every row numbered rows, not the flights they share now
+        raise ParamError(
+            f"--resume: {out} holds the parts of an older sitl-iasmc, which flew each of the {spec.n_rows} rows: "
+            f"this one flies the {spec.n_flights} distinct flights; --overwrite starts it over"
+        )
+    return out, doc
 
 
 def run(args: argparse.Namespace) -> int:
@@ -158,6 +165,8 @@ def run(args: argparse.Namespace) -> int:
     todo = sweep.todo()
     total = spec.n_flights
     left = sum(len(b) for b in todo)
+    if total != spec.n_rows:
+        console.print(shared_line(spec))
     if args.resume:
         console.print(f"resume: {total - left} of {total} flights already in {out}; {left} to fly")
     start = time.perf_counter()
@@ -173,6 +182,17 @@ def run(args: argparse.Namespace) -> int:
         write_json(out / SWEEP_JSON, doc)
     _finish(args, sweep, doc, this_run, console, start)
     return 0
+
+
+def shared_line(spec) -> str:
+    """What a grid over some controllers' keys spares: the rows, and the distinct flights flown for them."""
+    shared = [c for c in spec.controllers if len({spec.group(p.index, c) for p in spec.points}) < len(spec.points)]
+    return (
+        f"{spec.n_rows:,} rows ({len(spec.points)} grid points x {len(spec.controllers)} controllers x "
+        f"{spec.n_seeds:,} seeds): {spec.n_flights:,} distinct flights to fly; the other "
+        f"{spec.n_rows - spec.n_flights:,} rows share one (a swept key outside a controller's section changes "
+        f"none of its flights: {', '.join(c.upper() for c in shared)})"
+    )
 
 
 def _fly(args, sweep, todo, doc, this_run, console) -> None:
@@ -310,8 +330,14 @@ def _finish(args, sweep, doc, this_run, console, start) -> None:
     write_json(out / SWEEP_JSON, doc)
     for t in report.group_tables(spec, summaries):
         console.print(t)
-    hidden = len({(s.point, s.controller) for s in summaries}) - report.MAX_GROUP_TABLES
+    hidden = len(report.groups(spec, summaries)) - report.MAX_GROUP_TABLES
     if hidden > 0:
         console.print(f"({hidden} more grid points x controllers in {out / 'summary.csv'})")
     console.print(report.claims_table(spec, summaries))
-    console.print(f"results: {out / 'results.parquet'} ({spec.n_flights} flights)   summary: {out / 'summary.csv'}")
+    if spec.n_rows == spec.n_flights:
+        held = f"{spec.n_rows:,} flights"
+    else:
+        held = (
+            f"{spec.n_rows:,} rows, {spec.n_flights:,} distinct flights flown; rows of one flight share its flight_id"
+        )
+    console.print(f"results: {out / 'results.parquet'} ({held})   summary: {out / 'summary.csv'}")

@@ -82,15 +82,20 @@ def probe(scheduler: str) -> None:
     """Whether a Dask scheduler answers at a tcp:// address, within PROBE_S in every case: a scheduler
     writes its comm handshake (a msgpack map naming "compression") the moment it accepts a connection;
     something else (an HTTP server, the dashboard's port, a closed or silent port) does not. Dask's
-    own connect would wait on such a peer far longer than its timeout says."""
+    own connect would wait on such a peer far longer than its timeout says. tls://, ws:// and wss:// run
+    over TCP too: a refused or unreachable port fails here at once (Dask's connect would retry it for
+    its whole timeout); what answers there is Dask's own connect's to judge (its handshake is inside TLS
+    or a websocket). ucx:// is not probed."""
     import socket
 
     scheme, _, rest = scheduler.rpartition("://")
-    if scheme not in ("", "tcp"):
-        return  # (tls, ws, ucx: Dask's own connect decides)
+    if scheme not in ("", "tcp", "tls", "ws", "wss"):
+        return  # (ucx: Dask's own connect decides)
     host, _, port = rest.rpartition(":")
     try:
         with socket.create_connection((host, int(port)), timeout=PROBE_S) as s:
+            if scheme not in ("", "tcp"):
+                return
             s.settimeout(PROBE_S)
             data = b""
             while len(data) < 64 and b"compression" not in data:

@@ -26,6 +26,7 @@ A spec file holds the same (see README, "Sweeps"):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -87,16 +88,92 @@ class Spec:
     def seeds(self) -> range:
         return range(self.first_seed, self.first_seed + self.n_seeds)
 
+    # Rows and flights. A row is a grid point x controller x seed (results.parquet has one each); a
+    # flight is what is flown. A controller reads its own section and the shared ones, never another
+    # controller's: rows whose controller sees the same parameters (a grid over [iasmc] keys, for the
+    # SMC or the PID) are one flight, flown once and shared. Flights are numbered in the order of their
+    # first row (a whole grid point x controller at a time, its seeds in order), fixed by the spec.
+
     @property
-    def n_flights(self) -> int:
+    def n_rows(self) -> int:
         return len(self.points) * len(self.controllers) * self.n_seeds
 
-    def flight(self, index: int) -> tuple[int, str, int]:
-        """(point index, controller, seed) of flight `index`: points, then controllers, then seeds."""
+    @property
+    def n_flights(self) -> int:
+        """Distinct flights: what is flown (n_rows when no row shares one)."""
+        return len(self._groups[1]) * self.n_seeds
+
+    @functools.cached_property
+    def _groups(self) -> tuple[dict[tuple[int, str], int], list[tuple[int, str]]]:
+        """Each (point, controller) -> its group (the rows of a group are the same flights), and each
+        group's first (point, controller), in order."""
+        of: dict[tuple[int, str], int] = {}
+        first: list[tuple[int, str]] = []
+        seen: dict[tuple[Params, str], int] = {}
+        for pt in self.points:
+            for c in self.controllers:
+                g = seen.setdefault((effective(pt.params, c), c), len(first))
+                if g == len(first):
+                    first.append((pt.index, c))
+                of[(pt.index, c)] = g
+        return of, first
+
+    def group(self, point: int, controller: str) -> int:
+        """The flights' group of a grid point x controller: equal for two that fly the same flights."""
+        return self._groups[0][(point, controller)]
+
+    def row(self, index: int) -> tuple[int, str, int]:
+        """(point index, controller, seed) of row `index`: points, then controllers, then seeds."""
         per_point = len(self.controllers) * self.n_seeds
         point, rest = divmod(index, per_point)
         c, s = divmod(rest, self.n_seeds)
         return point, self.controllers[c], self.first_seed + s
+
+    def flight(self, index: int) -> tuple[int, str, int]:
+        """(point index, controller, seed) of flight `index`: the first row that is this flight (its
+        point's parameters are what flies)."""
+        g, s = divmod(index, self.n_seeds)
+        point, controller = self._groups[1][g]
+        return point, controller, self.first_seed + s
+
+    def flight_of_row(self, index: int) -> int:
+        p, c, s = self.row(index)
+        return self.group(p, c) * self.n_seeds + s - self.first_seed
+
+    def row_flights(self) -> list[int]:
+        """The flight of every row, in row order."""
+        out: list[int] = []
+        for pt in self.points:
+            for c in self.controllers:
+                base = self.group(pt.index, c) * self.n_seeds
+                out.extend(range(base, base + self.n_seeds))
+        return out
+
+    def summary_key(self, point: int, controller: str) -> tuple[int, int | None]:
+        """What a grid point x controller's summary depends on: its flights, and for the IASMC the SMC's
+        of the same point too (the chattering claim pairs them). Equal keys: equal summaries."""
+        from sitl_iasmc.sweep.verdicts import ADAPTIVE, CLASSICAL
+
+        pair = None
+        if controller == ADAPTIVE and CLASSICAL in self.controllers and controller != CLASSICAL:
+            pair = self.group(point, CLASSICAL)
+        return self.group(point, controller), pair
+
+    def points_label(self, points: list[int]) -> str:
+        """Grid points in words: one point's label; `every grid point`; or the values the points share
+        with `any KEY` for a key they take every value of (KEY=a|b for some of its values)."""
+        points = sorted(set(points))
+        if len(points) == 1 or not self.axes:
+            return self.points[points[0]].label()
+        if len(points) == len(self.points):
+            return "every grid point"
+        texts = [[self.points[p].sets[i].split("=", 1)[1] for p in points] for i in range(len(self.axes))]
+        chosen = [list(dict.fromkeys(t)) for t in texts]
+        if math.prod(len(c) for c in chosen) != len(points):  # not a sub-grid: name them all
+            return "; ".join(self.points[p].label() for p in points)
+        fixed = [f"{a.key}={'|'.join(c)}" for a, c in zip(self.axes, chosen) if len(c) < len(a.texts)]
+        free = [a.key for a, c in zip(self.axes, chosen) if len(c) == len(a.texts)]
+        return ", ".join(fixed) + (f" (any {', '.join(free)})" if free else "")
 
     def notes(self) -> list[str]:
         """What loading warned about, once each: the base's and any grid point's."""
@@ -122,7 +199,8 @@ class Spec:
             "set": list(self.overrides),
             "grid": [{"key": a.key, "values": list(a.values), "from": a.source} for a in self.axes],
             "points": len(self.points),
-            "flights": self.n_flights,
+            "rows": self.n_rows,
+            "flights": self.n_flights,  # distinct: what is flown (parts/ holds one row per flight)
             **self.identity(),
         }
 
@@ -335,6 +413,16 @@ def difference(there: dict[str, Any], here: dict[str, Any]) -> str | None:
 
 def _short(v: Any) -> str:
     return json.dumps(v)[:80]
+
+
+def effective(params: Params, controller: str) -> Params:
+    """The parameters a controller's flight depends on: every section but the other controllers' (a
+    controller reads its own section, pipeline.py; the shared ones are the vehicle's, the estimator's,
+    the scenario's). Two rows with equal effective parameters fly the same flight."""
+    from sitl_iasmc.control import registry
+
+    others = set(registry.names()) - {controller}
+    return dataclasses.replace(params, controllers=tuple((n, v) for n, v in params.controllers if n not in others))
 
 
 def with_seed(params: Params, seed: int) -> Params:

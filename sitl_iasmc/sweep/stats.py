@@ -3,6 +3,7 @@ flight, and the share of flights meeting each of the paper's claims with its 95%
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -68,9 +69,11 @@ def _claim_columns(names: list[str]) -> list[str]:
     return [n for n in names if n.startswith(wanted)]
 
 
-def summarize(spec: Spec, results: pa.Table, flights: np.ndarray, leading: list[str]) -> list[Summary]:
-    """Every metric and claim per (grid point, controller), in the sweep's order."""
-    keys = [spec.flight(int(f)) for f in flights]
+def summarize(spec: Spec, results: pa.Table, rows: np.ndarray, leading: list[str]) -> list[Summary]:
+    """Every metric and claim per (grid point, controller), in the sweep's order (`rows`: the row number
+    of each result). A grid point x controller whose flights another's are (Spec.summary_key) has that
+    one's summaries, computed once."""
+    keys = [spec.row(int(r)) for r in rows]
     seeds = np.array([k[2] for k in keys])
     groups: dict[tuple[int, str], list[int]] = {}
     for i, (p, c, _) in enumerate(keys):
@@ -79,8 +82,14 @@ def summarize(spec: Spec, results: pa.Table, flights: np.ndarray, leading: list[
     columns = {n: results[n].to_pylist() for n in names}
     claim_rows = results.select(_claim_columns(results.column_names)).to_pylist()
     by_key = {k: i for i, k in enumerate(keys)}
-    out = []
+    out: list[Summary] = []
+    done: dict[tuple, list[Summary]] = {}
     for (p, c), idx in groups.items():
+        key = (spec.summary_key(p, c), tuple(seeds[idx]))
+        if key in done:
+            out += [dataclasses.replace(s, point=p) for s in done[key]]
+            continue
+        start = len(out)
         k_max = spec.points[p].params.iasmc.k_max
         for name in names:
             values = [columns[name][i] for i in idx]
@@ -121,6 +130,7 @@ def summarize(spec: Spec, results: pa.Table, flights: np.ndarray, leading: list[
         for claim, vs in judged.items():
             share, lo, hi = wilson(sum(vs), len(vs))
             out.append(Summary(p, c, f"claim:{claim}", len(vs), share, math.nan, lo, hi, math.nan, None))
+        done[key] = out[start:]
     return out
 
 

@@ -2,7 +2,8 @@
 scheduler` with `dask worker` processes), a worker SIGKILLed mid-sweep, Ctrl-C and SIGTERM, --resume.
 
 Every sweep here flies the same spec (the paper's flight cut to 4 s, two gains, two controllers, 300
-seeds: 1,200 flights), so each result can be compared with one undisturbed reference, byte for byte."""
+seeds: 1,200 rows; the SMC does not read iasmc.gamma, so its 300 flights are shared by both grid points:
+900 flights), so each result can be compared with one undisturbed reference, byte for byte."""
 
 import contextlib
 import json
@@ -28,7 +29,13 @@ from tests.integration.peers import interruptible
 
 BIN = Path(sys.executable).parent
 SPEC = 'controllers = ["iasmc", "smc"]\nseeds = 300\n[set]\nscenario.duration_s = 4\n[grid]\niasmc.gamma = [4, 8]\n'
-N_FLIGHTS = 1200
+N_ROWS, N_FLIGHTS = 1200, 900
+
+
+def errors_of(stderr: str) -> list[str]:
+    """The error lines, their prefix as `sitl-iasmc: error:` (the command line may name the command)."""
+    lines = [re.sub(r"^sitl-iasmc( sweep)?: error: ", "sitl-iasmc: error: ", ln) for ln in stderr.splitlines()]
+    return [ln for ln in lines if "warning:" not in ln]
 
 
 def sweep_cmd(spec: Path, out: Path, *argv: str) -> list[str]:
@@ -92,7 +99,7 @@ def reference(spec, tmp_path_factory) -> Path:
 
 def test_rows_equal_their_own_sim_flights(reference):
     table = pq.read_table(reference)
-    assert len(table) == N_FLIGHTS and table.column_names[:3] == ["controller", "seed", "iasmc.gamma"]
+    assert len(table) == N_ROWS and table.column_names[:4] == ["controller", "seed", "iasmc.gamma", "flight_id"]
     for i in (0, 599, 1100):
         row = {k: v[0] for k, v in table.slice(i, 1).to_pydict().items()}
         params = load_params("paper-attitude", None, ["scenario.duration_s=4", f"iasmc.gamma={row['iasmc.gamma']}"])
@@ -106,6 +113,9 @@ def test_rows_equal_their_own_sim_flights(reference):
                 want,
             )
     assert [table["controller"][i].as_py() for i in (0, 599, 1100)] == ["iasmc", "smc", "smc"]
+    # row 1100 (gamma 8, SMC, seed 201) is the flight of row 500 (gamma 4): flown once, the same row
+    ids = table["flight_id"].to_pylist()
+    assert ids[1100] == ids[500] == 500 and len(set(ids)) == N_FLIGHTS
 
 
 @pytest.fixture
@@ -187,7 +197,7 @@ def test_ctrl_c_keeps_finished_tasks_and_resume_flies_only_the_rest(spec, refere
     log = (tmp_path / "sweep.log").read_text()
     kept = parts(out)
     done = sum(pq.read_metadata(p).num_rows for p in kept)
-    assert 0 < done < N_FLIGHTS, log
+    assert 0 < done < N_FLIGHTS, log  # (parts hold flights)
     assert f"sitl-iasmc sweep: interrupted; after {done} of {N_FLIGHTS} flights; kept in {out}:" in log
     assert not (out / "results.parquet").exists()
 
@@ -195,7 +205,7 @@ def test_ctrl_c_keeps_finished_tasks_and_resume_flies_only_the_rest(spec, refere
         sweep_cmd(spec, out, "--resume", "--seeds", "301"), capture_output=True, text=True, timeout=60
     )
     assert changed.returncode == 2
-    errors = [line for line in changed.stderr.splitlines() if "warning:" not in line]
+    errors = errors_of(changed.stderr)
     assert errors == [
         f"sitl-iasmc: error: --resume: {out} holds a different sweep: seeds 1-300 (300 seeds) there, 1-301 (301 seeds) here"
     ]
@@ -229,18 +239,21 @@ def test_sigterm_stops_the_sweep_and_its_workers_within_seconds(spec, tmp_path):
     assert parts(out) and not list(out.glob("parts/*.tmp"))
 
 
-def test_a_scheduler_that_does_not_answer_gets_one_line_naming_it(spec, tmp_path):
+@pytest.mark.parametrize("scheme", ["tcp://", "", "ws://", "tls://", "wss://"])
+def test_a_scheduler_that_does_not_answer_gets_one_line_naming_it(spec, tmp_path, scheme):
+    """#19: a refused port fails at once, whatever the scheme (ws://, tls:// waited Dask's whole 10 s
+    timeout, having compiled and written sweep.json)."""
     with socket.socket() as s:  # a port nothing listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    address = f"tcp://127.0.0.1:{port}"
+    address = f"{scheme}127.0.0.1:{port}"
     proc = subprocess.run(
         sweep_cmd(spec, tmp_path / "s", "--scheduler", address), capture_output=True, text=True, timeout=60
     )
     assert proc.returncode == 2
-    errors = [line for line in proc.stderr.splitlines() if "warning:" not in line]
-    assert len(errors) == 1
-    assert errors[0].startswith(f"sitl-iasmc: error: --scheduler {address}: nothing answers there")
+    errors = errors_of(proc.stderr)
+    assert len(errors) == 1, errors
+    assert errors[0].startswith(f"sitl-iasmc: error: --scheduler {address}: nothing answers there (Connection refused)")
     assert not (tmp_path / "s").exists()  # checked before anything is written
 
 
@@ -274,7 +287,7 @@ def test_something_that_accepts_tcp_but_is_no_scheduler_is_one_line_in_seconds(s
         server.close()
         for c in held:
             c.close()
-    errors = [line for line in proc.stderr.splitlines() if "warning:" not in line]
+    errors = errors_of(proc.stderr)
     assert proc.returncode == 2 and len(errors) == 1, proc.stderr
     assert "accepted a connection but sent" in errors[0] and "not a Dask scheduler" in errors[0]
     assert took < 15, took  # (the probe's 3 s, plus the command's start-up)
@@ -295,7 +308,7 @@ def test_a_finished_sweep_is_kept_when_its_command_comes_again(tmp_path):
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0 and "already holds this sweep, finished: nothing done" in again.stderr, again.stderr
     other = subprocess.run([*cmd, "--seeds", "5"], capture_output=True, text=True, timeout=120)
-    errors = [ln for ln in other.stderr.splitlines() if "warning:" not in ln]
+    errors = errors_of(other.stderr)
     assert other.returncode == 2 and len(errors) == 1 and "--overwrite replaces them" in errors[0], other.stderr
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == kept  # not a byte touched
     doc = json.loads((out / "sweep.json").read_text())
@@ -306,3 +319,63 @@ def test_a_finished_sweep_is_kept_when_its_command_comes_again(tmp_path):
     replaced = subprocess.run([*cmd, "--seeds", "5", "--overwrite"], capture_output=True, text=True, timeout=300)
     assert replaced.returncode == 0 and "removed the previous run's" in replaced.stderr, replaced.stderr
     assert pq.read_table(out / "results.parquet").num_rows == 5
+
+
+def test_a_grid_over_one_controllers_keys_flies_the_others_once_and_prints_their_tables_once(tmp_path):
+    """#19: `--controller all --grid iasmc.gamma=2,8`: the SMC, PID and ESMC fly their flights once (not
+    once per grid point), every grid point still has its rows for every controller, their tables and
+    claims rows are printed once; a rerun (other tasks) and a --resume give the same bytes."""
+    small = tmp_path / "all.toml"
+    small.write_text('controllers = "all"\nseeds = 2\n[set]\nscenario.duration_s = 3.5\n[grid]\niasmc.gamma = [2, 8]\n')
+    out = tmp_path / "a"
+    first = subprocess.run([*sweep_cmd(small, out), "--workers", "1"], capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stdout + first.stderr
+    log = first.stdout
+    assert "16 rows (2 grid points x 4 controllers x 2 seeds): 10 distinct flights to fly; the other 6 rows" in log
+    assert "10/10 flights" in log and "(16 rows, 10 distinct flights flown;" in log
+    for c in ("SMC", "PID", "ESMC"):  # one table each, said to hold both points
+        assert log.count(f"every grid point: {c}, 2 flights (0 lost control, 0 diverged; the same flights at 2") == 1
+    assert log.count("IASMC, 2 flights") == 2 and "iasmc.gamma=8: IASMC" in log
+    claims = log[log.index("the paper's claims") :]
+    assert claims.count("│ every grid point ") == 3 and "controller" in claims and "contro…" not in claims
+
+    results = pq.read_table(out / "results.parquet")
+    assert len(results) == 16 and sum(pq.read_metadata(p).num_rows for p in parts(out)) == 10
+    rows = results.to_pylist()
+    for i in range(2, 8):  # the SMC, PID and ESMC rows of gamma 2 are those of gamma 8, but for the key
+        a, b = rows[i], rows[8 + i]
+        assert (a["iasmc.gamma"], b["iasmc.gamma"]) == (2.0, 8.0) and a["flight_id"] == b["flight_id"]
+        assert {k: v for k, v in a.items() if k != "iasmc.gamma"} == {k: v for k, v in b.items() if k != "iasmc.gamma"}
+    assert rows[0]["angles.rmse_after_2s_deg.roll"] != rows[8]["angles.rmse_after_2s_deg.roll"]  # the IASMC moves
+    summary = (out / "summary.csv").read_text().splitlines()
+    assert any(ln.startswith("0,2.0,pid,") for ln in summary) and any(ln.startswith("1,8.0,pid,") for ln in summary)
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["spec"]["rows"] == 16 and doc["spec"]["flights"] == 10 and doc["runs"][0]["flown"] == 10
+
+    again = tmp_path / "b"
+    second = subprocess.run(
+        [*sweep_cmd(small, again), "--workers", "1", "--chunk", "16"], capture_output=True, text=True, timeout=300
+    )
+    assert second.returncode == 0, second.stderr
+    assert (again / "results.parquet").read_bytes() == (out / "results.parquet").read_bytes()
+
+    (again / "results.parquet").unlink()  # an interrupted sweep: one part lost, --resume flies it alone
+    lost = parts(again)[0]
+    n_lost = pq.read_metadata(lost).num_rows
+    lost.unlink()
+    doc = json.loads((again / "sweep.json").read_text())
+    doc["status"] = "interrupted"
+    (again / "sweep.json").write_text(json.dumps(doc))
+    resumed = subprocess.run(
+        [*sweep_cmd(small, again), "--workers", "1", "--resume"], capture_output=True, text=True, timeout=300
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"resume: {10 - n_lost} of 10 flights already in {again}; {n_lost} to fly" in resumed.stdout
+    assert (again / "results.parquet").read_bytes() == (out / "results.parquet").read_bytes()
+
+    # parts of an older sitl-iasmc (which numbered rows, not flights) are not resumed as flights
+    del doc["spec"]["rows"]
+    (again / "sweep.json").write_text(json.dumps(doc))
+    old = subprocess.run([*sweep_cmd(small, again), "--resume"], capture_output=True, text=True, timeout=120)
+    errors = errors_of(old.stderr)
+    assert old.returncode == 2 and len(errors) == 1 and "holds the parts of an older sitl-iasmc" in errors[0], errors

@@ -1,6 +1,7 @@
 """`sitl-iasmc sweep`'s bad input: one line each, exit 2, before any worker starts."""
 
 import json
+import re
 
 import pytest
 
@@ -20,8 +21,9 @@ def no_cluster(monkeypatch):
 def sweep(capsys, *argv):
     code = main(["sweep", "--set", "scenario.duration_s=2", "--no-figures", *argv])
     err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if "warning:" not in line]
-    return code, lines
+    # (`sitl-iasmc: error:` or `sitl-iasmc sweep: error:`, as the command line's prefix reads)
+    lines = [re.sub(r"^sitl-iasmc( sweep)?: error: ", "sitl-iasmc: error: ", ln) for ln in err.splitlines()]
+    return code, [line for line in lines if "warning:" not in line]
 
 
 @pytest.mark.parametrize(
@@ -30,7 +32,7 @@ def sweep(capsys, *argv):
         (["--grid", "iasmc.gama=1,2"], "unknown key iasmc.gama in --grid iasmc.gama=1,2 (did you mean iasmc.gamma?"),
         (
             ["--grid", "iasmc.gamma=1,-2"],
-            "iasmc.gamma in --grid iasmc.gamma=1,-2: must be >= 0 (got (-2.0, -2.0, -2.0))",
+            "iasmc.gamma in --grid iasmc.gamma=1,-2: must be >= 0 (got ",  # (its value as params writes it)
         ),
         (["--grid", "iasmc.gamma="], "--grid iasmc.gamma=: no values"),
         (["--grid", "iasmc.gamma=1", "--grid", "iasmc.gamma=2"], "--grid iasmc.gamma is given twice"),

@@ -53,11 +53,54 @@ def test_points_are_the_full_product_in_order_each_loaded_as_sim_set_loads_it():
         "iasmc.k_max.pitch": 3.0,
         "iasmc.k_max.yaw": 4.0,
     }
-    assert spec.n_flights == 4 * 2 * 3
-    assert spec.flight(0) == (0, "iasmc", 1)
-    assert spec.flight(5) == (0, "smc", 3)
-    assert spec.flight(6) == (1, "iasmc", 1)
-    assert spec.flight(23) == (3, "smc", 3)
+    assert spec.n_rows == 4 * 2 * 3
+    assert spec.row(0) == (0, "iasmc", 1)
+    assert spec.row(5) == (0, "smc", 3)
+    assert spec.row(6) == (1, "iasmc", 1)
+    assert spec.row(23) == (3, "smc", 3)
+    # the SMC reads smc.k (which iasmc.k_max sets, as --set does), not iasmc.gamma: points 0 and 2 (1 and
+    # 3) fly its same flights, once
+    assert spec.n_flights == 4 * 3 + 2 * 3
+    assert [spec.group(p.index, "smc") for p in spec.points] == [1, 3, 1, 3]
+    assert spec.flight_of_row(15) == spec.flight_of_row(3) == 3 and spec.flight(3) == (0, "smc", 1)
+    assert spec.flight(6) == (1, "iasmc", 1) and spec.flight(17) == (3, "iasmc", 3)
+    assert spec.row_flights() == [spec.flight_of_row(r) for r in range(spec.n_rows)]
+    assert sorted(set(spec.row_flights())) == list(range(spec.n_flights))
+    assert spec.points_label([0, 2]) == "iasmc.k_max=[1,1,2] (any iasmc.gamma)"
+    assert spec.points_label([0, 1, 2, 3]) == "every grid point"
+    assert spec.points_label([0, 3]) == "iasmc.gamma=1, iasmc.k_max=[1,1,2]; iasmc.gamma=2, iasmc.k_max=[3,3,4]"
+    assert spec.describe()["rows"] == 24 and spec.describe()["flights"] == 18
+
+
+@pytest.mark.parametrize(
+    ("grid", "flights"),
+    [  # (grid, flights per seed of iasmc, smc, pid, esmc)
+        (["iasmc.gamma=1,2,4"], (3, 1, 1, 1)),  # another controller's key: their flights are shared
+        (["smc.k=1,2"], (1, 2, 1, 1)),
+        (["iasmc.gamma=1,2", "smc.k=1,2"], (2, 2, 1, 1)),
+        (["airframe.mass_kg=1,1.2"], (2, 2, 2, 2)),  # the vehicle's: every controller's flights change
+        (["disturbance.model=white,none"], (2, 2, 2, 2)),
+        (["scenario.estimator=ekf,gyro"], (2, 2, 2, 2)),
+        (["iasmc.k_max=2,3"], (2, 2, 1, 1)),  # also the SMC's smc.k (deprecated, as --set)
+    ],
+)
+def test_a_flight_is_flown_once_for_the_rows_whose_controller_sees_the_same_parameters(grid, flights):
+    spec = resolve(*grid, controllers=("iasmc", "smc", "pid", "esmc"), seeds=3)
+    per = {c: len({spec.group(p.index, c) for p in spec.points}) for c in spec.controllers}
+    assert tuple(per.values()) == flights
+    assert spec.n_flights == 3 * sum(flights) and spec.n_rows == 3 * 4 * len(spec.points)
+    for a in spec.points:  # the same group exactly when the controller sees the same parameters
+        for b in spec.points:
+            for c in spec.controllers:
+                same = S.effective(a.params, c) == S.effective(b.params, c)
+                assert (spec.group(a.index, c) == spec.group(b.index, c)) == same
+
+
+def test_the_parameters_a_controller_sees_are_all_but_the_other_controllers_sections():
+    p = load_params("paper-attitude", None, ["iasmc.gamma=3", "pid.kp_per_s=[1,1,1]", "smc.k=[3,3,3]"])
+    assert S.effective(p, "pid").pid == p.pid and S.effective(p, "pid").iasmc == load_params("paper-attitude").iasmc
+    assert S.effective(p, "iasmc").iasmc == p.iasmc and S.effective(p, "iasmc").smc != p.smc
+    assert S.effective(p, "pid").airframe == p.airframe and S.effective(p, "pid").scenario == p.scenario
 
 
 def test_the_first_seed_is_the_scenarios_unless_given():
