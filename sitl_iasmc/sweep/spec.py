@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sitl_iasmc.params import MOVED_KEYS, Draw, ParamError, Params, flatten_keys, load_params, parse_set
+from sitl_iasmc.params import MOVED_KEYS, Draw, ParamError, Params, SetItem, flatten_keys, load_params, parse_set
 
 AXES = ("roll", "pitch", "yaw")
 SPEC_KEYS = ("scenario", "config", "controllers", "seed", "seeds", "set", "grid")
@@ -291,7 +291,9 @@ def read_spec_file(path: str | Path) -> dict[str, Any]:
     out = dict(doc)
     if "config" in out:  # relative to the spec file, as a reader of the file expects
         out["config"] = str((p.parent / out["config"]) if not Path(out["config"]).is_absolute() else out["config"])
-    out["set"] = [f"{k}={_value_text(v)}" for k, v in flatten_keys(doc.get("set", {})).items()]
+    out["set"] = [
+        SetItem(f"{k}={_value_text(v)}", f"--spec {p} [set] {k}") for k, v in flatten_keys(doc.get("set", {})).items()
+    ]
     out["grid"] = [spec_axis(k, v, f"--spec {p} [grid] {k}") for k, v in flatten_keys(doc.get("grid", {})).items()]
     return out
 
@@ -318,9 +320,8 @@ def _load(scenario: str, config: str | None, sets: list[str], blame: dict[str, s
         return load_params(scenario, config, sets)
     except ParamError as exc:
         msg = str(exc)
-        for item, source in blame.items():
-            if f"--set {item}" in msg:
-                raise ParamError(msg.replace(f"--set {item}", source)) from None
+        if any(source in msg for source in blame.values()):
+            raise  # the grid value's own source is named already (SetItem)
         if blame:
             raise ParamError(f"{msg} (at the grid point {', '.join(blame)})") from None
         raise
@@ -362,16 +363,16 @@ def resolve(
     base = load_params(scenario, config, list(overrides))
     for a in axes:  # each value alone first, so a bad key or value is named as such, not as a combination
         for text in a.texts:
-            item = f"{a.key}={text}"
+            item = SetItem(f"{a.key}={text}", a.source)
             try:
                 load_params(scenario, config, [*overrides, item])
             except ParamError as exc:
-                if f"--set {item}" in str(exc):
-                    raise ParamError(str(exc).replace(f"--set {item}", a.source)) from None
+                if a.source in str(exc):
+                    raise
                 # a rule between keys (k_init <= k_max): the grid point that breaks it is named below
     points = []
     for n, combo in enumerate(itertools.product(*(a.texts for a in axes))):
-        sets = tuple(f"{a.key}={t}" for a, t in zip(axes, combo))
+        sets = tuple(SetItem(f"{a.key}={t}", a.source) for a, t in zip(axes, combo))
         params = _load(scenario, config, [*overrides, *sets], {s: a.source for s, a in zip(sets, axes)})
         columns: dict[str, Any] = {}
         for a in axes:

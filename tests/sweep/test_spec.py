@@ -130,8 +130,8 @@ def test_a_combination_that_breaks_a_rule_names_its_grid_point():
     with pytest.raises(ParamError) as err:
         resolve("iasmc.k_init=0.5,3", "iasmc.k_max=2,4")
     assert str(err.value) == (
-        "iasmc.k_init[0] (3.0) must not exceed iasmc.k_max[0] (2.0) in scenarios/paper-attitude.toml + --set + --set "
-        "+ --set (at the grid point iasmc.k_init=3, iasmc.k_max=2)"
+        "iasmc.k_init[0] (3.0) must not exceed iasmc.k_max[0] (2.0) in scenarios/paper-attitude.toml + --set + --grid "
+        "+ --grid (at the grid point iasmc.k_init=3, iasmc.k_max=2)"
     )
 
 
@@ -239,3 +239,15 @@ def test_truth_keys_and_distributions_are_swept_like_any_key():
     ]
     assert spec.points[3].params.truth.get("actuator.delay_s") == 0.016
     assert dict(spec.points[3].params.uncertainty.draws)["rotor.motor_time_constant_s"].b == 0.025
+
+
+def test_a_deprecated_key_from_a_grid_or_a_spec_file_names_where_it_came_from(tmp_path):
+    spec = resolve("iasmc.k_max=1,2")
+    notes = [n for p in spec.points for n in p.params.notes if "deprecated" in n]
+    assert notes and all("(in --grid iasmc.k_max=1,2)" in n for n in notes), notes
+    path = tmp_path / "s.toml"
+    path.write_text('seeds = 2\n[set]\n"iasmc.k_max" = 2\n')
+    entries = S.read_spec_file(path)
+    loaded = S.resolve("paper-attitude", None, entries["set"], [], ("iasmc",), None, 2)
+    notes = [n for p in loaded.points for n in p.params.notes if "deprecated" in n]
+    assert notes and all(f"(in --spec {path} [set] iasmc.k_max)" in n for n in notes), notes
