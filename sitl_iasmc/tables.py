@@ -27,7 +27,7 @@ ROWS = (  # (label, group, key, digits)
     ("rate RMSE [deg/s]", "rates", "rmse_deg_s", 1),
     ("rate RMSE after 2 s [deg/s]", "rates", "rmse_after_2s_deg_s", 2),
     ("torque total variation [N m/s]", "torque", "tv_nm_s", 3),
-    ("torque power above 20 Hz", "torque", "hf_share_20hz", 3),
+    ("torque power share above 20 Hz [0-1]", "torque", "hf_share_20hz", 3),
     ("effort after 3 s [N m]", "torque", "effort_mean_after_3s_nm", 4),
     ("saturated fraction", "torque", "saturated_fraction", 3),
     ("||s|| peak [rad/s]", "sliding", "norm_peak", 2),
@@ -58,6 +58,10 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
             for c in controllers  # a PID has no adaptive gain
         ]
         table.add_row(escape(label), *cells)  # a label's [deg] is text, not rich markup
+    # what ||s|| is, for a controller whose s is not the sliding variable of the paper's surface
+    meanings = [f"{c.upper()}: {registry.get(c).sliding}" for c in controllers if _own_sliding(c)]
+    if meanings:
+        table.caption = escape("||s|| rows: " + "; ".join(meanings))
     if any("timing" in r for r in runs):
         rtf = [
             np.mean([r["timing"]["realtime_factor"] for r in groups[c] if "timing" in r] or [np.nan])
@@ -65,6 +69,15 @@ def results_table(runs: list[dict[str, Any]], scenario: str) -> Table:
         ]
         table.add_row("real-time factor", *(f"{v:.1f}x" for v in rtf))
     return table
+
+
+def _own_sliding(controller: str) -> bool:
+    from sitl_iasmc.control.spec import Controller
+
+    try:
+        return registry.get(controller).sliding != Controller.sliding
+    except Exception:  # noqa: BLE001 (a controller not registered here: a label, not worth an error)
+        return False
 
 
 def claims_table(rows: list[Claim]) -> Table:

@@ -148,3 +148,13 @@ def test_tables_keep_the_units_and_brackets_rich_would_read_as_markup(runs, pape
     text = _text(claims_table(claims.check(never, paper)), width=400)
     assert "stays within from t = [" in text and "seeds never)" in text
     assert "reproduced" in text and "contradicted" in text
+
+
+def test_the_results_table_says_what_s_is_for_a_pid():
+    runs = [fly("iasmc", 1), fly("pid", 1)]
+    text = _text(results_table(runs, "paper-attitude"), width=400)
+    assert "||s|| rows: PID: the rate error w_d - w (rad/s): a PID has no sliding surface" in text
+    assert "IASMC:" not in text  # the paper's own surface needs no note
+    assert "||s||" in _text(results_table([fly("iasmc", 1)], "paper-attitude")) and "||s|| rows" not in _text(
+        results_table([fly("iasmc", 1)], "paper-attitude")
+    )
