@@ -278,21 +278,35 @@ def distribution_figures(runs: list[dict], out: Path) -> list[Path]:
     if not flown:  # every flight diverged: nothing to draw (the tables say so)
         return paths
     for name, title, group, key, unit in DISTRIBUTED:
+        # per axis and controller, the flights' values (a null metric, e.g. torque after 3 s of a 2 s
+        # flight, is not a value); a metric no flight has is no figure
+        data = [
+            [
+                [x for r in flown if r["controller"] == c if np.isfinite(x := _number(value(r, group, key), axis))]
+                for c in controllers
+            ]
+            for axis in range(3)
+        ]
+        if not any(v for per_axis in data for v in per_axis):
+            continue
         fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), layout="constrained", sharey=False)
         n = len(flown) // max(1, len(controllers))
         fig.suptitle(
             f"{title}: {n} seeds per controller ({ERROR_SIGN})" if group == "angles" else f"{title}: {n} seeds"
         )
         for axis, ax in enumerate(axes):
-            data = [
-                [np.atleast_1d(value(r, group, key))[axis] for r in flown if r["controller"] == c] for c in controllers
-            ]
-            ax.boxplot(data, tick_labels=[c.upper() for c in controllers], showfliers=True, whis=(5, 95))
+            ax.boxplot(data[axis], tick_labels=[c.upper() for c in controllers], showfliers=True, whis=(5, 95))
             ax.set_title(("roll", "pitch", "yaw")[axis])
             ax.set_ylabel(f"[{unit}]")
             ax.grid(True, axis="y", alpha=0.3)
         paths.append(_save(fig, out / f"{name}.png"))
     return paths
+
+
+def _number(v, axis: int) -> float:
+    """Axis `axis` of a metric (a 3-list, or a scalar for every axis) as a float, NaN where it is null."""
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    return float(a[axis] if a.size > axis else a[0])
 
 
 def stack_figures(rec: FlightRecord, out: Path, firmware: str) -> list[Path]:
