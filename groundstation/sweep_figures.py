@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pyarrow as pa  # noqa: E402
 
+from groundstation.figures import save  # noqa: E402
 from sitl_iasmc.sweep.spec import AXES, Spec  # noqa: E402
 
 DISTRIBUTIONS = (  # (file tag, column, label)
@@ -36,9 +37,7 @@ RESOLUTION = {RMSE: 1e-3, TV: 1e-3}  # deg, N m/s
 
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path)  # whole or not at all; a full disk is one line naming the file
 
 
 def _col(results: pa.Table, name: str) -> np.ndarray:
@@ -132,9 +131,7 @@ def rmse_vs_tv(spec, results, groups, out: Path) -> Path | None:
     fig = rmse_vs_tv_figure(spec, results, groups)
     if fig is None:
         return None
-    fig.savefig(out / "sweep_rmse_vs_tv.png", dpi=100)
-    plt.close(fig)
-    return out / "sweep_rmse_vs_tv.png"
+    return save(fig, out / "sweep_rmse_vs_tv.png")
 
 
 def rmse_vs_tv_figure(spec, results, groups):

@@ -171,3 +171,11 @@ def test_box_plots_of_flights_too_short_for_a_metric_leave_that_figure_out(tmp_p
     paths = figures.distribution_figures(runs, tmp_path)
     assert sorted(x.name for x in paths) == ["dist_angle_max.png", "dist_angle_rmse.png"]
     assert all(x.stat().st_size > 1000 for x in paths)
+
+
+def test_a_sweeps_figures_are_written_the_same_way(tmp_path):
+    from groundstation import sweep_figures
+
+    (tmp_path / "sweep_dist_angle_rmse.png").mkdir()
+    with pytest.raises(figures.FigureError, match="sweep_dist_angle_rmse.png: Is a directory$"):
+        sweep_figures._save(_a_figure(), tmp_path / "sweep_dist_angle_rmse.png")
