@@ -160,7 +160,7 @@ def test_a_full_disk_leaves_the_earlier_figure_and_no_half_png(tmp_path, monkeyp
     assert figures.plt.get_fignums() == open_before  # closed all the same
 
 
-def test_box_plots_of_flights_too_short_for_a_metric_leave_that_figure_out(tmp_path):
+def test_box_plots_of_flights_too_short_for_a_metric_leave_that_figure_out(tmp_path, monkeypatch):
     """A 2.5 s flight has no torque metrics after 3 s (null in metrics.json): its box plots are the angle
     ones; before, the null values reached matplotlib and the command ended in a traceback."""
     from sitl_iasmc.metrics import run_metrics
@@ -168,6 +168,7 @@ def test_box_plots_of_flights_too_short_for_a_metric_leave_that_figure_out(tmp_p
     p = load_params("paper-attitude", overrides=["scenario.duration_s=2.5"])
     runs = [run_metrics(simulate(p, c, s)[0]) for c in ("iasmc", "pid") for s in (1, 2)]
     assert runs[0]["torque"]["tv_nm_s"] == [None, None, None]
+    monkeypatch.setattr(figures, "_save", figures.save)  # written, whatever the module's fixture keeps
     paths = figures.distribution_figures(runs, tmp_path)
     assert sorted(x.name for x in paths) == ["dist_angle_max.png", "dist_angle_rmse.png"]
     assert all(x.stat().st_size > 1000 for x in paths)
