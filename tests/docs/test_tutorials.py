@@ -15,7 +15,7 @@ from tests.docs.blocks import RUNNABLE, TEXT, Block, console_steps, parse
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
-PAGES = sorted([DOCS / "getting-started.md", *(DOCS / "tutorials").glob("*.md")])
+PAGES = [ROOT / "README.md", *sorted([DOCS / "getting-started.md", *(DOCS / "tutorials").glob("*.md")])]
 BIN = Path(sys.executable).parent
 
 

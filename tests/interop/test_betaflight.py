@@ -114,6 +114,7 @@ def test_the_vehicle_as_physics_for_a_betaflight_the_user_started_and_flies(firm
     work.mkdir()
     shutil.copyfile(eeprom, work / "eeprom.bin")
     fc = subprocess.Popen([str(firmware), "127.0.0.1"], cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    veh = None
     try:
         config.connect(proc=fc).close()
         argv = [sys.executable, "-m", "sitl_iasmc", "vehicle", "--physics-for", "betaflight", "--duration", "3"]
@@ -135,9 +136,11 @@ def test_the_vehicle_as_physics_for_a_betaflight_the_user_started_and_flies(firm
         veh.wait(timeout=30)
         reader.join(timeout=5)
         assert veh.returncode == 0, "".join(lines)
-    finally:
-        fc.kill()
-        fc.wait()
+    finally:  # neither process outlives the test (a vehicle left waiting would hold UDP 9002 for the next)
+        for proc in (veh, fc):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait()
     run = json.loads((tmp_path / "out" / "metrics.json").read_text())["runs"][0]
     assert run["controller"] == "betaflight" and run["flight"]["steps"] == 3000 and run["flight"]["completed"]
     assert run["stack"]["ended_by"] == "the scenario's duration"  # (its angles are against the scenario's
