@@ -30,16 +30,8 @@ def test_the_scenario_line_is_said_once_and_again_to_a_new_ground_station():
     port = free_udp_port()
     with processes() as spawn:
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs.port}")
-        spawn(
-            "vehicle",
-            "--realtime",
-            "--duration",
-            "0",
-            "--offboard",
-            f"udpout:127.0.0.1:{port}",
-            "--gcs",
-            f"udpout:127.0.0.1:{gcs.port}",
-        )
+        vehicle = ("vehicle", "--realtime", "--duration", "0", "--offboard", f"udpout:127.0.0.1:{port}")
+        spawn(*vehicle, "--gcs", f"udpout:127.0.0.1:{gcs.port}")
         gcs.wait_for(ARMED, 30)
         gcs.pump(3.5)  # 3.5 s of flight: the controller used to repeat its line once a second
         assert _scenario_lines(gcs, 191) == ["sitl-iasmc controller=iasmc output=motors"]
