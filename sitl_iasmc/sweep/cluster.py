@@ -143,12 +143,15 @@ def dashboard(client) -> str:
     import urllib.request
 
     link = client.dashboard_link
-    try:
-        with urllib.request.urlopen(link, timeout=2) as reply:
-            if reply.status == 200:
-                return link
-    except (OSError, ValueError, urllib.error.URLError):
-        pass
+    for _ in range(3):  # a busy machine may take a few seconds to serve its first page
+        try:
+            with urllib.request.urlopen(link, timeout=2) as reply:
+                if reply.status == 200:
+                    return link
+        except ValueError:
+            break  # not a URL: nothing to retry
+        except (OSError, urllib.error.URLError):
+            pass
     return f"none (nothing served at {link})"
 
 
