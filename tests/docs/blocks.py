@@ -7,6 +7,7 @@ site) starting `<!-- test:`, with `;`-separated directives:
                              the rest of the comment is the reason
     replace "OLD" "NEW"      run with OLD replaced by NEW (a shorter flight, fewer seeds); repeatable
     short SECONDS            each flying sitl-iasmc command gets `--set scenario.duration_s=SECONDS`
+    no-figures               each flying sitl-iasmc command gets `--no-figures` (the paper page draws them)
     file NAME                write the block to NAME in the page's folder (a spec or config file)
     timeout SECONDS          the block's limit (default 300)
 
@@ -39,6 +40,7 @@ class Block:
     skip: str | None = None
     replace: list[tuple[str, str]] = field(default_factory=list)
     short: float | None = None
+    no_figures: bool = False
     file: str | None = None
     timeout: float = 300.0
 
@@ -54,16 +56,19 @@ class Block:
                 raise ValueError(f"{self.where}: replace {old!r}: not in the block")
             text = text.replace(old, new)
         if self.short is not None:
-            text = "\n".join(_shorten(line, self.short) for line in text.splitlines())
+            text = "\n".join(_append(line, f"--set scenario.duration_s={self.short:g}") for line in text.splitlines())
+        if self.no_figures:
+            text = "\n".join(_append(line, "--no-figures") for line in text.splitlines())
         return text
 
 
-def _shorten(line: str, seconds: float) -> str:
+def _append(line: str, args: str) -> str:
+    """`line` with `args` after its command, if it runs a flying sitl-iasmc command (and lacks them)."""
     words = line.split("#", 1)[0].split()
     for i, w in enumerate(words[:-1]):
-        if w.endswith("sitl-iasmc") and words[i + 1] in FLYING:
+        if w.endswith("sitl-iasmc") and words[i + 1] in FLYING and args not in line:
             code, _, comment = line.partition("  #")
-            return code.rstrip() + f" --set scenario.duration_s={seconds:g}" + (f"  #{comment}" if comment else "")
+            return code.rstrip() + f" {args}" + (f"  #{comment}" if comment else "")
     return line
 
 
@@ -80,6 +85,8 @@ def _directives(block: Block, body: str) -> None:
             block.replace.append((old, new))
         elif word == "short":
             block.short = float(rest)
+        elif word == "no-figures":
+            block.no_figures = True
         elif word == "file":
             block.file = rest.strip()
         elif word == "timeout":
