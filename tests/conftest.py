@@ -9,6 +9,10 @@ TESTS = Path(__file__).resolve().parent
 # against another: fleet/ flies ~100 flights in both engines and compiles in a fresh cache), interop
 # (third-party peers), docker (the image and compose files), docs (the site and its tutorials' commands);
 # everything else is a unit test (`make test-fast`).
+# A test marked `serial` races the wall clock (a real-time flight, Betaflight's own clock, a deadline of
+# 100 ms): `make test` runs it alone after the rest, which shares the cores (pytest-xdist: a file to a
+# worker, the docs' pages one by one). The flight-stacks page flies Betaflight.
+SERIAL_PAGES = ("flight-stacks",)
 FOLDER_MARKERS = {
     "integration": "integration",
     "fleet": "integration",
@@ -21,8 +25,13 @@ FOLDER_MARKERS = {
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        folder = Path(item.fspath).resolve().relative_to(TESTS).parts[0]
+        path = Path(item.fspath).resolve().relative_to(TESTS)
+        folder = path.parts[0]
         item.add_marker(getattr(pytest.mark, FOLDER_MARKERS.get(folder, "unit")))
+        if folder != "docs":  # a file's tests share a worker (its fixtures, its fixed ports); pages spread
+            item.add_marker(pytest.mark.xdist_group(path.as_posix()))
+        elif any(f"[{page}]" in item.name for page in SERIAL_PAGES):
+            item.add_marker(pytest.mark.serial)
 
 
 @pytest.fixture(scope="session")

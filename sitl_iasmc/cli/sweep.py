@@ -245,7 +245,10 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         this_run["status"] = f"failed: {exc}"
         raise common.LinkSetupError(str(exc)) from None
     except KeyboardInterrupt:
-        kept, n = total - left + flown, len(_parts(out))
+        from sitl_iasmc.sweep import store
+
+        # what is on disk: a Ctrl-C between a part's write and the count in done() must not say one less
+        kept, n = len(store.done_flights(out)), len(_parts(out))
         again = common.resume_command(args, out)
         where = f"kept in {out}: {n} part{'s' if n != 1 else ''} in parts/ ({kept} flights)"
         if kept == total:

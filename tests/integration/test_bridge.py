@@ -77,6 +77,7 @@ def test_the_vehicle_process_flies_its_truth_and_equals_the_sim_with_it(tmp_path
     assert "truth" not in plain and plain["angles"] != ref["angles"]
 
 
+@pytest.mark.serial
 def test_realtime_at_200_hz_tracks_within_a_degree(tmp_path):
     proc = cli("run", "--realtime", "--set", "scenario.duration_s=5", "--out", str(tmp_path), "--no-figures")
     assert proc.returncode == 0, proc.stderr + proc.stdout
@@ -136,6 +137,7 @@ def test_bad_commands_are_counted_in_sys_status_and_autopilot_version_answers():
         assert st.errors_count1 == 4 and st.errors_count2 >= 1
 
 
+@pytest.mark.serial
 def test_a_killed_controller_engages_the_failsafe_and_the_vehicle_stays_level(tmp_path):
     ctl_port_peer = Peer()  # the ground station's port, where truth and STATUSTEXT arrive
     gcs = ctl_port_peer
@@ -232,6 +234,7 @@ def test_the_controller_notices_a_vehicle_restart_and_flies_the_new_one(tmp_path
     assert log.count("arm accepted") >= 2
 
 
+@pytest.mark.serial
 def test_ground_station_streams_follow_set_message_interval():
     from sitl_iasmc.orchestra import free_udp_port
 

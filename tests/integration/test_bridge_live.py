@@ -25,6 +25,7 @@ def _scenario_lines(peer: Peer, compid: int) -> list[str]:
     ]
 
 
+@pytest.mark.serial
 def test_the_scenario_line_is_said_once_and_again_to_a_new_ground_station():
     gcs = Peer()  # a ground station that does not heartbeat yet: nobody knows it is there
     port = free_udp_port()
@@ -54,6 +55,7 @@ def test_a_ground_station_is_new_at_its_first_heartbeat_and_after_a_silence():
     assert stations.heard((255, 190), 8.0)  # silent 4.1 s: a restarted ground station
 
 
+@pytest.mark.serial
 def test_each_side_says_it_waits_reminds_and_says_when_the_peer_is_found(tmp_path):
     ctl_port, nobody = free_udp_port(), free_udp_port()
     ctl_log, veh_log, veh2_log = tmp_path / "controller.log", tmp_path / "vehicle.log", tmp_path / "vehicle2.log"

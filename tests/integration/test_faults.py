@@ -144,6 +144,7 @@ def _all_finite(obj) -> bool:
     return not isinstance(obj, float) or math.isfinite(obj)
 
 
+@pytest.mark.serial
 def test_real_time_stays_stable_under_loss_and_delay(tmp_path):
     """Issue 6 item 3: 5 % and 20 % loss, and 10 ms +- 5 ms each way; RMSE after 2 s at most 2x the
     clean run's at 5 %. RELIABILITY.md quotes the full-length numbers."""

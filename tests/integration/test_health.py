@@ -7,6 +7,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from sitl_iasmc.orchestra import free_udp_port
 
 from .peers import processes
@@ -38,6 +40,7 @@ def _until_healthy(port: int, timeout_s: float = 20.0) -> subprocess.CompletedPr
             return r
 
 
+@pytest.mark.serial
 def test_each_process_answers_the_probe_and_a_dead_one_does_not(tmp_path):
     ctl_port, gcs_port = free_udp_port(), free_udp_port()
     health = {name: free_udp_port() for name in ("vehicle", "controller", "gcs")}

@@ -185,6 +185,7 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
     assert got["handler_errors"] == 0 and got["resets"] == 0
 
 
+@pytest.mark.serial
 def test_a_third_party_flood_during_a_flight_changes_nothing_but_the_counters(tmp_path):
     """Datagrams from an address that is not the peer's: the vehicle drops them unread, the controller
     parses them (it listens for anyone) but takes MAVLink only from its autopilot's address."""
@@ -260,6 +261,7 @@ sys.exit(main(["controller", *sys.argv[1:]]))
 GCS_FLOOD = 5000
 
 
+@pytest.mark.serial
 def test_a_flood_that_makes_the_controllers_ground_station_handler_raise_is_counted_the_log_bounded(tmp_path):
     """The controller's ground-station link has the handler-error budget too (sitl_iasmc/runtime.py):
     5 tracebacks a second at most, every error counted, and the flight goes on."""

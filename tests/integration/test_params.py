@@ -70,6 +70,7 @@ def test_list_get_set_and_refuse_across_both_components(tmp_path):
         assert nobody.returncode == 1 and "no heartbeat from 2:1" in nobody.stderr
 
 
+@pytest.mark.serial
 def test_a_parameter_set_applies_live():
     """COM_OF_LOSS_T set to 0.3 s mid-flight: a killed controller now engages the failsafe in ~0.3 s."""
     port, gcs = free_udp_port(), Peer()
@@ -110,6 +111,7 @@ def _port_pair() -> int:
     raise AssertionError("no two free neighbouring UDP ports")
 
 
+@pytest.mark.serial
 def test_param_tunes_through_a_recording_ground_station_and_the_tlog_keeps_everything(tmp_path):
     """`param` and `gcs` both default to udpin 14550: with the port held by a ground station, `param`
     goes through the station's client port (link/ports.py) and the station relays and records."""

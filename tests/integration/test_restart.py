@@ -32,6 +32,7 @@ def _iasmc_rows(gcs: Peer) -> list:
     return [m for m in gcs.of("DEBUG_FLOAT_ARRAY") if m.name == "IASMC"]
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("mode", ["--lockstep", "--realtime"])
 def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_scratch(tmp_path, mode):
     gcs = Peer()
@@ -116,6 +117,7 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
         assert not any("Failsafe" in m.text for m in gcs.of("STATUSTEXT"))
 
 
+@pytest.mark.serial
 def test_a_vehicle_restarted_behind_the_same_address_is_noticed_and_flown_afresh(tmp_path):
     """Through the fault relay the controller's peer address stays the same when the vehicle restarts:
     only the vehicle's clock going back to t = 0, and staying there (its pre-flight hold), tells it."""

@@ -80,6 +80,7 @@ def test_unsigned_and_wrong_key_commands_are_refused(tmp_path):
         (os.urandom(16), 0o600, "exactly 32 bytes (it holds 16)"),
         (os.urandom(32), 0o644, "readable by others"),
     ],
+    ids=["short", "world-readable"],  # (the keys are random: test ids must be the same in every worker)
 )
 def test_a_bad_key_file_is_refused_with_a_clear_error(tmp_path, content, mode, words):
     key = tmp_path / "key.bin"

@@ -86,6 +86,7 @@ def test_our_tlog_is_the_standard_format_and_pymavlink_reads_it(flight):
     assert sum("HIL_STATE_QUATERNION" in line for line in lines) >= 2400  # every lockstep step
 
 
+@pytest.mark.serial
 def test_a_sigkilled_ground_station_leaves_a_tlog_readable_to_its_last_record(tmp_path):
     port = free_udp_port()
     tlog = tmp_path / "cut.tlog"
@@ -137,6 +138,7 @@ def test_headless_gcs_tracks_sources_heartbeats_and_stops_after_its_duration(tmp
     assert "vehicle[1:1]" in text and "MANUAL" in text
 
 
+@pytest.mark.serial
 def test_the_tlog_reaches_the_disk_within_100_ms_when_traffic_stops(tmp_path):
     from sitl_iasmc.link.endpoint import Endpoint
 

@@ -87,6 +87,7 @@ def test_mavproxy_routes_a_full_lockstep_flight_identical_to_the_sim(tmp_path):
         assert run[group] == sim[group], group
 
 
+@pytest.mark.serial
 def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
     """In real time (MAVProxy, a Python GCS, drops messages at lockstep's ~10,000 messages/s)."""
     gcs_port, port = free_udp_port(), free_udp_port()

@@ -14,6 +14,7 @@ from tests.integration.peers import processes
 pytestmark = pytest.mark.timeout(120)
 
 
+@pytest.mark.serial
 def test_mavsdk_finds_the_autopilot_and_reads_attitude_and_flight_mode():
     pytest.importorskip("mavsdk")
     gcs, port = free_udp_port(), free_udp_port()
