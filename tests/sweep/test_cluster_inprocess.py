@@ -12,7 +12,7 @@ from sitl_iasmc.sweep.task import FLIGHT, Chunk, fly_chunk
 def client():
     from distributed import Client, LocalCluster
 
-    lc = LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None)
+    lc = LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address="127.0.0.1:0")
     c = Client(lc, set_as_default=False)
     assert c.scheduler.address.startswith("inproc://")
     yield c
