@@ -74,9 +74,9 @@ def command_key(command: str) -> list[str]:
     for a in argv:
         if skip:
             skip = False
-        elif a in ("--out", "--report"):
+        elif a in ("--out", "--report", "--threads"):  # (--threads: the same numbers for any count)
             skip = True
-        elif not (a == "--overwrite" or a.startswith(("--out=", "--report="))):
+        elif not (a == "--overwrite" or a.startswith(("--out=", "--report=", "--threads="))):
             key.append(a)
     return key
 

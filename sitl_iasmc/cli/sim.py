@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 
@@ -33,8 +34,29 @@ def register(sub) -> None:
         f"flights add up to {FLEET_FROM_VEHICLE_S['compiled']:g} simulated seconds or more (default)",
     )
     p.add_argument("--records", action="store_true", help="write every flight's per-step record to records/")
+    p.add_argument(
+        "--threads",
+        type=_threads,
+        metavar="N",
+        help="the fleet engine's threads, each flying a part of the fleet (default: one per usable core); "
+        "the numbers are the same bits for any N",
+    )
     flights.add_out_args(p, "out/sim-SCENARIO")
     p.set_defaults(func=run, stop_on_sigterm=True)
+
+
+def _threads(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1 (got {text!r})") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 (got {n})")
+    return n
+
+
+def usable_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def choose_engine(asked: str, vehicle_s: float, controllers: tuple[str, ...] = ()) -> str:
@@ -123,6 +145,7 @@ def _fly_fleet(args, batch, console) -> int:
     for n, f in enumerate(jobs):  # the figures show each controller's first seed
         firsts.setdefault(f.controller, n)
     keep = list(range(len(jobs))) if args.records else sorted(firsts.values())
+    threads = args.threads or usable_cores()
     columns = [TextColumn("fleet"), BarColumn(), MofNCompleteColumn(), TextColumn("flights"), TimeRemainingColumn()]
     try:
         with Progress(*columns, console=console, transient=True, disable=len(jobs) < 50) as progress:
@@ -132,6 +155,7 @@ def _fly_fleet(args, batch, console) -> int:
                 records=keep,
                 progress=lambda n: progress.advance(task, n),
                 batch_vehicles=max(64, min(8192, math.ceil(len(jobs) / 10))),
+                threads=threads,
             )
     except KeyboardInterrupt:
         raise common.Interrupted(batch.interrupted(0, "")) from None
@@ -145,7 +169,7 @@ def _fly_fleet(args, batch, console) -> int:
             r.record.save(batch.out / name)
             saved += 1
         batch.add(r.run, r.record if n in firsts.values() else None)
-    batch.timing = _timing("fleet", batch, wall_s)
+    batch.timing = {**_timing("fleet", batch, wall_s), "threads": threads}
     return saved
 
 

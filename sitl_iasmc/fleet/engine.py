@@ -3,11 +3,16 @@ chunk, and accumulates their metrics (sitl_iasmc.metrics.FlightMetrics) as they 
 
 Memory is bounded by the chunk, not the flight: per vehicle the state, one chunk of noise and of
 record rows, and the float32 torque series after 3 s that the 20 Hz share needs.
+
+`threads` > 1 splits each batch into that many parts flown side by side (the kernel releases the GIL,
+and so do numpy's draws and array arithmetic); every part keeps the block and chunk sizes of the whole
+batch, so each flight's numbers are the same bits whatever the thread count.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -66,9 +71,13 @@ def fly(
     records: Sequence[int] = (),
     progress: Callable[[int], None] | None = None,
     batch_vehicles: int = BATCH_VEHICLES,
+    threads: int = 1,
 ) -> list[FlightResult]:
     """Fly every flight; one result per flight, in order. `records`: indices of flights whose per-step
-    record to keep. `progress(n)` is called as n more flights finish."""
+    record to keep. `progress(n)` is called as n more flights finish. `threads`: parts of each batch
+    flown at once (the same numbers for any count)."""
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ParamError(f"threads must be an integer >= 1 (got {threads!r})")
     wanted = set(records)
     kinds = compose.kinds_for({f.controller for f in flights}, {f.params.scenario.estimator for f in flights})
     fleet_kernel = compose.kernel_for(kinds)
@@ -80,12 +89,30 @@ def fly(
     for (grid, _), members in groups.items():
         for start in range(0, len(members), batch_vehicles):
             part = members[start : start + batch_vehicles]
-            batch = _Batch(part, grid, {j for j, (n, _) in enumerate(part) if n in wanted}, kinds, fleet_kernel)
-            for (n, _), result in zip(part, _fly_batch(batch, cache)):
+            for (n, _), result in zip(part, _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads)):
                 results[n] = result
             if progress:
                 progress(len(part))
     return results  # type: ignore[return-value]
+
+
+def _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads: int) -> list[FlightResult]:
+    """One batch's results, its flights split into `threads` parts flown at once, each with the whole
+    batch's block and chunk sizes (what the metrics' sums depend on)."""
+    sizes = _block_steps(len(part), grid[1], grid[2])
+    k = max(1, min(threads, len(part)))
+    bounds = [len(part) * i // k for i in range(k + 1)]
+    batches = [
+        _Batch(
+            part[a:b], grid, {j - a for j, (n, _) in enumerate(part) if a <= j < b and n in wanted}, kinds, fleet_kernel
+        )
+        for a, b in zip(bounds, bounds[1:])
+    ]
+    if k == 1:
+        return _fly_batch(batches[0], cache, sizes)
+    with ThreadPoolExecutor(max_workers=k, thread_name_prefix="fleet") as pool:
+        done = list(pool.map(lambda b: _fly_batch(b, cache, sizes), batches))
+    return [r for rs in done for r in rs]
 
 
 def _rows(batch: _Batch, cache: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -111,7 +138,7 @@ def _block_steps(n: int, substeps: int, steps: int) -> tuple[int, int]:
     return min(block, steps), min(chunk, steps)
 
 
-def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
+def _fly_batch(batch: _Batch, cache: dict, sizes: tuple[int, int] | None = None) -> list[FlightResult]:
     dt_us, substeps, steps, pdt, control_dt_s = batch.grid
     pdt_us = dt_us // substeps
     n = len(batch.flights)
@@ -147,7 +174,7 @@ def _fly_batch(batch: _Batch, cache: dict) -> list[FlightResult]:
     CI = np.empty((n, kernel.N_CI), dtype=np.int64)
     CI[:] = ci0
 
-    block, chunk = _block_steps(n, substeps, steps)
+    block, chunk = sizes or _block_steps(n, substeps, steps)
     out = np.zeros((chunk, n, kernel.RECORD_WIDTH))
     per_step_dist = np.select([I[:, K.I_DISTURBANCE] == 0, I[:, K.I_DISTURBANCE] == 1], [substeps, 1], 0)
     walks = np.any(C[:, K.C_WALK_STEP : K.C_WALK_STEP + 3] != 0.0, axis=1)  # (a zero walk adds 0 * n: not drawn)
