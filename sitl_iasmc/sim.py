@@ -18,7 +18,7 @@ from sitl_iasmc.divergence import lost
 from sitl_iasmc.layout import CONTROLLER, VEHICLE
 from sitl_iasmc.link import wire
 from sitl_iasmc.params import Params
-from sitl_iasmc.record import FlightRecord, columns
+from sitl_iasmc.record import FlightRecord, RowStore, columns
 from vehicle.model import VehicleModel
 
 
@@ -33,7 +33,7 @@ def simulate(params: Params, controller: str = "iasmc", seed: int | None = None)
     fc = FlightController(params, controller)
     steps = int(round(sc.duration_s / sc.control_dt_s))
     use_truth = sc.attitude_feedback == "truth"
-    vehicle_rows, controller_rows = [], []
+    vehicle_rows, controller_rows = RowStore(VEHICLE.record_width), RowStore(CONTROLLER.record_width)  # 8 B a value
     diverged = False
     start = time.perf_counter()
     for _ in range(steps):
