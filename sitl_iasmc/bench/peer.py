@@ -64,7 +64,10 @@ def row(interpreter: str, n: int, integrator: str = "euler", cpu: int = 0) -> di
     """crazyflow's vehicle-seconds per wall-second for `n` vehicles (best of three)."""
     env = {**os.environ, "XLA_FLAGS": ONE_THREAD, "JAX_PLATFORMS": "cpu"}
     argv = [interpreter, "-c", CODE, str(n), str(STEPS), str(PHYSICS_HZ), integrator, str(cpu)]
-    p = subprocess.run(argv, capture_output=True, text=True, env=env)
+    try:
+        p = subprocess.run(argv, capture_output=True, text=True, env=env)
+    except OSError as exc:  # (no such interpreter, or not executable)
+        raise RuntimeError(f"{NAME} at {n} vehicles ({interpreter}): {exc.strerror}") from None
     if p.returncode != 0:
         said = (p.stderr.strip().splitlines() or ["no output"])[-1]
         raise RuntimeError(f"{NAME} at {n} vehicles ({interpreter}): {said}")

@@ -11,6 +11,7 @@ batch, so each flight's numbers are the same bits whatever the thread count.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -110,9 +111,21 @@ def _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads: int) -> 
     ]
     if k == 1:
         return _fly_batch(batches[0], cache, sizes)
-    with ThreadPoolExecutor(max_workers=k, thread_name_prefix="fleet") as pool:
-        done = list(pool.map(lambda b: _fly_batch(b, cache, sizes), batches))
+    stop = threading.Event()  # set on Ctrl-C (or a part's error): the other parts end at their next chunk
+    pool = ThreadPoolExecutor(max_workers=k, thread_name_prefix="fleet")
+    try:
+        futures = [pool.submit(_fly_batch, b, cache, sizes, stop) for b in batches]
+        done = [f.result() for f in futures]
+    except BaseException:
+        stop.set()
+        raise
+    finally:
+        pool.shutdown(wait=True)
     return [r for rs in done for r in rs]
+
+
+class _Stopped(Exception):
+    """A part told to stop (another part failed, or the caller was interrupted)."""
 
 
 def _rows(batch: _Batch, cache: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -138,7 +151,9 @@ def _block_steps(n: int, substeps: int, steps: int) -> tuple[int, int]:
     return min(block, steps), min(chunk, steps)
 
 
-def _fly_batch(batch: _Batch, cache: dict, sizes: tuple[int, int] | None = None) -> list[FlightResult]:
+def _fly_batch(
+    batch: _Batch, cache: dict, sizes: tuple[int, int] | None = None, stop: threading.Event | None = None
+) -> list[FlightResult]:
     dt_us, substeps, steps, pdt, control_dt_s = batch.grid
     pdt_us = dt_us // substeps
     n = len(batch.flights)
@@ -199,6 +214,8 @@ def _fly_batch(batch: _Batch, cache: dict, sizes: tuple[int, int] | None = None)
                             gens[j][s].standard_normal(out=noise[s][j, : c[j]])
             nz_at[:] = 0
             for step0 in range(block0, block0 + nb, chunk):
+                if stop is not None and stop.is_set():
+                    raise _Stopped
                 k = min(chunk, block0 + nb - step0)
                 _fly_chunk(
                     batch, C, I, step0, k, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, noise, nz_at, out

@@ -52,3 +52,35 @@ def test_sim_threads_is_checked_in_one_line_and_does_not_make_another_run(tmp_pa
     assert json.loads((tmp_path / "metrics.json").read_text())["timing"]["threads"] == 2
     again = subprocess.run([*cmd, *out, "--threads", "1"], capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and "already holds this run's results" in again.stderr, again.stderr
+
+
+def test_ctrl_c_stops_every_thread_within_seconds_and_keeps_nothing(tmp_path):
+    """Each part checks between chunks whether it is told to stop: the command does not wait for its
+    parts to finish their batch (20,000 flights: batches of 2,000, about 15 s each here; the limit after
+    the signal is 10 s)."""
+    import signal
+    import time
+
+    from tests.integration.peers import interruptible
+
+    cmd = [sys.executable, "-m", "sitl_iasmc", "sim", "--controller", "all", "--seeds", "5000", "--threads", "2"]
+    proc = subprocess.Popen(
+        [*cmd, "--engine", "fleet", "--no-figures", "--out", str(tmp_path)],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        text=True,
+        preexec_fn=interruptible,
+    )
+    try:
+        time.sleep(8)  # loaded, flying its first batch
+        assert proc.poll() is None, proc.communicate()[1]
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == (
+        f"sitl-iasmc sim: interrupted; after 0 of 20000 flights; kept in {tmp_path}: nothing; no metrics.json"
+    )
+    assert not (tmp_path / "metrics.json").exists()
