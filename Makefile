@@ -48,9 +48,9 @@ kernel: venv
 firmware: venv
 	@$(VENV)/bin/sitl-iasmc stack betaflight --build-only >/dev/null
 
-# The unit tests only (no processes, no sockets): a minute at most, for while you work.
+# The unit tests only (no processes, no sockets), on every core: under a minute, for while you work.
 test-fast: test-deps
-	$(PY) -m pytest -q -m unit
+	$(PY) -m pytest -q -m unit -n auto --dist loadgroup
 
 lint: test-deps
 	$(VENV)/bin/ruff check .
