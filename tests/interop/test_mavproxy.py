@@ -146,6 +146,7 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
         assert math.isclose(a, b, rel_tol=1e-4)
 
 
+@pytest.mark.serial  # MAVProxy's param fetch against its 30 s limit: timed out once beside the other worker
 def test_mavproxy_lists_and_sets_the_controllers_parameters(tmp_path):
     gcs_port, port = free_udp_port(), free_udp_port()
     with processes() as spawn:
