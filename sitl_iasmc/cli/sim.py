@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 
@@ -53,10 +52,6 @@ def _threads(text: str) -> int:
     if n < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1 (got {n})")
     return n
-
-
-def usable_cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def choose_engine(asked: str, vehicle_s: float, controllers: tuple[str, ...] = ()) -> str:
@@ -131,6 +126,7 @@ def _fly_scalar(args, batch, console) -> int:
 def _fly_fleet(args, batch, console) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from sitl_iasmc.bench import cores
     from sitl_iasmc.fleet.cache import compiled_before
 
     if not compiled_before(tuple(dict.fromkeys(c for c, _ in batch.jobs))):
@@ -145,7 +141,7 @@ def _fly_fleet(args, batch, console) -> int:
     for n, f in enumerate(jobs):  # the figures show each controller's first seed
         firsts.setdefault(f.controller, n)
     keep = list(range(len(jobs))) if args.records else sorted(firsts.values())
-    threads = args.threads or usable_cores()
+    threads = args.threads or cores()  # the cores this process may use (bench's own count)
     columns = [TextColumn("fleet"), BarColumn(), MofNCompleteColumn(), TextColumn("flights"), TimeRemainingColumn()]
     try:
         with Progress(*columns, console=console, transient=True, disable=len(jobs) < 50) as progress:
