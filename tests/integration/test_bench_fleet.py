@@ -3,6 +3,7 @@ is a note beside our numbers, and a core this process may not use is one line. N
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -30,8 +31,7 @@ def _bench(*extra: str) -> subprocess.CompletedProcess:
 
 
 def test_without_crazyflow_the_rows_are_ours_and_the_json_says_why_no_peer():
-    pytest.importorskip("numba")
-    if __import__("importlib").util.find_spec("crazyflow") is not None:
+    if importlib.util.find_spec("crazyflow") is not None:
         pytest.skip("crazyflow is installed here: its rows are measured (`make bench`)")
     p = _bench("--json")
     assert p.returncode == 0, p.stderr
