@@ -100,9 +100,11 @@ def test_a_firmware_killed_mid_flight_leaves_the_vehicle_in_its_failsafe(firmwar
     assert not _firmwares()
 
 
-def test_the_vehicle_as_physics_for_a_betaflight_the_user_started_and_flies(firmware, tmp_path):
-    """`vehicle --physics-for betaflight`: the user's firmware (here: configured as `stack` does), the
-    user's RC (here: this test, arming on AUX1 and holding hover throttle)."""
+ARM_ATTEMPTS = 3  # as `stack` does: Betaflight's start-up races the first packets now and then, and never arms
+
+
+def _fly_a_user_started_firmware(firmware, work, out) -> tuple[bool, str]:
+    """One attempt: the user's firmware, our vehicle, the user's RC. True when the vehicle ended by itself."""
     import shutil
     import socket
     import threading
@@ -110,16 +112,15 @@ def test_the_vehicle_as_physics_for_a_betaflight_the_user_started_and_flies(firm
     from sitl_iasmc.stacks.betaflight import config, physics, protocol
 
     eeprom = config.eeprom(firmware, protocol.config_lines("plus", 18))
-    work = tmp_path / "fc"
     work.mkdir()
     shutil.copyfile(eeprom, work / "eeprom.bin")
     fc = subprocess.Popen([str(firmware), "127.0.0.1"], cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     veh = None
+    lines: list[str] = []
     try:
         config.connect(proc=fc).close()
         argv = [sys.executable, "-m", "sitl_iasmc", "vehicle", "--physics-for", "betaflight", "--duration", "3"]
-        veh = subprocess.Popen([*argv, "--out", str(tmp_path / "out")], stderr=subprocess.PIPE, text=True)
-        lines: list[str] = []
+        veh = subprocess.Popen([*argv, "--out", str(out)], stderr=subprocess.PIPE, text=True)
         reader = threading.Thread(target=lambda: lines.extend(iter(veh.stderr.readline, "")), daemon=True)
         reader.start()
         rc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -129,21 +130,36 @@ def test_the_vehicle_as_physics_for_a_betaflight_the_user_started_and_flies(firm
         while veh.poll() is None and time.monotonic() - t0 < 90:
             t = time.monotonic() - t0
             armed = any("armed" in ln for ln in lines)
+            if not armed and t > 30:  # a healthy start arms within seconds: this one will not
+                return False, "".join(lines)
             arm = armed or (t > 1.5 and (t - 1.5) % 1.3 < 1.0)  # AUX1 high; low again a moment if it would not arm
             ch = sticks.channels(0.0, 0.0, 0.0, hover if armed else 0.0, armed=arm)
             rc.sendto(protocol.rc_packet(t, ch), ("127.0.0.1", protocol.RC_PORT))
             time.sleep(0.01)
         veh.wait(timeout=30)
         reader.join(timeout=5)
-        assert veh.returncode == 0, "".join(lines)
-    finally:  # neither process outlives the test (a vehicle left waiting would hold UDP 9002 for the next)
+        return veh.returncode == 0, "".join(lines)
+    finally:  # neither process outlives the attempt (a vehicle left waiting would hold UDP 9002 for the next)
         for proc in (veh, fc):
             if proc is not None and proc.poll() is None:
                 proc.kill()
                 proc.wait()
-    run = json.loads((tmp_path / "out" / "metrics.json").read_text())["runs"][0]
+
+
+def test_the_vehicle_as_physics_for_a_betaflight_the_user_started_and_flies(firmware, tmp_path):
+    """`vehicle --physics-for betaflight`: the user's firmware (here: configured as `stack` does), the
+    user's RC (here: this test, arming on AUX1 and holding hover throttle)."""
+    logs = []
+    for attempt in range(ARM_ATTEMPTS):
+        out = tmp_path / f"out{attempt}"
+        ok, log = _fly_a_user_started_firmware(firmware, tmp_path / f"fc{attempt}", out)
+        logs.append(log)
+        if ok:
+            break
+    assert ok, "\n---\n".join(logs)
+    run = json.loads((out / "metrics.json").read_text())["runs"][0]
     assert run["controller"] == "betaflight" and run["flight"]["steps"] == 3000 and run["flight"]["completed"]
     assert run["stack"]["ended_by"] == "the scenario's duration"  # (its angles are against the scenario's
     # reference, which this user's level sticks did not fly: so `lost_control` says nothing here)
-    rec = np.load(tmp_path / "out" / "stack_record.npz")
+    rec = np.load(out / "stack_record.npz")
     assert np.degrees(np.abs(rec["eta_true"][:, :2])).max() < 5.0  # level sticks: it held level, by itself
