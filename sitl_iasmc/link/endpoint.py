@@ -94,10 +94,12 @@ def _may_resolve_later(host: str) -> bool:
     return "." not in host and host != "localhost"
 
 
-def _lookup(host: str) -> str | None:
+def lookup(host: str) -> str | None:
+    """host's IPv4 address, or None when it does not resolve (a label over 63 characters is refused by
+    the IDNA codec before any lookup: a UnicodeError, not an OSError)."""
     try:
         return socket.gethostbyname(host)
-    except OSError:
+    except (OSError, UnicodeError):
         return None
 
 
@@ -158,7 +160,7 @@ class Endpoint:
         except ValueError:
             pass
         deadline = time.monotonic() + RESOLVE_WAIT_S
-        while (ip := _lookup(host)) is None and time.monotonic() < deadline and not _may_resolve_later(host):
+        while (ip := lookup(host)) is None and time.monotonic() < deadline and not _may_resolve_later(host):
             time.sleep(0.25)
         if ip is not None:
             self._use_address(ip, int(port))
@@ -188,7 +190,7 @@ class Endpoint:
             return True
         self._next_lookup = now + RESOLVE_RETRY_S
         host, port = self.conn.destination_addr
-        ip = _lookup(host)
+        ip = lookup(host)
         if ip is None:
             if now >= self._next_warning:
                 self._next_warning = now + RESOLVE_WARN_S
@@ -358,7 +360,7 @@ def _refuse_if_unresolvable(url: str) -> None:
         return
     except ValueError:
         pass
-    if _lookup(host) is None and not _may_resolve_later(host):
+    if lookup(host) is None and not _may_resolve_later(host):
         raise EndpointError(f"{url!r}: host {host!r} does not resolve (no such name?)")
 
 

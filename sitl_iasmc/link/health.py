@@ -11,11 +11,10 @@ probe never becomes the peer of a flight link. It handles HEARTBEAT only: nothin
 from __future__ import annotations
 
 import os
-import socket
 import time
 
 from sitl_iasmc.cadence import Every
-from sitl_iasmc.link.endpoint import Endpoint, EndpointError
+from sitl_iasmc.link.endpoint import Endpoint, EndpointError, lookup
 from sitl_iasmc.link.mavlink import GCS_SYSID, MAV
 from sitl_iasmc.link.ports import HEALTH_URL, PROBE_URL
 from sitl_iasmc.messages import Heartbeat
@@ -81,9 +80,7 @@ def probe(url: str = DEFAULT_PROBE_URL, timeout_s: float = 3.0) -> tuple[bool, s
     """Ask the process behind url for its heartbeat. Healthy: one arrives within timeout_s and its
     system state is not CRITICAL or EMERGENCY (the vehicle's failsafe). Returns (healthy, one line)."""
     host = url.split(":")[1] if url.count(":") >= 2 else ""
-    try:
-        socket.gethostbyname(host)  # a probe is one shot: a name that does not resolve now is an answer
-    except OSError:
+    if lookup(host) is None:  # a probe is one shot: a name that does not resolve now is an answer
         raise EndpointError(f"--connect {url!r}: cannot resolve {host!r}") from None
     ep = Endpoint(url, GCS_SYSID, PROBE_COMPID)
     try:

@@ -20,7 +20,7 @@ import socket
 import time
 from pathlib import Path
 
-from sitl_iasmc.link.endpoint import EndpointError, check_url
+from sitl_iasmc.link.endpoint import EndpointError, check_url, lookup
 from sitl_iasmc.link.faults import DIRECTIONS, FaultPlan, models
 
 log = logging.getLogger("faults")
@@ -40,10 +40,9 @@ def _address(url: str, scheme: str, flag: str) -> tuple[str, int]:
     except EndpointError as exc:
         raise RelayError(f"{flag} {exc}") from None
     host, _, port = url[len(scheme) :].rpartition(":")
-    try:
-        return socket.gethostbyname(host), int(port)
-    except OSError as exc:
-        raise RelayError(f"{flag} {url!r}: cannot resolve {host!r} ({exc})") from None
+    if (ip := lookup(host)) is None:
+        raise RelayError(f"{flag} {url!r}: cannot resolve {host!r}")
+    return ip, int(port)
 
 
 class Relay:

@@ -11,6 +11,12 @@ from tests.integration.peers import processes
 
 pytestmark = pytest.mark.timeout(120)
 
+# Names that do not resolve and never reach a DNS server (traffic stays on this machine): a label over
+# 63 characters is refused by the IDNA codec before any lookup, as a name no server knows is refused by
+# the server. One dotted (a mistake, refused at once), one bare (a container not yet started, retried).
+NO_HOST = "no-such-host-" + "x" * 51 + ".invalid"
+NO_CONTAINER = "nosuchcontainer" + "x" * 49
+
 
 def cli(*args):
     return subprocess.run([sys.executable, "-m", "sitl_iasmc", *args], capture_output=True, text=True, timeout=60)
@@ -21,12 +27,12 @@ def cli(*args):
     [
         (("vehicle", "--offboard", "foo://bar"), "'foo://bar' is not a MAVLink URL"),
         (
-            ("vehicle", "--offboard", "udpout:nohost.invalid:1", "--gcs", "none"),
-            "host 'nohost.invalid' does not resolve",
+            ("vehicle", "--offboard", f"udpout:{NO_HOST}:1", "--gcs", "none"),
+            f"host '{NO_HOST}' does not resolve",
         ),
         (
-            ("controller", "--connect", "tcp:nohost.invalid:5760", "--gcs", "none"),
-            "host 'nohost.invalid' does not resolve",
+            ("controller", "--connect", f"tcp:{NO_HOST}:5760", "--gcs", "none"),
+            f"host '{NO_HOST}' does not resolve",
         ),
         (
             ("gcs", "--listen", "udpout:127.0.0.1:14550", "--headless"),
@@ -46,14 +52,14 @@ def test_a_bare_name_that_does_not_resolve_yet_is_retried_and_said_so(tmp_path):
     log_path = tmp_path / "vehicle.log"
     with open(log_path, "w") as log, processes() as spawn:
         veh = spawn(
-            "vehicle", "--offboard", "udpout:nosuchcontainer:14540", "--gcs", "none", "--duration", "0", log=log
+            "vehicle", "--offboard", f"udpout:{NO_CONTAINER}:14540", "--gcs", "none", "--duration", "0", log=log
         )
         deadline = time.monotonic() + 30
         while "does not resolve yet" not in log_path.read_text() and time.monotonic() < deadline:
             time.sleep(0.1)
         assert veh.poll() is None  # still up, retrying
     text = log_path.read_text()
-    assert "udpout:nosuchcontainer:14540: host 'nosuchcontainer' does not resolve yet" in text
+    assert f"udpout:{NO_CONTAINER}:14540: host '{NO_CONTAINER}' does not resolve yet" in text
     assert "normal while the container of that name starts" in text
 
 
