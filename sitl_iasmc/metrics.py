@@ -19,6 +19,10 @@ SCHEMA = "sitl-iasmc/metrics/1"
 GROUPS = ("angles", "rates", "torque", "sliding", "gains", "ekf", "gyro_only")
 ANGLE_BAND_DEG = 0.5  # the paper's "errors within +-0.5 deg"
 STARTUP_S = 0.3  # torque.saturated_fraction_after_startup counts the steps from here on
+# A record reaches FlightMetrics this many steps at a time, from its first step, however it was flown:
+# the in-process loop streams its rows so (a flight of an hour in flat memory: sitl_iasmc/sim.py), a
+# whole record (two processes, a tlog) is fed so, and the sums are then the same bits either way.
+RECORD_CHUNK_STEPS = 4096
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
@@ -95,10 +99,16 @@ def hf_share(signal: np.ndarray, dt: float, cutoff_hz: float) -> list[float]:
     return spectrum(signal, dt, cutoff_hz)[:, 0].tolist()
 
 
+def feed(acc: FlightMetrics, data: dict[str, np.ndarray], t: np.ndarray) -> FlightMetrics:
+    """One flight's whole columns (K steps, width) into acc (of one flight), RECORD_CHUNK_STEPS at a time."""
+    for a in range(0, len(t), RECORD_CHUNK_STEPS):
+        b = a + RECORD_CHUNK_STEPS
+        acc.add({k: v[a:b, None] for k, v in data.items() if k in FlightMetrics.COLUMNS}, t[a:b])
+    return acc
+
+
 def angle_metrics(t: np.ndarray, eta_d: np.ndarray, eta_true: np.ndarray) -> dict[str, Any]:
-    acc = FlightMetrics(1)
-    acc.add({"eta_d": eta_d[:, None], "eta_true": eta_true[:, None]}, t)
-    return acc.group(0, "angles")
+    return feed(FlightMetrics(1), {"eta_d": eta_d, "eta_true": eta_true}, t).group(0, "angles")
 
 
 def timing(duration_s: float, steps: int, wall_s: float) -> dict[str, Any]:
@@ -130,19 +140,35 @@ def truth_metrics(
 
 
 def run_metrics(rec: FlightRecord, wall_s: float | None = None, mode: str | None = None) -> dict[str, Any]:
-    acc = FlightMetrics(1, rec.control_dt_s)
-    acc.add({k: v[:, None] for k, v in rec.data.items() if k in FlightMetrics.COLUMNS}, rec.t_s)
+    acc = feed(FlightMetrics(1, rec.control_dt_s), rec.data, rec.t_s)
+    return run_of(
+        acc, rec.scenario, rec.controller, rec.seed, mode or rec.mode, rec.control_dt_s, rec.duration_s, wall_s
+    )
+
+
+def run_of(
+    acc: FlightMetrics,
+    scenario: str,
+    controller: str,
+    seed: int,
+    mode: str,
+    control_dt_s: float,
+    duration_s: float,
+    wall_s: float | None = None,
+) -> dict[str, Any]:
+    """One RUN of metrics.json from the metrics of its one flight, as they were accumulated (the
+    arguments after acc: a FlightRecord's, in its order)."""
     run = {
-        "scenario": rec.scenario,
-        "controller": rec.controller,
-        "seed": int(rec.seed),
-        "mode": mode or rec.mode,
-        "duration_s": float(rec.duration_s),
-        "control_dt_s": float(rec.control_dt_s),
+        "scenario": scenario,
+        "controller": controller,
+        "seed": int(seed),
+        "mode": mode,
+        "duration_s": float(duration_s),
+        "control_dt_s": float(control_dt_s),
         **acc.groups(0),
     }
     if wall_s is not None:
-        run["timing"] = timing(rec.duration_s, len(rec.t_s), wall_s)
+        run["timing"] = timing(duration_s, acc.steps, wall_s)
     return run
 
 
@@ -160,9 +186,8 @@ def lost_control(
     """(lost, at_s, by) of one record by `rule` (FlightMetrics.lost_control): for the `flight` group of the
     scalar engine and of the two processes. A diverged record ends where it was lost. `saturation`:
     whether its `saturated` column is the torque the rotors were asked for (not under attitude-target)."""
-    acc = FlightMetrics(1, rec.control_dt_s, rule)
     wanted = ("eta_d", "eta_true", "saturated") if saturation else ("eta_d", "eta_true")
-    acc.add({k: rec.data[k][:, None] for k in wanted if k in rec.data}, rec.t_s)
+    acc = feed(FlightMetrics(1, rec.control_dt_s, rule), {k: rec.data[k] for k in wanted if k in rec.data}, rec.t_s)
     return acc.lost_control(0, len(rec.t_s) if diverged else None)
 
 
@@ -308,7 +333,7 @@ class FlightMetrics:
             s_norm = np.linalg.norm(chunk["sliding"], axis=-1)
             self.s_peak = np.maximum(self.s_peak, s_norm.max(axis=0))
             self.s_late += total(s_norm[after3])
-            self.k_last = chunk["gain"][-1]
+            self.k_last = chunk["gain"][-1].copy()
             self.k_max = np.maximum(self.k_max, chunk["gain"].max(axis=0))
         for name, column in (("ekf", "eta_ekf"), ("gyro_only", "eta_gyro")):
             if column in chunk:
@@ -317,7 +342,7 @@ class FlightMetrics:
                 sq += total(np.square(e))
                 ab += total(np.abs(e))
                 mom.add(e)
-        self.t_parts.append(np.asarray(t, dtype=float))
+        self.t_parts.append(np.array(t, dtype=float))  # a copy: a view would keep the whole chunk alive
         self.steps += k
 
     def _judge_angles(self, beyond: np.ndarray) -> None:

@@ -6,6 +6,7 @@ applied over [t_k, t_k + dt] (the delayed, clipped command). Saved as a compress
 
 from __future__ import annotations
 
+import os
 from array import array
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -14,6 +15,8 @@ from typing import Any
 import numpy as np
 
 from sitl_iasmc import layout
+
+SPOOL_BLOCK_BYTES = 1 << 20  # what RecordWriter copies into the .npz at a time
 
 # What each side knows, name -> width, from the one table per side (layout.py). The vehicle knows the
 # truth and what its rotors applied; the controller knows its estimates, setpoints and internals. A row
@@ -96,9 +99,11 @@ class FlightRecord:
             return data[name]
         raise AttributeError(name)
 
+    def meta(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "data"}
+
     def save(self, path: str | Path) -> None:
-        meta = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "data"}
-        np.savez_compressed(path, __meta__=np.array(repr(meta)), **self.data)
+        np.savez_compressed(path, __meta__=np.array(repr(self.meta())), **self.data)
 
     @classmethod
     def load(cls, path: str | Path) -> FlightRecord:
@@ -108,3 +113,66 @@ class FlightRecord:
             meta = ast.literal_eval(str(npz["__meta__"]))
             data = {k: npz[k] for k in npz.files if k != "__meta__"}
         return cls(data=data, **meta)
+
+
+class RecordWriter:
+    """A flight record written as it flies, in flat memory: each chunk of columns (`add`) is appended to a
+    scratch file per column in a folder beside `path`; `close(meta)` then writes the .npz that
+    FlightRecord.save writes (loaded alike by FlightRecord.load), copying those files into it a block at
+    a time, and removes the folder. `abort()` (or an error in close) leaves neither behind: half a record
+    is not one."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.spool = self.path.with_name(f".{self.path.name}.spool")
+        self.spool.mkdir(parents=True, exist_ok=True)
+        self.shapes: dict[str, tuple[int, ...]] = {}  # per column: (rows so far, *width)
+        self._files: dict[str, Any] = {}
+
+    def add(self, chunk: dict[str, np.ndarray]) -> None:
+        for name, values in chunk.items():
+            values = np.ascontiguousarray(values, dtype=float)
+            if name not in self._files:
+                self._files[name] = open(self.spool / f"{len(self._files)}.f8", "wb")  # noqa: SIM115 - closed in close/abort
+                self.shapes[name] = (0, *values.shape[1:])
+            rows, *width = self.shapes[name]
+            values.tofile(self._files[name])
+            self.shapes[name] = (rows + len(values), *width)
+
+    def close(self, meta: dict[str, Any]) -> Path:
+        import zipfile
+
+        for f in self._files.values():
+            f.close()
+        part = self.path.with_name(f".{self.path.name}.part")
+        try:
+            with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as npz:
+                with npz.open("__meta__.npy", "w") as member:
+                    np.lib.format.write_array(member, np.array(repr(meta)))
+                for name, f in self._files.items():
+                    header = {"descr": "<f8", "fortran_order": False, "shape": self.shapes[name]}
+                    with npz.open(f"{name}.npy", "w", force_zip64=True) as member, open(f.name, "rb") as raw:
+                        np.lib.format.write_array_header_2_0(member, header)
+                        while block := raw.read(SPOOL_BLOCK_BYTES):
+                            member.write(block)
+            os.replace(part, self.path)
+        except BaseException:
+            part.unlink(missing_ok=True)
+            raise
+        finally:
+            self._remove_spool()
+        return self.path
+
+    def abort(self) -> None:
+        for f in self._files.values():
+            f.close()
+        self._remove_spool()
+
+    def _remove_spool(self) -> None:
+        for f in self._files.values():
+            Path(f.name).unlink(missing_ok=True)
+        self._files = {}
+        try:
+            self.spool.rmdir()
+        except OSError:
+            pass

@@ -103,6 +103,10 @@ class Flights:
         self.figures: list[Path] = []
         self.timing: dict | None = None  # the whole command's (metrics.json top level)
 
+    def wants_record(self, controller: str) -> bool:
+        """Whether the figures will need this controller's next record (its first, unless --no-figures)."""
+        return not self.args.no_figures and controller not in self.records
+
     def add(self, run: dict, record=None) -> None:
         """A flight's RUN, and its record if the figures may need it (the first of each controller)."""
         self.runs.append(run)

@@ -84,39 +84,60 @@ def _kept(saved: int) -> str:
 
 
 def _fly_scalar(args, batch, console) -> int:
+    """Each flight streams its record (sitl_iasmc.sim.fly) into its metrics, into records/ when asked
+    (written as it flies) and into memory only for the figures (each controller's first flight): a long
+    flight runs in the memory of one chunk."""
+    import numpy as np
     from rich.progress import Progress
 
     from sitl_iasmc import metrics
-    from sitl_iasmc.sim import flight_group, simulate
+    from sitl_iasmc.record import FlightRecord, RecordWriter
+    from sitl_iasmc.sim import flight_of, fly
     from sitl_iasmc.truth import group as truth_group
 
-    saved, writing = 0, None
-    steps = int(round(batch.params.scenario.duration_s / batch.params.scenario.control_dt_s))
+    sc = batch.params.scenario
+    saved, writer = 0, None
+    steps = int(round(sc.duration_s / sc.control_dt_s))
     start = time.perf_counter()
     try:
         with Progress(console=console, transient=True, disable=len(batch.jobs) == 1) as progress:
             task = progress.add_task("flying", total=len(batch.jobs))
             for controller, seed in batch.jobs:
                 progress.update(task, description=f"{controller} seed {seed}")
-                record, wall_s = simulate(batch.params, controller, seed)
+                acc = metrics.FlightMetrics(1, sc.control_dt_s, batch.params.lost_control)
+                parts: list[dict] | None = [] if batch.wants_record(controller) else None
                 if args.records:
                     name = f"records/{controller}_seed{seed}.npz"
                     batch.folder.claim(name)
-                    writing = batch.out / name
-                    writing.parent.mkdir(exist_ok=True)
-                    record.save(writing)
-                    saved, writing = saved + 1, None
-                run = metrics.run_metrics(record, wall_s)
-                run["flight"] = flight_group(record, steps, batch.params.lost_control)
-                if run["flight"]["diverged"]:
+                    writer = RecordWriter(batch.out / name)
+
+                def sink(rows, acc=acc, parts=parts, writer=writer):
+                    acc.add({k: v[:, None] for k, v in rows.items() if k in acc.COLUMNS}, rows["t_s"])
+                    if parts is not None:
+                        parts.append(rows)
+                    if writer is not None:
+                        writer.add(rows)
+
+                flown = fly(batch.params, controller, seed, sink)
+                meta = (sc.name, controller, seed, "inprocess", sc.control_dt_s, steps * sc.control_dt_s)
+                if writer is not None:
+                    writer.close(FlightRecord(*meta).meta())
+                    saved, writer = saved + 1, None
+                run = metrics.run_of(acc, *meta, wall_s=flown.wall_s)
+                lost = acc.lost_control(0, flown.steps if flown.diverged else None)
+                run["flight"] = flight_of(flown.steps, flown.diverged, steps, lost)
+                if flown.diverged:
                     run.update({g: None for g in metrics.GROUPS if g in run})
                 if (drawn := truth_group(batch.params, seed)) is not None:
                     run["truth"] = drawn
+                record = None
+                if parts:
+                    record = FlightRecord(*meta, {k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
                 batch.add(run, record)
                 progress.advance(task)
     except KeyboardInterrupt:
-        if writing is not None:
-            writing.unlink(missing_ok=True)  # half a record is not one
+        if writer is not None:
+            writer.abort()  # half a record is not one
         done = max(saved, len(batch.runs))  # (a flight whose record was saved is flown)
         raise common.Interrupted(batch.interrupted(done, _kept(saved))) from None
     batch.timing = _timing("scalar", batch, time.perf_counter() - start)
@@ -140,7 +161,7 @@ def _fly_fleet(args, batch, console) -> int:
     firsts = {}
     for n, f in enumerate(jobs):  # the figures show each controller's first seed
         firsts.setdefault(f.controller, n)
-    keep = list(range(len(jobs))) if args.records else sorted(firsts.values())
+    keep = list(range(len(jobs))) if args.records else [] if args.no_figures else sorted(firsts.values())
     threads = args.threads or cores()  # the cores this process may use (bench's own count)
     columns = [TextColumn("fleet"), BarColumn(), MofNCompleteColumn(), TextColumn("flights"), TimeRemainingColumn()]
     try:
