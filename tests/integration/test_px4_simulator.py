@@ -213,9 +213,13 @@ def test_px4s_side_of_the_simulator_api_message_by_message(vehicle, tmp_path):
     hold((hover,) * 4, 25)
     d = 0.06
     yaw = hold((hover + d, hover + d, hover - d, hover - d), 10)  # the CCW pair (FR, RL) up: nose right
+    back = hold((hover - d, hover - d, hover + d, hover + d), 10)  # the CW pair up: back the other way
     pitch = hold((hover + d, hover, hover + d, hover), 10)  # FR and FL up: nose up
     roll = hold((hover + d, hover, hover, hover + d), 10)  # FR and RR up: left wing down
-    assert yaw[-1][2] > yaw[0][2] + 0.05, yaw[-1]
+    # (yaw's authority is small beside the disturbance torque, whose state at this point depends on how
+    # long the vehicle stood before lockstep: the two opposite holds' difference cancels it)
+    rise, fall = yaw[-1][2] - yaw[0][2], back[-1][2] - back[0][2]
+    assert rise > 0 > fall and rise - fall > 0.1, (yaw, back)
     assert pitch[-1][1] > pitch[0][1] + 0.2, pitch[-1]
     assert roll[-1][0] < roll[0][0] - 0.2, roll[-1]
     # 4. garbled bytes between frames, and out-of-range outputs: counted, clipped and survived; the flight
