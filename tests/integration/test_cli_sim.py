@@ -199,6 +199,7 @@ def test_an_interrupted_sim_says_how_far_it_got_and_what_it_kept(tmp_path):
             proc.kill()
     kept = len(list(tmp_path.glob("records/*.npz")))  # a record being written when stopped is removed
     assert proc.returncode == 130 and 1 <= kept < 50, err
+    assert not list(tmp_path.glob("records/.*")), "the record being written left its scratch files"
     said = [line for line in err.splitlines() if not line.startswith("sitl-iasmc: warning: ")]  # (the yaw limit)
     assert said == [
         f"sitl-iasmc sim: interrupted; after {kept} of 50 flights; kept in {tmp_path}: "
