@@ -99,6 +99,11 @@ class FlightRecord:
             return data[name]
         raise AttributeError(name)
 
+    @classmethod
+    def from_chunks(cls, chunks: list[dict[str, np.ndarray]], *meta: Any) -> FlightRecord:
+        """The record of the chunks a flight handed on in order (sitl_iasmc.sim.fly); meta in field order."""
+        return cls(*meta, {k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]})
+
     def meta(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "data"}
 

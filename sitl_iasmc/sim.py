@@ -103,20 +103,18 @@ def _joined(vehicle_rows: RowStore, controller_rows: RowStore) -> dict[str, np.n
 def simulate(params: Params, controller: str = "iasmc", seed: int | None = None) -> tuple[FlightRecord, float]:
     """Fly one scenario and keep its whole record: (the record, the wall time the loop took, s). A
     diverged flight's record ends at the step it was lost and says so (`record.diverged`)."""
-    sc = params.scenario
     parts: list[dict[str, np.ndarray]] = []
     flown = fly(params, controller, seed, parts.append)
-    record = FlightRecord(
-        sc.name,
-        controller,
-        sc.seed if seed is None else seed,
-        "inprocess",
-        sc.control_dt_s,
-        int(round(sc.duration_s / sc.control_dt_s)) * sc.control_dt_s,
-        {k: np.concatenate([p[k] for p in parts]) for k in parts[0]},
-    )
+    record = FlightRecord.from_chunks(parts, *record_meta(params, controller, seed))
     record.diverged = flown.diverged
     return record, flown.wall_s
+
+
+def record_meta(params: Params, controller: str, seed: int | None = None) -> tuple:
+    """The FlightRecord fields (before `data`, in order) of an in-process flight of `fly`."""
+    sc = params.scenario
+    steps = int(round(sc.duration_s / sc.control_dt_s))
+    return sc.name, controller, sc.seed if seed is None else seed, "inprocess", sc.control_dt_s, steps * sc.control_dt_s
 
 
 def flight_group(record: FlightRecord, steps: int, lost_control=None) -> dict:

@@ -87,12 +87,11 @@ def _fly_scalar(args, batch, console) -> int:
     """Each flight streams its record (sitl_iasmc.sim.fly) into its metrics, into records/ when asked
     (written as it flies) and into memory only for the figures (each controller's first flight): a long
     flight runs in the memory of one chunk."""
-    import numpy as np
     from rich.progress import Progress
 
     from sitl_iasmc import metrics
     from sitl_iasmc.record import FlightRecord, RecordWriter
-    from sitl_iasmc.sim import flight_of, fly
+    from sitl_iasmc.sim import flight_of, fly, record_meta
     from sitl_iasmc.truth import group as truth_group
 
     sc = batch.params.scenario
@@ -112,14 +111,14 @@ def _fly_scalar(args, batch, console) -> int:
                     writer = RecordWriter(batch.out / name)
 
                 def sink(rows, acc=acc, parts=parts, writer=writer):
-                    acc.add({k: v[:, None] for k, v in rows.items() if k in acc.COLUMNS}, rows["t_s"])
+                    metrics.feed(acc, rows, rows["t_s"])
                     if parts is not None:
                         parts.append(rows)
                     if writer is not None:
                         writer.add(rows)
 
                 flown = fly(batch.params, controller, seed, sink)
-                meta = (sc.name, controller, seed, "inprocess", sc.control_dt_s, steps * sc.control_dt_s)
+                meta = record_meta(batch.params, controller, seed)
                 if writer is not None:
                     writer.close(FlightRecord(*meta).meta())
                     saved, writer = saved + 1, None
@@ -130,10 +129,7 @@ def _fly_scalar(args, batch, console) -> int:
                     run.update({g: None for g in metrics.GROUPS if g in run})
                 if (drawn := truth_group(batch.params, seed)) is not None:
                     run["truth"] = drawn
-                record = None
-                if parts:
-                    record = FlightRecord(*meta, {k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
-                batch.add(run, record)
+                batch.add(run, FlightRecord.from_chunks(parts, *meta) if parts else None)
                 progress.advance(task)
     except KeyboardInterrupt:
         if writer is not None:
