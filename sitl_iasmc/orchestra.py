@@ -21,7 +21,7 @@ import numpy as np
 
 from sitl_iasmc import metrics
 from sitl_iasmc.link.health import HEALTH_ENV
-from sitl_iasmc.procutil import die_with_parent
+from sitl_iasmc.procutil import child_env
 from sitl_iasmc.record import FlightRecord
 from sitl_iasmc.samples import GYRO_RANGE_RAD_S
 
@@ -59,10 +59,9 @@ def _spawn(name: str, args: list[str], out: Path) -> Child:
         [sys.executable, "-m", "sitl_iasmc", *args],
         stdout=fh,
         stderr=subprocess.STDOUT,
-        env=env,
+        env=child_env(env),  # it dies with this process (no preexec_fn: that would lose a Ctrl-C)
         stdin=subprocess.DEVNULL,
         start_new_session=True,
-        preexec_fn=die_with_parent,
     )
     return Child(name, proc, log_path)
 

@@ -28,6 +28,7 @@ from sitl_iasmc.cli.common import (
     OutputDirError,
 )
 from sitl_iasmc.params import ParamError
+from sitl_iasmc.procutil import die_with_parent_if_asked
 
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer whose reader left
 
@@ -140,6 +141,7 @@ def _terminate(signum, frame):  # noqa: ARG001
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    die_with_parent_if_asked()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     args.argv = argv  # the command line, for params.json

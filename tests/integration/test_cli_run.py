@@ -2,10 +2,12 @@
 sim writes it, a reused folder cleaned of the previous flights only, and what an interruption says."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from tests.integration.peers import interruptible
 
@@ -51,8 +53,10 @@ def test_an_interrupted_run_says_it_stopped_its_children_and_what_it_kept(tmp_pa
     )
     try:
         deadline = time.monotonic() + 60
+        # polled fast: vehicle.log appears just before the vehicle's fork, the moment a Ctrl-C was once lost
+        # (handled inside an at-fork hook that a preexec_fn runs; 7 of 9 times at this rate, 1 in ~30 at 0.1 s)
         while not list(tmp_path.glob("flights/*/vehicle.log")) and time.monotonic() < deadline:
-            time.sleep(0.1)
+            time.sleep(0.001)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
     finally:
@@ -63,3 +67,52 @@ def test_an_interrupted_run_says_it_stopped_its_children_and_what_it_kept(tmp_pa
         f"sitl-iasmc run: interrupted; child processes stopped; after 0 of 1 flights; kept in {tmp_path}: "
         "the logs and records of the 1 flight begun in flights/; no metrics.json"
     )
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_a_killed_run_takes_its_children_with_it(tmp_path):
+    """SIGKILL gives `run` no chance to stop its children: they must see to it themselves."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl_iasmc", "run", "--set", "scenario.duration_s=60", "--out", str(tmp_path)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while len(kids := _children(proc.pid)) < 3 and time.monotonic() < deadline:  # gcs, controller, vehicle
+            time.sleep(0.05)
+        assert len(kids) == 3, kids
+        # no wait: a child still starting when its parent dies must notice too
+        proc.kill()
+        proc.wait()
+        killed = time.monotonic()
+        while any(_alive(k) for k in kids) and time.monotonic() < killed + 20:
+            time.sleep(0.01)
+        assert not [k for k in kids if _alive(k)], "children outlived their killed parent"
+        print(f"measured: all {len(kids)} children gone {time.monotonic() - killed:.2f} s after the SIGKILL")
+    finally:
+        for k in kids if "kids" in locals() else []:
+            if _alive(k):
+                os.kill(k, signal.SIGKILL)
+        if proc.poll() is None:
+            proc.kill()
