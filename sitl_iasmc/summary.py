@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats as _stats
 
 from sitl_iasmc.metrics import value
 
@@ -41,6 +40,15 @@ class Stat:
     worst_seed: int | None
 
 
+def t975(df: int) -> float:
+    """Student's t 97.5 % quantile at df degrees of freedom, the factor of a 95 % interval of the mean:
+    scipy.special's stdtrit, the very bits of scipy.stats.t.ppf, without importing scipy.stats (about a
+    second, in every process that summarises)."""
+    from scipy.special import stdtrit
+
+    return float(stdtrit(df, 0.975))
+
+
 def describe(values: np.ndarray, seeds: list[int]) -> Stat:
     """Statistics of finite values (NaN entries, e.g. a window a flight never reached, are left out)."""
     v = np.asarray(values, dtype=float)
@@ -50,7 +58,7 @@ def describe(values: np.ndarray, seeds: list[int]) -> Stat:
         return Stat(0, math.nan, math.nan, math.nan, math.nan, None)
     x = v[ok]
     std = float(np.std(x, ddof=1)) if n > 1 else math.nan
-    ci = float(_stats.t.ppf(0.975, n - 1) * std / math.sqrt(n)) if n > 1 else math.nan
+    ci = t975(n - 1) * std / math.sqrt(n) if n > 1 else math.nan
     worst = int(np.argmax(np.where(ok, v, -np.inf)))
     return Stat(n, float(np.mean(x)), std, ci, float(v[worst]), seeds[worst])
 

@@ -29,11 +29,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 from sitl_iasmc.estimation import model
+from sitl_iasmc.estimation.filterpy_import import extended_kalman_filter
 from sitl_iasmc.frames import Vec3, wrap_pi
 from sitl_iasmc.params import EkfParams, SensorParams
+
+ExtendedKalmanFilter = extended_kalman_filter()  # filterpy's, without the second scipy.stats takes
 
 
 class _EulerEKF(ExtendedKalmanFilter):

@@ -11,6 +11,14 @@ by numba (fleet/jit.py) into one kernel (fleet/kernel.py) that steps N vehicles;
 metrics chunk by chunk (sitl_iasmc/metrics.py).
 """
 
-from sitl_iasmc.fleet.engine import Flight, FlightResult, fly
-
 __all__ = ["Flight", "FlightResult", "fly"]
+
+
+def __getattr__(name: str):
+    # on first use: importing the engine imports numba (0.3 s), which `sim --engine scalar` and anything
+    # that only asks fleet.cache whether a kernel is compiled do not need
+    if name in __all__:
+        from sitl_iasmc.fleet import engine
+
+        return getattr(engine, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-from scipy import stats as sps
 
+from sitl_iasmc.summary import t975
 from sitl_iasmc.sweep import verdicts
 from sitl_iasmc.sweep.spec import Spec
 
@@ -41,7 +41,7 @@ def mean_interval(x: np.ndarray) -> tuple[float, float, float, float]:
     if n == 1:
         return mean, math.nan, math.nan, math.nan
     std = float(np.std(x, ddof=1))
-    half = float(sps.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
+    half = t975(n - 1) * std / math.sqrt(n)
     return mean, std, mean - half, mean + half
 
 

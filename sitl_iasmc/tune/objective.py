@@ -25,7 +25,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import t as student_t
+
+from sitl_iasmc.summary import t975
 
 AXES = ("roll", "pitch", "yaw")
 INFEASIBLE = 100.0
@@ -72,7 +73,7 @@ def _axis_ci95(rows: list[dict[str, Any]], column: str) -> tuple[float, float, f
     n = len(rows)
     if n < 2:
         return (math.nan,) * 3  # type: ignore[return-value]
-    t = float(student_t.ppf(0.975, n - 1))
+    t = t975(n - 1)
     sd = [float(np.std([r[f"{column}.{a}"] for r in rows], ddof=1)) for a in AXES]
     return tuple(t * x / math.sqrt(n) for x in sd)  # type: ignore[return-value]
 
