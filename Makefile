@@ -8,7 +8,7 @@ DOCS_STAMP := $(VENV)/.installed-docs
 
 DISSECTOR := out/wireshark/mavlink_2_common.lua
 
-.PHONY: venv test-deps run test test-fast lint bench dissector firmware kernel docs docs-serve clean
+.PHONY: venv test-deps bytecode run test test-fast lint bench dissector firmware kernel docs docs-serve clean
 
 venv: $(STAMP)
 
@@ -29,11 +29,17 @@ $(TEST_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet --no-deps mavproxy==1.8.75
 	@touch $(TEST_STAMP)
 
-run: venv
+# The project's own modules compiled ahead (pip does so for what it installs, not for an editable install's
+# sources; where PYTHONDONTWRITEBYTECODE is set, as in many containers, every process would compile them
+# again, about 0.2 s a start). Files already up to date are skipped.
+bytecode: venv
+	@$(PY) -m compileall -q sitl_iasmc vehicle groundstation >/dev/null
+
+run: venv bytecode
 	$(VENV)/bin/sitl-iasmc run --scenario paper-attitude --controller all --out out/paper-attitude
 
 # Everything that does not race the wall clock on every core (tests/conftest.py), then the rest alone.
-test: test-deps dissector firmware kernel
+test: test-deps bytecode dissector firmware kernel
 	$(PY) -m pytest -q --durations=10 -n auto --dist loadgroup -m "not serial"
 	$(PY) -m pytest -q --durations=10 -m serial
 
@@ -49,7 +55,7 @@ firmware: venv
 	@$(VENV)/bin/sitl-iasmc stack betaflight --build-only >/dev/null
 
 # The unit tests only (no processes, no sockets), on every core: under a minute, for while you work.
-test-fast: test-deps
+test-fast: test-deps bytecode
 	$(PY) -m pytest -q -m unit -n auto --dist loadgroup
 
 lint: test-deps
