@@ -18,6 +18,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +37,10 @@ def out_dir(path: str | Path, flag: str = "--out") -> Path:
         raise OutputDirError(f"{flag} {p}: is a file, not a folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
-        probe = p / ".write-test"
-        probe.write_text("")
-        probe.unlink()
+        # a file of its own (the controller and the vehicle of `run` ask about one folder at once: with one
+        # shared name, one's unlink took the other's probe, "cannot write there")
+        with tempfile.TemporaryFile(dir=p):
+            pass
     except OSError as exc:
         raise OutputDirError(f"{flag} {p}: cannot write there ({exc.strerror})") from None
     return p

@@ -6,7 +6,8 @@ import re
 
 from sitl_iasmc import __version__
 from sitl_iasmc.cli import main
-from sitl_iasmc.cli.outputs import OUTPUT_LIST, remove_previous
+from sitl_iasmc.cli.common import OutputDirError
+from sitl_iasmc.cli.outputs import OUTPUT_LIST, out_dir, remove_previous
 from sitl_iasmc.params import load_params
 
 SHORT = ["--set", "scenario.duration_s=0.5", "--records"]
@@ -118,3 +119,23 @@ def test_a_config_with_gains_for_a_controller_not_flown_is_warned_of(tmp_path, c
     assert f"warning: --config {config} sets [smc], but this command flies iasmc (--controller smc or all" in err
     assert main([*common, "--controller", "smc", "--out", str(tmp_path / "b")]) == 0
     assert "--config" not in capsys.readouterr().err
+
+
+def _probe_often(folder: str) -> int:
+    refused = 0
+    for _ in range(300):
+        try:
+            out_dir(folder)
+        except OutputDirError:
+            refused += 1
+    return refused
+
+
+def test_processes_asking_about_one_folder_at_once_are_all_told_it_is_writable(tmp_path):
+    """`run` starts its controller and vehicle with one --out: each checks it can write there at once
+    (with one shared probe file, one's unlink took the other's: 382 of 1,200 refused here)."""
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(4) as pool:
+        assert sum(pool.map(_probe_often, [str(tmp_path)] * 4)) == 0
+    assert list(tmp_path.iterdir()) == []  # no probe left behind
