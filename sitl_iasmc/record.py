@@ -17,6 +17,8 @@ import numpy as np
 from sitl_iasmc import layout
 
 SPOOL_BLOCK_BYTES = 1 << 20  # what RecordWriter copies into the .npz at a time
+SPOOL_BUFFER_BYTES = 4 << 20  # what one RecordWriter holds before it appends to its scratch files
+FLEET_BUFFER_BYTES = 64 << 20  # what RecordWriters hold in all before they append to their scratch files
 
 # What each side knows, name -> width, from the one table per side (layout.py). The vehicle knows the
 # truth and what its rotors applied; the controller knows its estimates, setpoints and internals. A row
@@ -121,45 +123,66 @@ class FlightRecord:
 
 
 class RecordWriter:
-    """A flight record written as it flies, in flat memory: each chunk of columns (`add`) is appended to a
-    scratch file per column in a folder beside `path`; `close(meta)` then writes the .npz that
-    FlightRecord.save writes (loaded alike by FlightRecord.load), copying those files into it a block at
-    a time, and removes the folder. `abort()` (or an error in close) leaves neither behind: half a record
-    is not one."""
+    """A flight record written as it flies, in flat memory: chunks of columns (`add`) gather in a buffer of
+    `buffer_bytes`, which is appended to a scratch file per column in a folder beside `path` when full (no
+    file stays open between: a fleet writes a thousand records at once); `close(meta)` then writes the
+    .npz that FlightRecord.save writes (loaded alike by FlightRecord.load), copying those files into it a
+    block at a time, and removes the folder. `abort()` (or an error in close) leaves neither behind: half
+    a record is not one."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, buffer_bytes: int | None = SPOOL_BUFFER_BYTES):
         self.path = Path(path)
         self.spool = self.path.with_name(f".{self.path.name}.spool")
-        self.spool.mkdir(parents=True, exist_ok=True)
+        self.buffer_bytes = buffer_bytes
         self.shapes: dict[str, tuple[int, ...]] = {}  # per column: (rows so far, *width)
-        self._files: dict[str, Any] = {}
+        self._pending: dict[str, list[np.ndarray]] = {}
+        self._pending_bytes = 0
 
     def add(self, chunk: dict[str, np.ndarray]) -> None:
         for name, values in chunk.items():
-            values = np.ascontiguousarray(values, dtype=float)
-            if name not in self._files:
-                self._files[name] = open(self.spool / f"{len(self._files)}.f8", "wb")  # noqa: SIM115 - closed in close/abort
+            values = np.array(values, dtype=float, order="C")  # a copy: the caller reuses its rows
+            if name not in self.shapes:
                 self.shapes[name] = (0, *values.shape[1:])
+                self._pending[name] = []
             rows, *width = self.shapes[name]
-            values.tofile(self._files[name])
             self.shapes[name] = (rows + len(values), *width)
+            self._pending[name].append(values)
+            self._pending_bytes += values.nbytes
+        if self.buffer_bytes is not None and self._pending_bytes >= self.buffer_bytes:
+            self.flush()
 
-    def close(self, meta: dict[str, Any]) -> Path:
+    def flush(self) -> None:
+        if not self._pending_bytes:
+            return
+        self.spool.mkdir(parents=True, exist_ok=True)
+        for name, parts in self._pending.items():
+            if parts:
+                with open(self._file(name), "ab") as f:
+                    np.concatenate(parts).tofile(f)  # (one write: tofile is slow on many small arrays)
+                parts.clear()
+        self._pending_bytes = 0
+
+    def close(self, meta: dict[str, Any], rows: int | None = None) -> Path:
+        """The .npz, of the first `rows` rows if given (a diverged flight's record ends where it diverged)."""
         import zipfile
 
-        for f in self._files.values():
-            f.close()
         part = self.path.with_name(f".{self.path.name}.part")
         try:
+            self.flush()
             with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as npz:
                 with npz.open("__meta__.npy", "w") as member:
                     np.lib.format.write_array(member, np.array(repr(meta)))
-                for name, f in self._files.items():
-                    header = {"descr": "<f8", "fortran_order": False, "shape": self.shapes[name]}
-                    with npz.open(f"{name}.npy", "w", force_zip64=True) as member, open(f.name, "rb") as raw:
+                for name, (n, *width) in self.shapes.items():
+                    shape = (n if rows is None else min(n, rows), *width)
+                    left = 8 * int(np.prod(shape))
+                    header = {"descr": "<f8", "fortran_order": False, "shape": shape}
+                    with npz.open(f"{name}.npy", "w", force_zip64=True) as member:
                         np.lib.format.write_array_header_2_0(member, header)
-                        while block := raw.read(SPOOL_BLOCK_BYTES):
-                            member.write(block)
+                        if left:
+                            with open(self._file(name), "rb") as raw:
+                                while left and (block := raw.read(min(SPOOL_BLOCK_BYTES, left))):
+                                    member.write(block)
+                                    left -= len(block)
             os.replace(part, self.path)
         except BaseException:
             part.unlink(missing_ok=True)
@@ -169,15 +192,61 @@ class RecordWriter:
         return self.path
 
     def abort(self) -> None:
-        for f in self._files.values():
-            f.close()
         self._remove_spool()
 
+    def _file(self, name: str) -> Path:
+        return self.spool / f"{list(self.shapes).index(name)}.f8"
+
     def _remove_spool(self) -> None:
-        for f in self._files.values():
-            Path(f.name).unlink(missing_ok=True)
-        self._files = {}
+        self._pending, self._pending_bytes = {}, 0
+        for name in self.shapes:
+            self._file(name).unlink(missing_ok=True)
         try:
             self.spool.rmdir()
         except OSError:
             pass
+
+
+class RecordWriters:
+    """Many flight records written as they fly (the fleet engine's record_sink, for `sim --records`), in
+    memory bounded by `buffer_bytes` for all of them: when their buffers hold that much, every one is
+    appended to its scratch files. `add(ns, columns)`: the chunk of flights ns, columns shaped (steps,
+    len(ns), ...); `end(n, rows)`: flight n's record is its first `rows` rows, written now. Thread-safe
+    (the fleet's parts fly side by side); `abort()` leaves no scratch of the records not ended."""
+
+    def __init__(
+        self, paths: dict[int, Path], metas: dict[int, dict[str, Any]], buffer_bytes: int = FLEET_BUFFER_BYTES
+    ):
+        import threading
+
+        self._writers = {n: RecordWriter(path, buffer_bytes=None) for n, path in paths.items()}
+        self._metas = metas
+        self._lock = threading.Lock()
+        self.buffer_bytes = buffer_bytes
+        self._held = 0  # bytes in the writers' buffers
+        self.saved: list[Path] = []
+
+    def add(self, ns: list[int], columns: dict[str, np.ndarray]) -> None:
+        with self._lock:
+            for j, n in enumerate(ns):
+                if (writer := self._writers.get(n)) is not None:
+                    before = writer._pending_bytes
+                    writer.add({name: values[:, j] for name, values in columns.items()})
+                    self._held += writer._pending_bytes - before
+            if self._held >= self.buffer_bytes:
+                for writer in self._writers.values():
+                    writer.flush()
+                self._held = 0
+
+    def end(self, n: int, rows: int) -> None:
+        with self._lock:
+            writer = self._writers.pop(n, None)
+            if writer is not None:
+                self._held -= writer._pending_bytes
+                self.saved.append(writer.close(self._metas[n], rows))
+
+    def abort(self) -> None:
+        with self._lock:
+            for writer in self._writers.values():
+                writer.abort()
+            self._writers, self._held = {}, 0

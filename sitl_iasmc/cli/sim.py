@@ -152,12 +152,24 @@ def _fly_fleet(args, batch, console) -> int:
         )
     start = time.perf_counter()
     from sitl_iasmc.fleet import Flight, fly
+    from sitl_iasmc.record import FlightRecord, RecordWriters
+    from sitl_iasmc.sim import record_meta
 
     jobs = [Flight(batch.params, controller, seed) for controller, seed in batch.jobs]
     firsts = {}
     for n, f in enumerate(jobs):  # the figures show each controller's first seed
         firsts.setdefault(f.controller, n)
-    keep = list(range(len(jobs))) if args.records else [] if args.no_figures else sorted(firsts.values())
+    keep = [] if args.no_figures else sorted(firsts.values())
+    writers = None
+    if args.records:  # each record written as it flies, in a buffer of bounded size for all of them
+        names = {n: f"records/{f.controller}_seed{f.seed}.npz" for n, f in enumerate(jobs)}
+        for name in names.values():
+            batch.folder.claim(name)
+        (batch.out / "records").mkdir(exist_ok=True)
+        metas = {
+            n: FlightRecord(*record_meta(batch.params, f.controller, int(f.seed))).meta() for n, f in enumerate(jobs)
+        }
+        writers = RecordWriters({n: batch.out / name for n, name in names.items()}, metas)
     threads = args.threads or cores()  # the cores this process may use (bench's own count)
     columns = [TextColumn("fleet"), BarColumn(), MofNCompleteColumn(), TextColumn("flights"), TimeRemainingColumn()]
     try:
@@ -169,18 +181,16 @@ def _fly_fleet(args, batch, console) -> int:
                 progress=lambda n: progress.advance(task, n),
                 batch_vehicles=max(64, min(8192, math.ceil(len(jobs) / 10))),
                 threads=threads,
+                record_sink=writers,
             )
     except KeyboardInterrupt:
-        raise common.Interrupted(batch.interrupted(0, "")) from None
+        saved = len(writers.saved) if writers else 0
+        if writers:
+            writers.abort()  # the records not ended: half a record is not one
+        raise common.Interrupted(batch.interrupted(saved, _kept(saved))) from None
     wall_s = time.perf_counter() - start
-    saved = 0
-    for n, (f, r) in enumerate(zip(jobs, results)):
-        if args.records and r.record is not None:
-            name = f"records/{f.controller}_seed{f.seed}.npz"
-            batch.folder.claim(name)
-            (batch.out / "records").mkdir(exist_ok=True)
-            r.record.save(batch.out / name)
-            saved += 1
+    saved = len(writers.saved) if writers else 0
+    for n, r in enumerate(results):
         batch.add(r.run, r.record if n in firsts.values() else None)
     batch.timing = {**_timing("fleet", batch, wall_s), "threads": threads}
     return saved

@@ -65,6 +65,7 @@ class _Batch:
     records: set[int] = field(default_factory=set)  # positions in this batch to record
     kinds: tuple = ((), ())  # the kernel's controllers and estimators (fleet/compose.py)
     kernel: Any = kernel  # the module whose fly_chunk flies them
+    sink: Any = None  # every flight's record handed on as it flies (fly's record_sink)
 
 
 def fly(
@@ -73,10 +74,14 @@ def fly(
     progress: Callable[[int], None] | None = None,
     batch_vehicles: int = BATCH_VEHICLES,
     threads: int = 1,
+    record_sink: Any = None,
 ) -> list[FlightResult]:
     """Fly every flight; one result per flight, in order. `records`: indices of flights whose per-step
     record to keep. `progress(n)` is called as n more flights finish. `threads`: parts of each batch
-    flown at once (the same numbers for any count)."""
+    flown at once (the same numbers for any count). `record_sink` (record.RecordWriters), given, is
+    handed every flight's record as it flies, from the thread flying it: `add(ns, columns)` a chunk of
+    flights ns (columns shaped (steps, len(ns), ...)) and `end(n, rows)` as flight n ends, its record
+    the first `rows` rows (a diverged flight's later rows are not)."""
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ParamError(f"threads must be an integer >= 1 (got {threads!r})")
     wanted = set(records)
@@ -90,14 +95,15 @@ def fly(
     for (grid, _), members in groups.items():
         for start in range(0, len(members), batch_vehicles):
             part = members[start : start + batch_vehicles]
-            for (n, _), result in zip(part, _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads)):
+            flown = _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads, record_sink)
+            for (n, _), result in zip(part, flown):
                 results[n] = result
             if progress:
                 progress(len(part))
     return results  # type: ignore[return-value]
 
 
-def _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads: int) -> list[FlightResult]:
+def _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads: int, sink=None) -> list[FlightResult]:
     """One batch's results, its flights split into `threads` parts flown at once, each with the whole
     batch's block and chunk sizes (what the metrics' sums depend on)."""
     sizes = _block_steps(len(part), grid[1], grid[2])
@@ -105,7 +111,12 @@ def _fly_parts(part, grid, wanted, kinds, fleet_kernel, cache, threads: int) -> 
     bounds = [len(part) * i // k for i in range(k + 1)]
     batches = [
         _Batch(
-            part[a:b], grid, {j - a for j, (n, _) in enumerate(part) if a <= j < b and n in wanted}, kinds, fleet_kernel
+            part[a:b],
+            grid,
+            {j - a for j, (n, _) in enumerate(part) if a <= j < b and n in wanted},
+            kinds,
+            fleet_kernel,
+            sink,
         )
         for a, b in zip(bounds, bounds[1:])
     ]
@@ -195,6 +206,7 @@ def _fly_batch(
     walks = np.any(C[:, K.C_WALK_STEP : K.C_WALK_STEP + 3] != 0.0, axis=1)  # (a zero walk adds 0 * n: not drawn)
     acc = metrics.FlightMetrics(n, control_dt_s, batch.flights[0][1].params.lost_control)  # (one rule a batch)
     kept: dict[int, list[np.ndarray]] = {j: [] for j in batch.records}
+    ns = [n for n, _ in batch.flights]
     nz_at = np.zeros((n, kernel.N_NZ), dtype=np.int64)
     period = I[:, K.I_ATT_PERIOD_US]
     with np.errstate(all="ignore"):  # a diverged vehicle's rows are garbage; its metrics are dropped
@@ -224,6 +236,8 @@ def _fly_batch(
                 acc.add(_columns(rows), np.arange(step0, step0 + k, dtype=np.int64) * dt_us * 1e-6)
                 for j in kept:
                     kept[j].append(rows[:, j].copy())
+                if batch.sink is not None:
+                    batch.sink.add(ns, _columns(rows))
     results = []
     for j, (_, f) in enumerate(batch.flights):
         diverged = bool(VI[j, kernel.VI_DIVERGED] >= 0)
@@ -248,6 +262,8 @@ def _fly_batch(
         }
         if (drawn := truth_group(f.params, f.seed)) is not None:
             run["truth"] = drawn
+        if batch.sink is not None:
+            batch.sink.end(ns[j], flown)
         record = None
         if j in kept:
             table = np.concatenate(kept[j])[:flown]

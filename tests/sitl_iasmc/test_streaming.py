@@ -2,12 +2,14 @@
 memory that does not grow with the flight (issue: a flight of an hour in flat memory)."""
 
 import json
+import os
 
 import numpy as np
+import pytest
 
 from sitl_iasmc import metrics
 from sitl_iasmc.params import load_params
-from sitl_iasmc.record import FlightRecord, RecordWriter
+from sitl_iasmc.record import SPOOL_BUFFER_BYTES, FlightRecord, RecordWriter
 from sitl_iasmc.sim import fly, simulate
 
 
@@ -48,16 +50,27 @@ def test_a_diverged_flight_streams_up_to_the_step_it_was_lost():
     assert [len(r["t_s"]) for r in rows] == [16, 16, 5]
 
 
-def test_the_record_writer_writes_what_save_writes_and_an_abort_leaves_nothing(tmp_path):
+@pytest.mark.parametrize("buffer_bytes", [SPOOL_BUFFER_BYTES, 1000], ids=["default", "flushed-often"])
+def test_the_record_writer_writes_what_save_writes_and_an_abort_leaves_nothing(tmp_path, buffer_bytes):
     record, _ = simulate(_short(9.0), "pid", 2)
     record.save(tmp_path / "saved.npz")
-    writer = RecordWriter(tmp_path / "streamed.npz")
+    writer = RecordWriter(tmp_path / "streamed.npz", buffer_bytes)
+    files = len(os.listdir("/proc/self/fd"))
     for a in range(0, len(record.t_s), 500):
         writer.add({k: v[a : a + 500] for k, v in record.data.items()})
+        assert len(os.listdir("/proc/self/fd")) == files  # none held open between chunks
     writer.close(record.meta())
     a, b = FlightRecord.load(tmp_path / "saved.npz"), FlightRecord.load(tmp_path / "streamed.npz")
     assert a.meta() == b.meta() and list(a.data) == list(b.data)
     assert all(np.array_equal(a.data[k], b.data[k]) for k in a.data)
+
+    cut = RecordWriter(tmp_path / "cut.npz", buffer_bytes)
+    for a in range(0, len(record.t_s), 500):
+        cut.add({k: v[a : a + 500] for k, v in record.data.items()})
+    cut.close(record.meta(), rows=1234)
+    c = FlightRecord.load(tmp_path / "cut.npz")
+    assert all(np.array_equal(c.data[k], v[:1234]) for k, v in record.data.items())
+    (tmp_path / "cut.npz").unlink()
 
     half = RecordWriter(tmp_path / "half.npz")
     half.add({k: v[:100] for k, v in record.data.items()})
