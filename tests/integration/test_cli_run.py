@@ -42,15 +42,14 @@ def test_run_writes_params_json_and_a_second_run_replaces_only_its_own_files(tmp
     assert ran["version"] == simmed["version"] and ran["git_commit"] == simmed["git_commit"]
 
 
+def _long_run(out, **popen) -> subprocess.Popen:
+    """`run` of a 60 s flight, in a session of its own (a signal the test sends reaches it alone)."""
+    argv = [sys.executable, "-m", "sitl_iasmc", "run", "--set", "scenario.duration_s=60", "--out", str(out)]
+    return subprocess.Popen(argv, start_new_session=True, **popen)
+
+
 def test_an_interrupted_run_says_it_stopped_its_children_and_what_it_kept(tmp_path):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sitl_iasmc", "run", "--set", "scenario.duration_s=60", "--out", str(tmp_path)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=interruptible,
-    )
+    proc = _long_run(tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     try:
         deadline = time.monotonic() + 60
         # polled fast: vehicle.log appears just before the vehicle's fork, the moment a Ctrl-C was once lost
@@ -91,12 +90,7 @@ def _alive(pid: int) -> bool:
 
 def test_a_killed_run_takes_its_children_with_it(tmp_path):
     """SIGKILL gives `run` no chance to stop its children: they must see to it themselves."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sitl_iasmc", "run", "--set", "scenario.duration_s=60", "--out", str(tmp_path)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
+    proc = _long_run(tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60
         while len(kids := _children(proc.pid)) < 3 and time.monotonic() < deadline:  # gcs, controller, vehicle
