@@ -41,7 +41,10 @@ def test_a_signed_lockstep_flight_equals_the_unsigned_sim(tmp_path):
     ref = json.loads((tmp_path / "sim" / "metrics.json").read_text())["runs"][0]
     assert net["angles"] == ref["angles"] and net["ekf"] == ref["ekf"]
     assert net["link"]["rejected_messages"] == 0
-    assert net["link"]["retransmits"] == 0  # every signed answer accepted at the first try (no replays)
+    # every signed frame accepted, none taken for a replay, on either side; a retransmit is only timing (an
+    # answer slower than the resend wait on a busy machine: 2 once beside the other test worker), answered
+    # from the controller's cache, and the flight still equals sim above
+    assert net["link"]["vehicle"]["signing_rejected"] == net["link"]["controller"]["signing_rejected"] == 0
     for log in (tmp_path / "run" / "flights").glob("*/*.log"):
         assert key.read_bytes().hex() not in log.read_text()
 
