@@ -151,6 +151,11 @@ class RecordWriter:
         if self.buffer_bytes is not None and self._pending_bytes >= self.buffer_bytes:
             self.flush()
 
+    @property
+    def held(self) -> int:
+        """Bytes in the buffer, not yet in the scratch files."""
+        return self._pending_bytes
+
     def flush(self) -> None:
         if not self._pending_bytes:
             return
@@ -230,9 +235,9 @@ class RecordWriters:
         with self._lock:
             for j, n in enumerate(ns):
                 if (writer := self._writers.get(n)) is not None:
-                    before = writer._pending_bytes
+                    before = writer.held
                     writer.add({name: values[:, j] for name, values in columns.items()})
-                    self._held += writer._pending_bytes - before
+                    self._held += writer.held - before
             if self._held >= self.buffer_bytes:
                 for writer in self._writers.values():
                     writer.flush()
@@ -242,7 +247,7 @@ class RecordWriters:
         with self._lock:
             writer = self._writers.pop(n, None)
             if writer is not None:
-                self._held -= writer._pending_bytes
+                self._held -= writer.held
                 self.saved.append(writer.close(self._metas[n], rows))
 
     def abort(self) -> None:

@@ -27,6 +27,7 @@ from sitl_iasmc.fleet import compose, kernel
 from sitl_iasmc.fleet import constants as K
 from sitl_iasmc.params import ParamError, Params
 from sitl_iasmc.record import FlightRecord
+from sitl_iasmc.sim import record_meta
 from sitl_iasmc.truth import group as truth_group
 from sitl_iasmc.truth import perturbed
 from vehicle.disturbance import start as disturbance_start
@@ -233,11 +234,12 @@ def _fly_batch(
                     batch, C, I, step0, k, dt_us, substeps, pdt_us, pdt, VS, VI, QT, QSQ, CS, CI, noise, nz_at, out
                 )
                 rows = out[:k]
-                acc.add(_columns(rows), np.arange(step0, step0 + k, dtype=np.int64) * dt_us * 1e-6)
+                columns = _columns(rows)
+                acc.add(columns, np.arange(step0, step0 + k, dtype=np.int64) * dt_us * 1e-6)
                 for j in kept:
                     kept[j].append(rows[:, j].copy())
                 if batch.sink is not None:
-                    batch.sink.add(ns, _columns(rows))
+                    batch.sink.add(ns, columns)
     results = []
     for j, (_, f) in enumerate(batch.flights):
         diverged = bool(VI[j, kernel.VI_DIVERGED] >= 0)
@@ -267,15 +269,7 @@ def _fly_batch(
         record = None
         if j in kept:
             table = np.concatenate(kept[j])[:flown]
-            record = FlightRecord(
-                sc.name,
-                f.controller,
-                int(f.seed),
-                "inprocess",
-                sc.control_dt_s,
-                steps * sc.control_dt_s,
-                _columns(table),
-            )
+            record = FlightRecord(*record_meta(f.params, f.controller, int(f.seed)), _columns(table))
         results.append(FlightResult(run, record))
     return results
 
