@@ -40,21 +40,51 @@ def sliding_meaning(controller: str) -> str | None:
     return None if spec is None or spec.sliding == DEFAULT_SLIDING else spec.sliding
 
 
+# The margins of this module's figures, in inches (the figures differ in size, not in what is around their
+# axes): fixed, where constrained layout measured every tick label in a pass of its own before drawing,
+# half of a figure's time (0.16 of 0.33 s per PNG here).
+LEFT_IN, RIGHT_IN, BOTTOM_IN = 0.95, 0.2, 0.55
+TITLE_IN, LEGEND_IN, AXES_TITLE_IN = 0.4, 0.3, 0.25  # the figure's title, a legend row above it, an axes title
+GAP_IN = 0.12  # between axes that share x (no tick labels between them); beside each other, a y label too
+
+
+def _place(fig) -> None:
+    """Lay out a column or a row of axes around what the figure shows so far: its title, a legend row above
+    the top axes (`_legend` lays it out again) and axes titles."""
+    axes = fig.get_axes()
+    rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
+    w, h = fig.get_size_inches()
+    top = TITLE_IN + (LEGEND_IN if any(ax.get_legend() for ax in axes) else 0.0)
+    top += AXES_TITLE_IN if any(ax.get_title() for ax in axes) else 0.0
+    high, wide = h - top - BOTTOM_IN, w - LEFT_IN - RIGHT_IN
+    wgap = LEFT_IN if cols > 1 else 0.0
+    fig.subplots_adjust(
+        left=LEFT_IN / w,
+        right=1 - RIGHT_IN / w,
+        bottom=BOTTOM_IN / h,
+        top=1 - top / h,
+        hspace=GAP_IN / ((high - (rows - 1) * GAP_IN) / rows),
+        wspace=wgap / ((wide - (cols - 1) * wgap) / cols),
+    )
+
+
 def _three(title: str, ylabels: tuple[str, ...]):
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
     fig.suptitle(title)
     for ax, label in zip(axes, ylabels):
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time t [s]")
+    _place(fig)
     return fig, axes
 
 
 def _one(title: str, ylabel: str):
-    fig, ax = plt.subplots(figsize=(8, 3.8), layout="constrained")
+    fig, ax = plt.subplots(figsize=(8, 3.8))
     fig.suptitle(title)
     ax.set(xlabel="time t [s]", ylabel=ylabel)
     ax.grid(True, alpha=0.3)
+    _place(fig)
     return fig, ax
 
 
@@ -63,6 +93,7 @@ def _legend(ax) -> None:
     fills every corner of these plots."""
     n = len(ax.get_legend_handles_labels()[1])
     ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=n, frameon=False, borderaxespad=0.2)
+    _place(ax.figure)
 
 
 class FigureError(OutputDirError):
@@ -143,7 +174,7 @@ def flight_figures(rec: FlightRecord, out: Path, tag: str = "", k_max: Sequence[
         ax.plot(t, rate_err[:, i], lw=0.8)
     paths.append(_save(fig, out / f"fig5_rate_errors{sfx}.png"))
 
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     fig.suptitle(f"Fig. 6 - Time-varying RMS tracking error, 1 s window ({name})")
     for i in range(3):
         axes[0].plot(t, _running_rms(ang_err, rec.control_dt_s)[:, i], label=f"{ANGLES[i]} / {RATES[i]}")
@@ -289,7 +320,7 @@ def distribution_figures(runs: list[dict], out: Path) -> list[Path]:
         ]
         if not any(v for per_axis in data for v in per_axis):
             continue
-        fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), layout="constrained", sharey=False)
+        fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), sharey=False)
         n = len(flown) // max(1, len(controllers))
         fig.suptitle(
             f"{title}: {n} seeds per controller ({ERROR_SIGN})" if group == "angles" else f"{title}: {n} seeds"
@@ -299,6 +330,7 @@ def distribution_figures(runs: list[dict], out: Path) -> list[Path]:
             ax.set_title(("roll", "pitch", "yaw")[axis])
             ax.set_ylabel(f"[{unit}]")
             ax.grid(True, axis="y", alpha=0.3)
+        _place(fig)
         paths.append(_save(fig, out / f"{name}.png"))
     return paths
 
