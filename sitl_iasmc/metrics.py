@@ -7,6 +7,7 @@ rates are reported in degrees, each group a 3-list [roll, pitch, yaw] or [p, q, 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -55,43 +56,78 @@ OSC_BAND_HZ = (1.0, math.inf)
 OSC_PEAK_HALF_WIDTH_HZ = 0.5
 
 
-def spectrum(signal: np.ndarray, dt: float, cutoff_hz: float = 20.0, band: tuple[float, float] = OSC_BAND_HZ):
-    """Per column (any number of columns), from the detrended, Hann-windowed power spectrum: the share of
-    the power above cutoff_hz, the frequency of the strongest bin in `band` (Hz; NaN for a flat zero) and
-    the share of the power in `band` within OSC_PEAK_HALF_WIDTH_HZ of that bin. (columns, 3); NaN under 8 samples.
+def spectrum(
+    signal: np.ndarray | Sequence[np.ndarray],
+    dt: float,
+    cutoff_hz: float = 20.0,
+    band: tuple[float, float] = OSC_BAND_HZ,
+):
+    """Per column of signal (samples, columns), or of its chunks one after another in time, from the
+    detrended, Hann-windowed power spectrum: the share of the power above cutoff_hz, the frequency of the
+    strongest bin in `band` (Hz; NaN for a flat zero) and the share of the power in `band` within
+    OSC_PEAK_HALF_WIDTH_HZ of that bin. (columns, 3); NaN under 8 samples.
 
     The signal is taken as float32, as telemetry carries it: a report from a tlog and the fleet engine,
     which keeps its torque series in float32, then give the very same number as the live run. Each column
-    is transformed on its own (a batched FFT or matrix product takes other code paths for some columns)."""
-    x = np.asarray(signal, dtype=np.float32).astype(float)
-    n = len(x)
-    out = np.full((x.shape[1], 3), math.nan)
+    is transformed on its own (a batched FFT or matrix product takes other code paths for some columns).
+    An hour's flight ends in flat memory: one column at a time in float64, the trend fitted for every
+    column before the transforms, the bins' bands kept as index ranges (they are contiguous), the
+    chunks never joined but one column at a time."""
+    sig = [np.asarray(signal)] if isinstance(signal, np.ndarray) else [np.asarray(c) for c in signal]
+    n, cols = sum(len(c) for c in sig), sig[0].shape[1]
+    out = np.full((cols, 3), math.nan)
     if n < 8:
         return out
-    t = np.arange(n, dtype=float)
-    tc = t - t.mean()  # least-squares line per column, in closed form
-    window = np.hanning(n)
+    lines = _trends(sig, n, cols)
     freqs = np.fft.rfftfreq(n, dt)
-    high_band = freqs > cutoff_hz
+    high = int(np.argmax(freqs > cutoff_hz)) if freqs[-1] > cutoff_hz else len(freqs)  # bins from here up
     in_band = (freqs >= band[0]) & (freqs <= band[1])
-    band_freqs = freqs[in_band]
-    for j in range(x.shape[1]):
-        col = x[:, j]
-        slope = float(np.dot(tc, col - col.mean())) / float(np.dot(tc, tc))
-        intercept = col.mean() - slope * t.mean()
-        spec = np.abs(np.fft.rfft((col - (t * slope + intercept)) * window)) ** 2
+    lo, hi = (int(np.argmax(in_band)), len(freqs) - int(np.argmax(in_band[::-1]))) if in_band.any() else (0, 0)
+    window = np.hanning(n)
+    work = np.empty(n)
+    for j, (slope, intercept) in enumerate(lines):
+        np.multiply(np.arange(n, dtype=float), slope, out=work)  # (col - (t * slope + intercept)) * window
+        work += intercept
+        np.subtract(_column(sig, j), work, out=work)
+        work *= window
+        spec = np.abs(np.fft.rfft(work))
+        np.square(spec, out=spec)
         whole = spec.sum()
         if whole > 0:
-            inside = spec[in_band]
-            out[j, 0] = float(spec[high_band].sum() / whole)
-            if len(inside):
-                peak = float(band_freqs[np.argmax(inside)])
+            out[j, 0] = float(spec[high:].sum() / whole)
+            if hi > lo:
+                peak_bin = lo + int(np.argmax(spec[lo:hi]))
+                peak = float(freqs[peak_bin])
                 out[j, 1] = peak
-                near = in_band & (np.abs(freqs - peak) <= OSC_PEAK_HALF_WIDTH_HZ)
-                out[j, 2] = float(spec[near].sum() / whole)
+                near = np.abs(freqs[lo:hi] - peak) <= OSC_PEAK_HALF_WIDTH_HZ  # contiguous around the peak
+                a = lo + int(np.argmax(near))
+                b = lo + len(near) - int(np.argmax(near[::-1]))
+                out[j, 2] = float(spec[a:b].sum() / whole)
         else:
             out[j, 0] = out[j, 2] = 0.0
     return out
+
+
+def _column(chunks: list[np.ndarray], j: int) -> np.ndarray:
+    """Column j of the chunks, joined, as float32 and then float64."""
+    return np.concatenate([np.asarray(c[:, j], dtype=np.float32) for c in chunks]).astype(float)
+
+
+def _trends(sig: list[np.ndarray], n: int, cols: int) -> list[tuple[float, float]]:
+    """Per column, the least-squares line (slope, intercept) over the sample index, in closed form."""
+    t = np.arange(n, dtype=float)
+    t_mean = t.mean()
+    tc = t - t_mean
+    tc_tc = float(np.dot(tc, tc))
+    del t
+    lines = []
+    for j in range(cols):
+        col = _column(sig, j)
+        mean = col.mean()
+        col -= mean
+        slope = float(np.dot(tc, col)) / tc_tc
+        lines.append((slope, mean - slope * t_mean))
+    return lines
 
 
 def hf_share(signal: np.ndarray, dt: float, cutoff_hz: float) -> list[float]:
@@ -268,7 +304,7 @@ class FlightMetrics:
         self.lost_row = np.full((n, 2), -1, dtype=np.int64)
         self.seen_row = np.full((n, 2), -1, dtype=np.int64)
         self.sat_late, self.n_late = np.zeros((n, 3)), 0  # saturated steps from STARTUP_S on
-        self._t: np.ndarray | None = None
+        self._t_ends: np.ndarray | None = None  # where each chunk of t_parts ends
         self.t_parts: list[np.ndarray] = []
         self.steps = 0
         z = np.zeros((n, 3))
@@ -291,7 +327,7 @@ class FlightMetrics:
         if k == 0:
             return
         self.has |= set(chunk)
-        self._t = self._spec = None
+        self._t_ends = self._spec = None
         after2, after3 = t >= 2.0, t >= 3.0
         step = np.rint(np.asarray(t, dtype=float) / self.dt_s).astype(np.int64) if self.dt_s > 0 else None
         judged = step is not None and self.judge_from >= 0
@@ -389,15 +425,18 @@ class FlightMetrics:
         fired = [(int(self.lost_row[i, r]), r) for r in range(2) if 0 <= self.seen_row[i, r] < rows]
         if fired:
             row, r = min(fired)
-            return True, float(self._times()[row]), LOST_BY[r]
+            return True, self._time(row), LOST_BY[r]
         if flown is not None:
-            return True, float(self._times()[max(0, flown - 1)]), "diverged"
+            return True, self._time(max(0, flown - 1)), "diverged"
         return False, None, None
 
-    def _times(self) -> np.ndarray:
-        if self._t is None:
-            self._t = np.concatenate(self.t_parts) if self.t_parts else np.zeros(0)
-        return self._t
+    def _time(self, row: int) -> float:
+        """The time of a row of the record, from the chunks as they came (never joined: an hour's flight
+        would hold its times twice)."""
+        if self._t_ends is None:
+            self._t_ends = np.cumsum([len(p) for p in self.t_parts])
+        part = int(np.searchsorted(self._t_ends, row, side="right"))
+        return float(self.t_parts[part][row - (self._t_ends[part - 1] if part else 0)])
 
     # --- the groups of metrics.json, per flight --------------------------------------------------------
 
@@ -453,21 +492,18 @@ class FlightMetrics:
     def _spectra(self) -> np.ndarray:
         """`spectrum` of every flight's torque series after 3 s, (N, 3 axes, 3), computed once."""
         if getattr(self, "_spec", None) is None:
-            tau = np.concatenate(self.tau_parts) if self.tau_parts else np.zeros((0, self.n, 3), dtype=np.float32)
-            self.tau_parts = [tau]
-            flat = tau.reshape(len(tau), self.n * 3)
+            flat = [p.reshape(len(p), self.n * 3) for p in self.tau_parts] or [np.zeros((0, self.n * 3), np.float32)]
             step = 768  # columns at a time: the FFT's float64 copies stay small for a big fleet
-            parts = [spectrum(flat[:, j : j + step], self.dt_s) for j in range(0, flat.shape[1], step)]
+            parts = [spectrum([p[:, j : j + step] for p in flat], self.dt_s) for j in range(0, self.n * 3, step)]
             self._spec = np.concatenate(parts).reshape(self.n, 3, 3) if parts else np.full((self.n, 3, 3), math.nan)
         return self._spec
 
     def _settle(self, i: int) -> np.ndarray:
         """Per axis: the first time after which |error| stays within the band (nan if it never settles)."""
-        t = self._times()
         out = np.empty(3)
         for axis in range(3):
             last = self.last_out[i, axis]
-            out[axis] = t[0] if last < 0 else math.nan if last == len(t) - 1 else t[last + 1]
+            out[axis] = self._time(0) if last < 0 else math.nan if last == self.steps - 1 else self._time(last + 1)
         return out
 
 

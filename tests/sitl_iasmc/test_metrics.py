@@ -201,6 +201,29 @@ def test_oscillation_share_is_the_power_at_the_peak_above_1_hz_over_all_of_it():
     assert spec[2, 2] < 0.05  # white noise: a 1 Hz slice of 100 Hz holds about 1 % of it
 
 
+def test_the_spectrum_of_a_flights_chunks_is_the_joined_ones_in_flat_memory():
+    """What a long flight ends with: its torque in chunks as they came, never joined, one axis at a time
+    (tracemalloc counts numpy's allocations: bytes, not time). Joining the chunks and converting every
+    axis at once took 81 bytes a sample; this takes 37."""
+    import tracemalloc
+
+    rng = np.random.default_rng(3)
+    n = 60_000
+    t = np.arange(n) * DT
+    x = np.column_stack([_sine(8.7, 0.2)(t), rng.standard_normal(n), _sine(25.0)(t) + 0.01 * t]).astype(np.float32)
+    chunks = np.split(x, [4096, 8192, 30_001, 59_999])
+    joined = metrics.spectrum(x, DT)
+    tracemalloc.start()
+    try:
+        parts = metrics.spectrum(chunks, DT)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert np.array_equal(parts, joined, equal_nan=True)
+    assert joined[0, 1] == pytest.approx(8.7, abs=1 / 600) and joined[2, 1] == pytest.approx(25.0, abs=1 / 600)
+    assert peak < 45 * n, f"{peak / n:.0f} bytes a sample"
+
+
 def test_saturated_fraction_after_startup_leaves_out_the_first_0p3_s():
     rec = synthetic(3.0, saturated=per_axis(lambda t: t < 0.3, lambda t: t < 0.6, lambda t: np.ones_like(t)))
     torque = metrics.run_metrics(rec)["torque"]
