@@ -13,3 +13,18 @@ def test_loading_the_cores_pulls_in_no_mavlink_or_plotting():
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_ekf_imports_without_the_rest_of_filterpy_and_the_rest_is_there_when_asked_for():
+    """sitl_iasmc/estimation/filterpy_import.py: filterpy's EKF without scipy.stats or scipy.ndimage (its
+    package imports both through subpackages the EKF never uses); imported later, they are the real ones."""
+    code = (
+        "import sys; from sitl_iasmc.estimation.filterpy_import import extended_kalman_filter as e; EKF = e();"
+        "skipped = [m for m in ('scipy.stats', 'scipy.ndimage') if m in sys.modules];"
+        "import filterpy.stats, filterpy.discrete_bayes;"
+        "real = filterpy.stats.logpdf.__module__ == 'filterpy.stats.stats' and 'scipy.ndimage' in sys.modules;"
+        "print(EKF.__name__, skipped, real); sys.exit(0 if EKF.__name__ == 'ExtendedKalmanFilter' and not skipped"
+        " and real else 1)"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
