@@ -41,8 +41,8 @@ def sliding_meaning(controller: str) -> str | None:
 
 
 # The margins of this module's figures, in inches (the figures differ in size, not in what is around their
-# axes): fixed, where constrained layout measured every tick label in a pass of its own before drawing,
-# half of a figure's time (0.16 of 0.33 s per PNG here).
+# axes): fixed, where constrained layout measured every tick label in a pass of its own before drawing
+# (measured: sim's 12 figures 3.9 s with it, 2.7 s without).
 LEFT_IN, RIGHT_IN, BOTTOM_IN = 0.95, 0.2, 0.55
 TITLE_IN, LEGEND_IN, AXES_TITLE_IN = 0.4, 0.3, 0.25  # the figure's title, a legend row above it, an axes title
 GAP_IN = 0.12  # between axes that share x (no tick labels between them); beside each other, a y label too
