@@ -12,8 +12,13 @@ from sitl_iasmc.link.ports import GCS_LISTEN_URL as GCS_LISTEN_URL
 from sitl_iasmc.link.ports import VEHICLE_GCS_URL as VEHICLE_GCS_URL
 from sitl_iasmc.link.ports import VEHICLE_OFFBOARD_URL as VEHICLE_OFFBOARD_URL
 from sitl_iasmc.params import ParamError, Params, load_params, scenario_names
+from sitl_iasmc.sweep.plan import IN_PROCESS_S
 
 EXIT_USAGE = 2
+WORKERS_HELP = (
+    "local worker processes (default: one per core; a run measured under "
+    f"{IN_PROCESS_S:g} s of flying: none, it flies in this process)"
+)
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 
 

@@ -56,7 +56,7 @@ def register(sub) -> None:
         help=f"mean RMSE allowed, as a multiple (> 1) of the nominal's, per axis (default: {BOUND:g})",
     )
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
+    where.add_argument("--workers", type=int, metavar="N", help=common.WORKERS_HELP)
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="fly on a running Dask cluster instead")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/margins)")
     add_overwrite_arg(p)
@@ -192,7 +192,8 @@ def _fly(args, m, console, after) -> None:
 
     _warm(console, m.controllers)
     try:
-        with connected(args, console) as (client, workers):
+        work_s = _work_s(m) if cluster.in_process(args.workers, args.scheduler, 0.0) else None
+        with connected(args, console, work_s) as (client, workers):
             columns = (
                 TextColumn("{task.description}"),
                 BarColumn(),
@@ -221,6 +222,19 @@ def _fly(args, m, console, after) -> None:
                 m.run(flying, done)
     except cluster.SweepError as exc:
         raise common.LinkSetupError(str(exc)) from None
+
+
+def _work_s(m) -> float:
+    """One core's seconds for the most the run can fly, from the cost of a control step measured on a
+    short block of the nominal flights: is it worth a cluster?"""
+    from sitl_iasmc.sweep import batch
+    from sitl_iasmc.sweep.plan import BLOCK
+    from sitl_iasmc.sweep.task import step_cost
+
+    nominal = [(m.base, c, s) for c in m.controllers for s in m.seeds][:BLOCK]
+    cost = step_cost(batch.chunks(nominal, BLOCK)[0])
+    sc = m.base.scenario
+    return cost * m.most_flights() * round(sc.duration_s / sc.control_dt_s)
 
 
 MARKS = {"lost_control": "L", "rmse_bound": "B"}  # what limits a margin, as the table marks it

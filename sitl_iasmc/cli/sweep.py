@@ -51,7 +51,7 @@ def register(sub) -> None:
     )
     p.add_argument("--spec", metavar="FILE", help="TOML file with the grid, seeds, controllers and fixed overrides")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
+    where.add_argument("--workers", type=int, metavar="N", help=common.WORKERS_HELP)
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="fly on a running Dask cluster instead")
     p.add_argument(
         "--chunk",
@@ -207,15 +207,22 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
     this_run["status"] = "interrupted"  # until it is not
     _warm(console, spec.controllers)
     try:
-        with connected(args, console) as (client, workers):
+        work_s = None
+        if not args.chunk or cluster.in_process(args.workers, args.scheduler, 0.0):
+            # what a step of these flights costs here, measured on one short block: sizes the tasks, and
+            # says whether the sweep is worth a cluster
+            cost = step_cost(sweep.chunks(todo[:1], plan.BLOCK)[0])
+            this_run["measured_step_us"] = round(cost * 1e6, 3)
+            work_s = cost * left * sweep.steps_per_flight()
+        with connected(args, console, work_s) as (client, workers):
             if args.chunk:
                 chunk = args.chunk
-            else:  # sized from what a step of these flights costs here, measured on one short block
-                cost = step_cost(sweep.chunks(todo[:1], plan.BLOCK)[0])
+            else:
                 chunk = plan.default_chunk(left, sweep.steps_per_flight(), max(1, workers), cost)
-                this_run["measured_step_us"] = round(cost * 1e6, 3)
             chunks = sweep.chunks(todo, chunk)
             this_run.update(workers=workers, scheduler=args.scheduler, chunk_flights=len(chunks[0].flights))
+            if isinstance(client, cluster.InProcess):
+                this_run["in_process_threads"] = client.threads
             this_run["tasks"] = len(chunks)
             write_json(out / SWEEP_JSON, doc)
             columns = (
@@ -289,13 +296,23 @@ def _warm(console, controllers: tuple[str, ...] = ("iasmc",)) -> None:
 
 
 @contextlib.contextmanager
-def connected(args, console):
+def connected(args, console, work_s: float | None = None):
     """The Dask client of --workers / --scheduler, said where it runs and checked for its workers'
-    versions: what sweep, tune and margins fly on. Yields (client, workers)."""
+    versions: what sweep, tune and margins fly on; or this process, for `work_s` (one core's seconds
+    of flying, measured) too short to pay for a cluster. Yields (client, workers)."""
     from sitl_iasmc.sweep import cluster
 
-    with cluster.connect(args.workers, args.scheduler) as client:
+    with cluster.connect(args.workers, args.scheduler, work_s) as client:
         workers = cluster.worker_count(client)
+        if isinstance(client, cluster.InProcess):
+            console.print(
+                f"flying in this process on {client.threads} thread{'s' if client.threads != 1 else ''}: about "
+                f"{work_s:.1f} s of flying, less than a local Dask cluster takes to start and stop "
+                "(--workers N or --scheduler ADDRESS for Dask)",
+                highlight=False,
+            )
+            yield client, workers
+            return
         where = args.scheduler or "a local cluster on 127.0.0.1"
         console.print(
             f"dask: {workers} worker{'s' if workers != 1 else ''} ({where}); dashboard {cluster.dashboard(client)}"

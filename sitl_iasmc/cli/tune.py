@@ -92,7 +92,7 @@ def register(sub) -> None:
     p.add_argument("--population", type=int, metavar="N", help="candidates per generation (default: 4 + 3 ln D)")
     p.add_argument("--search-seed", type=int, default=1, metavar="N", help="the optimiser's seed (default: 1)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
+    where.add_argument("--workers", type=int, metavar="N", help=common.WORKERS_HELP)
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="fly on a running Dask cluster instead")
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/tune-CONTROLLER)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out (the same spec; budget may grow)")
@@ -260,11 +260,14 @@ def _tune(args, spec, out, rows, doc, this_run, console, figures):
     _warm(console, (spec.controller,))
     tuner = None
     try:
-        with connected(args, console) as (client, workers):
+        work_s = _work_s(spec) if cluster.in_process(args.workers, args.scheduler, 0.0) else None
+        with connected(args, console, work_s) as (client, workers):
             from sitl_iasmc.sweep.task import warm_up
 
             client.run(warm_up)  # each worker loads the compiled engine now: the rates then say what flying costs
             this_run.update(workers=workers, scheduler=args.scheduler)
+            if isinstance(client, cluster.InProcess):
+                this_run["in_process_threads"] = client.threads
 
             def saved(hist):
                 history.write(out, hist, spec.space)
@@ -302,6 +305,20 @@ def _tune(args, spec, out, rows, doc, this_run, console, figures):
             f"after {g} of {spec.generations} generations; kept in {out}: {history.HISTORY} "
             f"(every whole generation); `{common.resume_command(args, out)}` continues"
         ) from None
+
+
+def _work_s(spec) -> float:
+    """One core's seconds to fly the whole run (the references, every generation, the validation), from
+    the cost of a control step measured on a short block of the start's flights: is it worth a cluster?"""
+    from sitl_iasmc.sweep import batch
+    from sitl_iasmc.sweep.plan import BLOCK
+    from sitl_iasmc.sweep.task import step_cost
+
+    seeds = list(spec.seeds)[:BLOCK]
+    cost = step_cost(batch.chunks([(spec.start, spec.controller, s) for s in seeds], BLOCK)[0])
+    sc = spec.start.scenario
+    flights = 2 * spec.n_seeds + spec.generations * spec.per_generation + 3 * spec.validate_seeds
+    return cost * flights * round(sc.duration_s / sc.control_dt_s)
 
 
 def _f3(v) -> str:

@@ -146,6 +146,11 @@ class Margins:
     def done(self) -> bool:
         return bool(self.nominal) and not self._active()
 
+    def most_flights(self) -> int:
+        """At most how many flights the whole run flies (the nominals and every search's values)."""
+        per = len(self.seeds)
+        return per * (len(self.controllers) + sum(t.search.most_values() for t in self.targets))
+
     def next_round(self) -> list[tuple[Any, Params, str, int]]:
         """The next round's flights as (tag, params, controller, seed); tag is NOMINAL or (target, value)."""
         out: list[tuple[Any, Params, str, int]] = []

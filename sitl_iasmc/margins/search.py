@@ -105,6 +105,17 @@ class Search:
         ks = {self.lo + round(gap * j / (n + 1)) for j in range(1, n + 1)}
         return sorted(k for k in ks if self.lo < k < b and k not in self.tried)
 
+    def most_values(self) -> int:
+        """At most how many values the whole search flies: the ladder, then per_round a round until the
+        widest bracket the ladder can leave is one step (what sizes the work before anything flies)."""
+        if self.steps == 0:
+            return 0
+        ladder = sorted({max(1, math.ceil(self.steps / 2 ** (self.ladder - 1 - i))) for i in range(self.ladder)})
+        edges = [0, *ladder, self.steps + 1]
+        gap = max(b - a for a, b in zip(edges, edges[1:]))
+        rounds = math.ceil(math.log(gap) / math.log(self.per_round + 1)) if gap > 1 else 0
+        return len(ladder) + self.per_round * rounds
+
     def proposals(self) -> list[float]:
         return [self.value(k) for k in self._next()]
 

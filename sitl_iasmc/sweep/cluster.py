@@ -5,6 +5,11 @@ stopped here; with an address, any running Dask scheduler (`dask scheduler`, `da
 cluster manager such as dask-jobqueue): the same sweep scales out unchanged. Tasks carry explicit keys
 (identical arguments would otherwise be computed once) and return only metric rows. A worker lost
 mid-task has its task rerun elsewhere by the scheduler.
+
+Work too small to pay for a cluster (measured: under IN_PROCESS_S of one core's flying, with neither
+--workers nor --scheduler given) is flown in this process instead (InProcess): the same tasks in order,
+each block on the fleet engine's threads, the same bits (a block's numbers do not depend on where or on
+how many threads it flies).
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import signal
 import warnings
 from collections.abc import Callable, Iterator
 
+from sitl_iasmc.sweep.plan import IN_PROCESS_S
 from sitl_iasmc.sweep.task import Chunk, fly_chunk
 
 CONNECT_TIMEOUT_S = 10
@@ -33,10 +39,32 @@ def _quiet() -> None:
         logging.getLogger(name).setLevel(logging.ERROR)
 
 
+class InProcess:
+    """Where the tasks fly when no cluster is worth starting: this process, on `threads` threads."""
+
+    def __init__(self, threads: int):
+        self.threads = threads
+
+    def run(self, fn: Callable[[], object]) -> dict[str, object]:
+        """fn() here, as Client.run gives it from each worker."""
+        return {"this process": fn()}
+
+
+def in_process(workers: int | None, scheduler: str | None, work_s: float | None) -> bool:
+    """Whether to fly here: no --workers or --scheduler asked for, and less than IN_PROCESS_S of work."""
+    return workers is None and not scheduler and work_s is not None and work_s < IN_PROCESS_S
+
+
 @contextlib.contextmanager
-def connect(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+def connect(workers: int | None = None, scheduler: str | None = None, work_s: float | None = None) -> Iterator:
     """A distributed.Client: on a new LocalCluster of `workers` processes (default: one per core), or
-    on the scheduler at `scheduler`. Closed (and the LocalCluster stopped) on the way out."""
+    on the scheduler at `scheduler`; or InProcess for `work_s` (one core's seconds of flying, measured)
+    under IN_PROCESS_S with neither given. Closed (and the LocalCluster stopped) on the way out."""
+    if in_process(workers, scheduler, work_s):
+        from sitl_iasmc.bench import cores
+
+        yield InProcess(cores())
+        return
     _quiet()
     from distributed import Client, LocalCluster
 
@@ -134,6 +162,8 @@ def _first_line(exc: BaseException) -> str:
 
 
 def worker_count(client) -> int:
+    if isinstance(client, InProcess):
+        return 0
     return len(client.scheduler_info(n_workers=-1).get("workers", {}))
 
 
@@ -170,6 +200,16 @@ def fly(
 ) -> None:
     """Submit every chunk, call done(chunk, rows) as each finishes (in whatever order). `token` names
     this sweep's tasks on a shared scheduler."""
+    if isinstance(client, InProcess):
+        for ch in chunks:
+            try:
+                rows = fly_chunk(ch, client.threads)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except Exception as exc:  # noqa: BLE001 - a task's error ends the sweep in one line, as on Dask
+                raise SweepError(_failed(ch, exc)) from None
+            done(ch, rows)
+        return
     from distributed import as_completed
 
     futures = {}
@@ -185,10 +225,7 @@ def fly(
             except (KeyboardInterrupt, SystemExit):
                 raise
             except BaseException as exc:  # noqa: BLE001 - a task's error, or its cancellation, ends the sweep in one line
-                fl = ch.flights
-                raise SweepError(
-                    f"the task flying flights {fl[0]}-{fl[-1]} failed: {type(exc).__name__}: {_first_line(exc)}"
-                ) from None
+                raise SweepError(_failed(ch, exc)) from None
             fut.release()
             done(ch, rows)
     finally:
@@ -196,3 +233,8 @@ def fly(
         if pending:
             with contextlib.suppress(Exception):
                 client.cancel(pending, force=True)
+
+
+def _failed(ch: Chunk, exc: BaseException) -> str:
+    fl = ch.flights
+    return f"the task flying flights {fl[0]}-{fl[-1]} failed: {type(exc).__name__}: {_first_line(exc)}"

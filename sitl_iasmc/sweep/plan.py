@@ -15,6 +15,12 @@ BLOCK = 16  # flights flown together; the fleet engine is near its best per-vehi
 COST_PER_STEP_S = 2.0e-6  # one control step of one vehicle: the guess when nothing was measured (task.step_cost)
 TASK_S = (1.0, 4.0)  # a task's length, seconds: long enough to dwarf the scheduling, short to balance
 TASKS_PER_WORKER = 4
+# Seconds of one core's flying below which a sweep, tune or margins run flies in its own process
+# (cluster.InProcess) unless told --workers or --scheduler: a LocalCluster's start and stop cost about
+# 4-5 s of wall and 5-7 s of CPU here (2 cores: 2 worker processes importing and loading the engine;
+# a 64-flight sweep took 2.3-2.5 s in process, 6.2-7.6 s on a LocalCluster),
+# more than its second worker saves on anything shorter.
+IN_PROCESS_S = 5.0
 
 
 def blocks(n_flights: int) -> list[range]:

@@ -44,32 +44,39 @@ def flatten(run: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def fly_chunk(chunk: Chunk) -> list[dict[str, Any]]:
-    """Fly each block with one `fleet.fly` call; one row per flight: its index and its metrics."""
+def fly_chunk(chunk: Chunk, threads: int = 1) -> list[dict[str, Any]]:
+    """Fly each block with one `fleet.fly` call (on `threads` threads: the same numbers); one row per
+    flight: its index and its metrics."""
     from sitl_iasmc.fleet import Flight, fly
 
     rows = []
     for block in chunk.blocks:
-        results = fly([Flight(chunk.params[p], c, s) for _, p, c, s in block])
+        results = fly([Flight(chunk.params[p], c, s) for _, p, c, s in block], threads=threads)
         rows += [{FLIGHT: f, **flatten(r.run)} for (f, *_), r in zip(block, results)]
     return rows
 
 
 def step_cost(chunk: Chunk, duration_s: float = 0.5) -> float:
     """Seconds per vehicle control step of the chunk's first block, flown here for `duration_s` (at most
-    its own duration): what sizes the tasks. Nothing of it is kept (the sweep flies its flights whole)."""
+    its own duration): what sizes the tasks. Nothing of it is kept (the sweep flies its flights whole).
+    The engine is loaded first, by the same flights for one step: loading is once per process, not per
+    step, and would otherwise count as flying."""
     import dataclasses
     import time
 
     from sitl_iasmc.fleet import Flight, fly
 
-    flights = []
-    for _, p, c, s in chunk.blocks[0]:
-        params = chunk.params[p]
-        sc = params.scenario
-        flights.append(
-            Flight(params.replace(scenario=dataclasses.replace(sc, duration_s=min(sc.duration_s, duration_s))), c, s)
-        )
+    def flights_of(seconds: float | None) -> list[Flight]:
+        out = []
+        for _, p, c, s in chunk.blocks[0]:
+            params = chunk.params[p]
+            sc = params.scenario
+            d = sc.control_dt_s if seconds is None else min(sc.duration_s, seconds)
+            out.append(Flight(params.replace(scenario=dataclasses.replace(sc, duration_s=d)), c, s))
+        return out
+
+    fly(flights_of(None))
+    flights = flights_of(duration_s)
     start = time.perf_counter()
     fly(flights)
     wall = time.perf_counter() - start

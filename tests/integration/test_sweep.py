@@ -300,7 +300,7 @@ def test_a_finished_sweep_is_kept_when_its_command_comes_again(tmp_path):
     small = tmp_path / "small.toml"
     small.write_text('controllers = ["pid"]\nseeds = 4\n[set]\nscenario.duration_s = 1\n')
     out = tmp_path / "s"
-    cmd = [*sweep_cmd(small, out), "--workers", "1"]
+    cmd = sweep_cmd(small, out)  # 4 short flights: flown in this process
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
     assert json.loads((out / "sweep.json").read_text())["runs"][0]["measured_step_us"] > 0  # tasks sized from it
@@ -324,13 +324,15 @@ def test_a_finished_sweep_is_kept_when_its_command_comes_again(tmp_path):
 def test_a_grid_over_one_controllers_keys_flies_the_others_once_and_prints_their_tables_once(tmp_path):
     """#19: `--controller all --grid iasmc.gamma=2,8`: the SMC, PID and ESMC fly their flights once (not
     once per grid point), every grid point still has its rows for every controller, their tables and
-    claims rows are printed once; a rerun (other tasks) and a --resume give the same bytes."""
+    claims rows are printed once; a rerun (other tasks) and a --resume give the same bytes. The first
+    run, about a second of flying, flies in this process; the rerun on a cluster's worker."""
     small = tmp_path / "all.toml"
     small.write_text('controllers = "all"\nseeds = 2\n[set]\nscenario.duration_s = 3.5\n[grid]\niasmc.gamma = [2, 8]\n')
     out = tmp_path / "a"
-    first = subprocess.run([*sweep_cmd(small, out), "--workers", "1"], capture_output=True, text=True, timeout=300)
+    first = subprocess.run(sweep_cmd(small, out), capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stdout + first.stderr
     log = first.stdout
+    assert "flying in this process on " in log and "dask:" not in log
     assert "16 rows (2 grid points x 4 controllers x 2 seeds): 10 distinct flights to fly; the other 6 rows" in log
     assert "10/10 flights" in log and "(16 rows, 10 distinct flights flown;" in log
     for c in ("SMC", "PID", "ESMC"):  # one table each, said to hold both points
@@ -351,12 +353,14 @@ def test_a_grid_over_one_controllers_keys_flies_the_others_once_and_prints_their
     assert any(ln.startswith("0,2.0,pid,") for ln in summary) and any(ln.startswith("1,8.0,pid,") for ln in summary)
     doc = json.loads((out / "sweep.json").read_text())
     assert doc["spec"]["rows"] == 16 and doc["spec"]["flights"] == 10 and doc["runs"][0]["flown"] == 10
+    assert doc["runs"][0]["workers"] == 0 and doc["runs"][0]["in_process_threads"] >= 1
 
     again = tmp_path / "b"
     second = subprocess.run(
         [*sweep_cmd(small, again), "--workers", "1", "--chunk", "16"], capture_output=True, text=True, timeout=300
     )
     assert second.returncode == 0, second.stderr
+    assert "dask: 1 worker (a local cluster on 127.0.0.1)" in second.stdout
     assert (again / "results.parquet").read_bytes() == (out / "results.parquet").read_bytes()
 
     (again / "results.parquet").unlink()  # an interrupted sweep: one part lost, --resume flies it alone

@@ -1,5 +1,6 @@
 """`sitl-iasmc tune` as a user runs it, on real Dask clusters on loopback (local worker processes, or a
-`dask scheduler` with `dask worker`s): the same results on one worker, two, or a running cluster,
+`dask scheduler` with `dask worker`s): the same results in this process (a run too small for a cluster),
+on two workers, or on a running cluster,
 Ctrl-C then --resume ends as an uninterrupted run, a changed spec is refused, and the outputs (best.toml
 usable as --config, tune.json, history.parquet, figures)."""
 
@@ -50,21 +51,25 @@ def best_lines(out: Path) -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def one_worker(tmp_path_factory, bad):
+def here(tmp_path_factory, bad):
+    """A run without --workers or --scheduler, about 1 s of flying: flown in this process."""
     a = tmp_path_factory.mktemp("tune") / "a"
-    ra = run(tune(a, bad, "--budget", "72", "--workers", "1"))
+    ra = run(tune(a, bad, "--budget", "72"))
     assert ra.returncode == 0, ra.stderr
     return a, ra
 
 
-def test_one_worker_or_two_same_results_and_the_outputs(tmp_path, bad, one_worker):
-    a, ra = one_worker
+def test_in_this_process_or_on_two_workers_same_results_and_the_outputs(tmp_path, bad, here):
+    a, ra = here
     b = tmp_path / "b"
     rb = run(tune(b, bad, "--budget", "72", "--workers", "2", "--no-figures"))
     assert rb.returncode == 0, rb.stderr
     assert same_history(a, b) and best_lines(a) == best_lines(b)
     ja, jb = (json.loads((d / "tune.json").read_text()) for d in (a, b))
-    assert ja["result"] == jb["result"] and ja["runs"][0]["workers"] == 1 and jb["runs"][0]["workers"] == 2
+    assert ja["result"] == jb["result"] and ja["runs"][0]["workers"] == 0 and jb["runs"][0]["workers"] == 2
+    assert ja["runs"][0]["in_process_threads"] >= 1 and "in_process_threads" not in jb["runs"][0]
+    assert "flying in this process on " in ra.stdout and "dask:" not in ra.stdout
+    assert "dask: 2 workers (a local cluster on 127.0.0.1)" in rb.stdout
     # progress, then training beside validation
     assert "gen   4/4  flights 72/72  best " in ra.stdout and "flights/s" in ra.stdout
     assert "validation" in ra.stdout and "training" in ra.stdout
@@ -126,21 +131,19 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_re
     assert [x["status"] for x in doc["runs"]] == ["interrupted", "done"] and doc["status"] == "done"
 
 
-def test_on_a_running_dask_cluster_the_same_results(tmp_path, bad, one_worker, dask_cluster):  # noqa: F811
+def test_on_a_running_dask_cluster_the_same_results(tmp_path, bad, here, dask_cluster):  # noqa: F811
     client, _workers = dask_cluster
     address = client.scheduler.address
     out = tmp_path / "remote"
     r = run(tune(out, bad, "--budget", "72", "--scheduler", address, "--no-figures"))
     assert r.returncode == 0, r.stderr
     assert f"dask: 2 workers ({address})" in r.stdout
-    assert same_history(one_worker[0], out) and best_lines(one_worker[0]) == best_lines(out)
+    assert same_history(here[0], out) and best_lines(here[0]) == best_lines(out)
 
 
-def test_resume_without_figures_removes_the_earlier_runs_figures_once_they_show_another_history(
-    tmp_path, bad, one_worker
-):
+def test_resume_without_figures_removes_the_earlier_runs_figures_once_they_show_another_history(tmp_path, bad, here):
     a = tmp_path / "a"
-    shutil.copytree(one_worker[0], a)  # a finished run with its figures (72 flights)
+    shutil.copytree(here[0], a)  # a finished run with its figures (72 flights)
     (a / "notes.png").write_bytes(b"a user's own file")
     drawn = json.loads((a / "tune.json").read_text())["figures"]
     assert drawn == {"files": ["tune_convergence.png", "tune_front.png"], "candidates": drawn["candidates"]}

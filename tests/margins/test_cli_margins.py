@@ -30,7 +30,7 @@ def in_process(monkeypatch, client):
     started = []
 
     @contextlib.contextmanager
-    def connect(workers=None, scheduler=None):
+    def connect(workers=None, scheduler=None, work_s=None):
         started.append((workers, scheduler))
         yield client
 

@@ -101,3 +101,16 @@ def test_a_missing_verdict_is_an_error():
         Search(1.0, 0.2, 0.02, direction=0)
     with pytest.raises(ValueError, match="resolution"):
         Search(0.0, 0.1, 0.0)
+
+
+@pytest.mark.parametrize("steps", [0, 1, 2, 3, 7, 32, 33, 100, 199, 1000])
+def test_most_values_bounds_what_the_search_flies_whatever_the_threshold(steps):
+    """What sizes a margins run before it flies (in this process or on a cluster): never less than the
+    search then flies, and not far above it (a bound of 3x would send small runs to a cluster)."""
+    most = Search(0.0, float(steps), 1.0).most_values()
+    flown = []
+    for t in range(-1, steps + 2):
+        s = run(Search(0.0, float(steps), 1.0), threshold(t))
+        assert len(s.tried) <= most, (steps, t, len(s.tried), most)
+        flown.append(len(s.tried))
+    assert most == 0 if steps == 0 else most <= 2 * max(flown), (most, flown)
