@@ -123,7 +123,7 @@ def load_warnings(params: Params) -> list[str]:
 
 
 def add_health_arg(p: argparse.ArgumentParser) -> None:
-    from sitl_iasmc.link.health import default_url
+    from sitl_iasmc.link.ports import default_url
 
     p.add_argument(
         "--health",

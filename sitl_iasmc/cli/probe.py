@@ -10,7 +10,7 @@ from sitl_iasmc.params import ParamError
 
 
 def register(sub) -> None:
-    from sitl_iasmc.link.health import DEFAULT_PROBE_URL, probe_default
+    from sitl_iasmc.link.ports import DEFAULT_PROBE_URL, probe_default
 
     p = sub.add_parser(
         "probe",

@@ -10,34 +10,17 @@ probe never becomes the peer of a flight link. It handles HEARTBEAT only: nothin
 
 from __future__ import annotations
 
-import os
 import time
 
 from sitl_iasmc.cadence import Every
 from sitl_iasmc.link.endpoint import Endpoint, EndpointError, lookup
 from sitl_iasmc.link.mavlink import GCS_SYSID, MAV
-from sitl_iasmc.link.ports import HEALTH_URL, PROBE_URL
+from sitl_iasmc.link.ports import DEFAULT_PROBE_URL, HEALTH_ENV, HEALTH_URL, default_url
+from sitl_iasmc.link.ports import probe_default as probe_default  # (cli/probe.py's, from here before)
 from sitl_iasmc.messages import Heartbeat
 
-HEALTH_ENV = "SITL_IASMC_HEALTH"
-DEFAULT_PROBE_URL = PROBE_URL
 POLL_S = 0.1
 PROBE_COMPID = MAV.MAV_COMP_ID_ONBOARD_COMPUTER4  # not a component any of our processes talks to
-
-
-def default_url() -> str | None:
-    """--health's default: the environment's, else none."""
-    return os.environ.get(HEALTH_ENV) or None
-
-
-def probe_default() -> str:
-    """probe --connect's default: the address the environment's health port listens on, else
-    DEFAULT_PROBE_URL (udpin:0.0.0.0:P is probed at 127.0.0.1:P)."""
-    url = default_url()
-    if not url or not url.startswith("udpin:"):
-        return DEFAULT_PROBE_URL
-    host, _, port = url[len("udpin:") :].rpartition(":")
-    return f"udpout:{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
 
 
 class HealthPort:

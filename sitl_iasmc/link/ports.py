@@ -6,6 +6,8 @@ tests run on free ephemeral ports in parallel.
 
 from __future__ import annotations
 
+import os
+
 OFFBOARD_PORT = 14540
 GCS_PORT = 14550
 HEALTH_PORT = 14600
@@ -16,6 +18,8 @@ CONTROLLER_CONNECT_URL = f"udpin:0.0.0.0:{OFFBOARD_PORT}"  # controller --connec
 GCS_LISTEN_URL = f"udpin:0.0.0.0:{GCS_PORT}"  # gcs --listen, param --connect
 HEALTH_URL = f"udpin:127.0.0.1:{HEALTH_PORT}"  # what the Docker image sets $SITL_IASMC_HEALTH to
 PROBE_URL = f"udpout:127.0.0.1:{HEALTH_PORT}"  # probe --connect
+DEFAULT_PROBE_URL = PROBE_URL
+HEALTH_ENV = "SITL_IASMC_HEALTH"  # --health's default (every command's parser reads it: no pymavlink here)
 
 # The ground station also serves local clients (`sitl-iasmc param`, another tool) on the next port, on
 # loopback, and relays between them and what it listens to, as MAVProxy's --out does: so a parameter
@@ -46,3 +50,18 @@ def via_ground_station(listen_url: str) -> str | None:
     """The udpout URL a client uses to reach the ground station that holds listen_url."""
     url = clients_url(listen_url)
     return None if url is None else "udpout:" + url[len("udpin:") :]
+
+
+def default_url() -> str | None:
+    """--health's default: the environment's, else none."""
+    return os.environ.get(HEALTH_ENV) or None
+
+
+def probe_default() -> str:
+    """probe --connect's default: the address the environment's health port listens on, else
+    DEFAULT_PROBE_URL (udpin:0.0.0.0:P is probed at 127.0.0.1:P)."""
+    url = default_url()
+    if not url or not url.startswith("udpin:"):
+        return DEFAULT_PROBE_URL
+    host, _, port = url[len("udpin:") :].rpartition(":")
+    return f"udpout:{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"

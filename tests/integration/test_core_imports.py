@@ -28,3 +28,19 @@ def test_the_ekf_imports_without_the_rest_of_filterpy_and_the_rest_is_there_when
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_command_line_loads_no_mavlink_until_a_command_talks_it():
+    """Every command's parser is built at each start (`sitl-iasmc sim`, `sweep`, each Dask task's process
+    is one); --health's default is read from the environment without the link layer, so a command that
+    never talks MAVLink never loads pymavlink (about 0.2 s a start): its parser, and a fleet flight."""
+    code = (
+        "import sys; from sitl_iasmc.cli import build_parser; build_parser();"
+        "from sitl_iasmc.fleet import Flight, fly; from sitl_iasmc.params import load_params;"
+        "import dataclasses; p = load_params('paper-attitude');"
+        "fly([Flight(p.replace(scenario=dataclasses.replace(p.scenario, duration_s=0.01)), 'iasmc', 1)]);"
+        "bad = [m for m in ('pymavlink', 'sitl_iasmc.link.health') if m in sys.modules]; print(bad);"
+        "sys.exit(1 if bad else 0)"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
