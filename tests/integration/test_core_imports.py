@@ -5,14 +5,19 @@ import subprocess
 import sys
 
 
+def _exits_0(code: str) -> None:
+    """`code` in a fresh interpreter, which exits 1 (printing what it found) if the check fails."""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
 def test_loading_the_cores_pulls_in_no_mavlink_or_plotting():
     code = (
         "import sys; import sitl_iasmc.sim, sitl_iasmc.metrics, vehicle.model, vehicle.autopilot, vehicle.schedule,"
         " vehicle.onboard, vehicle.parameters, sitl_iasmc.companion, sitl_iasmc.param_server, sitl_iasmc.link.ftp;"
         "bad = [m for m in ('pymavlink', 'matplotlib') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    _exits_0(code)
 
 
 def test_the_ekf_imports_without_the_rest_of_filterpy_and_the_rest_is_there_when_asked_for():
@@ -26,8 +31,7 @@ def test_the_ekf_imports_without_the_rest_of_filterpy_and_the_rest_is_there_when
         "print(EKF.__name__, skipped, real); sys.exit(0 if EKF.__name__ == 'ExtendedKalmanFilter' and not skipped"
         " and real else 1)"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    _exits_0(code)
 
 
 def test_the_command_line_loads_no_mavlink_until_a_command_talks_it():
@@ -42,5 +46,4 @@ def test_the_command_line_loads_no_mavlink_until_a_command_talks_it():
         "bad = [m for m in ('pymavlink', 'sitl_iasmc.link.health') if m in sys.modules]; print(bad);"
         "sys.exit(1 if bad else 0)"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    _exits_0(code)
