@@ -26,6 +26,7 @@ from sitl_iasmc.sweep.plan import IN_PROCESS_S
 from sitl_iasmc.sweep.task import Chunk, fly_chunk
 
 CONNECT_TIMEOUT_S = 10
+WORKER_SETUP = "sitl_iasmc.sweep.worker_setup"  # a Dask preload: each local worker ignores SIGINT
 DASHBOARD = "127.0.0.1:8787"  # dask moves to a free port if another cluster holds this one
 _ADDRESS = re.compile(r"^((tcp|tls|ws|wss|ucx)://)?[^\s/:]+:\d+$")  # Dask's schemes; none means tcp
 
@@ -79,9 +80,15 @@ def connect(workers: int | None = None, scheduler: str | None = None, work_s: fl
                 f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s ({_first_line(exc)})"
             ) from None
     else:
-        # The worker processes inherit an ignored SIGINT: Ctrl-C in a terminal reaches the whole process
-        # group, and the sweep (not each worker) decides what stops.
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # The workers ignore SIGINT (worker_setup.py, run in each as it starts): Ctrl-C in a terminal
+        # reaches the whole process group, and the sweep decides what stops. A Ctrl-C while the cluster
+        # starts is held and raised once it is up (ignoring it here, as the workers once inherited it,
+        # lost it: the start takes seconds). One that reaches a worker before its preload ends that
+        # worker (it prints its traceback) and the start with it: that is a Ctrl-C too.
+        held: list[int] = []
+        previous = signal.getsignal(signal.SIGINT) or signal.SIG_DFL  # (None: not set from Python)
+        if previous is not signal.SIG_IGN:  # (a command started with SIGINT ignored keeps it so)
+            signal.signal(signal.SIGINT, lambda signum, _frame: held.append(signum))
         try:
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message="Port .* is already in use")  # the printed link says where
@@ -93,9 +100,17 @@ def connect(workers: int | None = None, scheduler: str | None = None, work_s: fl
                     scheduler_port=0,
                     dashboard_address=DASHBOARD,
                     silence_logs=logging.ERROR,
+                    preload=[WORKER_SETUP],
                 )
+        except Exception:
+            if held:  # a worker that the Ctrl-C ended
+                raise KeyboardInterrupt from None
+            raise
         finally:
             signal.signal(signal.SIGINT, previous)
+        if held:
+            close(None, cluster)
+            raise KeyboardInterrupt
         client = Client(cluster, set_as_default=False)
     try:
         yield client
@@ -150,8 +165,9 @@ def check_address(scheduler: str) -> None:
 
 def close(client, cluster) -> None:
     """Stop quickly (a Ctrl-C must end the sweep within seconds)."""
-    with contextlib.suppress(Exception):
-        client.close(timeout=3)
+    if client is not None:
+        with contextlib.suppress(Exception):
+            client.close(timeout=3)
     if cluster is not None:
         with contextlib.suppress(Exception):
             cluster.close(timeout=5)

@@ -188,13 +188,14 @@ def test_ctrl_c_keeps_finished_tasks_and_resume_flies_only_the_rest(spec, refere
     proc = start(sweep_cmd(spec, out, "--workers", "2", "--chunk", "96"), tmp_path / "sweep.log")
     try:
         wait_for(lambda: parts(out), 120, "a finished task")
-        proc.send_signal(signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group, workers too
         assert proc.wait(timeout=30) == 130
         wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     log = (tmp_path / "sweep.log").read_text()
+    assert "Traceback" not in log and "KeyboardInterrupt" not in log, log  # the workers ignore it
     kept = parts(out)
     done = sum(pq.read_metadata(p).num_rows for p in kept)
     assert 0 < done < N_FLIGHTS, log  # (parts hold flights)
@@ -222,6 +223,33 @@ def test_ctrl_c_keeps_finished_tasks_and_resume_flies_only_the_rest(spec, refere
     assert all(p in parts(out) for p in kept)
     assert sum(pq.read_metadata(p).num_rows for p in parts(out)) == N_FLIGHTS  # nothing flown twice
     assert (out / "results.parquet").read_bytes() == reference.read_bytes()
+
+
+def test_ctrl_c_while_the_cluster_starts_is_not_lost(spec, tmp_path):
+    """The local cluster takes seconds to start; a Ctrl-C meanwhile stops the sweep once it is up (it
+    was ignored with the workers' SIGINT, and the sweep flew to its end)."""
+
+    def has_children(pid: int) -> bool:  # the cluster's first worker process is starting
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            with contextlib.suppress(OSError, IndexError):
+                if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    return True
+        return False
+
+    out = tmp_path / "early"
+    proc = start(sweep_cmd(spec, out, "--workers", "2", "--chunk", "96"), tmp_path / "sweep.log")
+    try:
+        wait_for(lambda: has_children(proc.pid), 60, "the cluster's workers to start")
+        assert "dask:" not in (tmp_path / "sweep.log").read_text()  # (it says so once the cluster is up)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 130
+        wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    log = (tmp_path / "sweep.log").read_text()
+    assert "sitl-iasmc sweep: interrupted; after 0 of 900 flights" in log, log
+    assert "Traceback" not in log and not (out / "results.parquet").exists()
 
 
 def test_sigterm_stops_the_sweep_and_its_workers_within_seconds(spec, tmp_path):
