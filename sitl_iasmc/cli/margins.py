@@ -225,16 +225,10 @@ def _fly(args, m, console, after) -> None:
 
 
 def _work_s(m) -> float:
-    """One core's seconds for the most the run can fly, from the cost of a control step measured on a
-    short block of the nominal flights: is it worth a cluster?"""
+    """One core's seconds for the most the run can fly (the nominals and every search's values)."""
     from sitl_iasmc.sweep import batch
-    from sitl_iasmc.sweep.plan import BLOCK
-    from sitl_iasmc.sweep.task import step_cost
 
-    nominal = [(m.base, c, s) for c in m.controllers for s in m.seeds][:BLOCK]
-    cost = step_cost(batch.chunks(nominal, BLOCK)[0])
-    sc = m.base.scenario
-    return cost * m.most_flights() * round(sc.duration_s / sc.control_dt_s)
+    return batch.work_s([(m.base, c, s) for c in m.controllers for s in m.seeds], m.most_flights())
 
 
 MARKS = {"lost_control": "L", "rmse_bound": "B"}  # what limits a margin, as the table marks it

@@ -308,17 +308,11 @@ def _tune(args, spec, out, rows, doc, this_run, console, figures):
 
 
 def _work_s(spec) -> float:
-    """One core's seconds to fly the whole run (the references, every generation, the validation), from
-    the cost of a control step measured on a short block of the start's flights: is it worth a cluster?"""
+    """One core's seconds to fly the whole run: the references, every generation, the validation."""
     from sitl_iasmc.sweep import batch
-    from sitl_iasmc.sweep.plan import BLOCK
-    from sitl_iasmc.sweep.task import step_cost
 
-    seeds = list(spec.seeds)[:BLOCK]
-    cost = step_cost(batch.chunks([(spec.start, spec.controller, s) for s in seeds], BLOCK)[0])
-    sc = spec.start.scenario
     flights = 2 * spec.n_seeds + spec.generations * spec.per_generation + 3 * spec.validate_seeds
-    return cost * flights * round(sc.duration_s / sc.control_dt_s)
+    return batch.work_s([(spec.start, spec.controller, s) for s in spec.seeds], flights)
 
 
 def _f3(v) -> str:

@@ -77,6 +77,24 @@ def parts(out: Path) -> list[Path]:
     return sorted(out.glob("parts/part-*.parquet"))
 
 
+def ctrl_c_to_the_group(proc: subprocess.Popen) -> None:
+    os.killpg(proc.pid, signal.SIGINT)
+
+
+def signalled(cmd: list[str], log: Path, ready, what: str, send) -> None:
+    """Start cmd (its output to log); once ready(proc), send(proc): it exits 130 and its whole process
+    group (the cluster's workers) is gone within seconds."""
+    proc = start(cmd, log)
+    try:
+        wait_for(lambda: ready(proc), 120, what)
+        send(proc)
+        assert proc.wait(timeout=60) == 130
+        wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
 @pytest.fixture(scope="module")
 def spec(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("spec") / "sweep.toml"
@@ -185,15 +203,9 @@ def test_a_worker_killed_mid_sweep_has_its_tasks_flown_elsewhere_each_flight_onc
 
 def test_ctrl_c_keeps_finished_tasks_and_resume_flies_only_the_rest(spec, reference, tmp_path):
     out = tmp_path / "interrupted"
-    proc = start(sweep_cmd(spec, out, "--workers", "2", "--chunk", "96"), tmp_path / "sweep.log")
-    try:
-        wait_for(lambda: parts(out), 120, "a finished task")
-        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group, workers too
-        assert proc.wait(timeout=30) == 130
-        wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
+    cmd = sweep_cmd(spec, out, "--workers", "2", "--chunk", "96")
+    # as a terminal's Ctrl-C: to the whole group, the workers too
+    signalled(cmd, tmp_path / "sweep.log", lambda _p: parts(out), "a finished task", ctrl_c_to_the_group)
     log = (tmp_path / "sweep.log").read_text()
     assert "Traceback" not in log and "KeyboardInterrupt" not in log, log  # the workers ignore it
     kept = parts(out)
@@ -236,17 +248,13 @@ def test_ctrl_c_while_the_cluster_starts_is_not_lost(spec, tmp_path):
                     return True
         return False
 
-    out = tmp_path / "early"
-    proc = start(sweep_cmd(spec, out, "--workers", "2", "--chunk", "96"), tmp_path / "sweep.log")
-    try:
-        wait_for(lambda: has_children(proc.pid), 60, "the cluster's workers to start")
+    def ctrl_c(proc):
         assert "dask:" not in (tmp_path / "sweep.log").read_text()  # (it says so once the cluster is up)
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=60) == 130
-        wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
+
+    out = tmp_path / "early"
+    cmd = sweep_cmd(spec, out, "--workers", "2", "--chunk", "96")
+    signalled(cmd, tmp_path / "sweep.log", lambda p: has_children(p.pid), "the cluster's workers to start", ctrl_c)
     log = (tmp_path / "sweep.log").read_text()
     assert "sitl-iasmc sweep: interrupted; after 0 of 900 flights" in log, log
     assert "Traceback" not in log and not (out / "results.parquet").exists()
@@ -254,15 +262,10 @@ def test_ctrl_c_while_the_cluster_starts_is_not_lost(spec, tmp_path):
 
 def test_sigterm_stops_the_sweep_and_its_workers_within_seconds(spec, tmp_path):
     out = tmp_path / "terminated"
-    proc = start(sweep_cmd(spec, out, "--workers", "1", "--chunk", "96"), tmp_path / "sweep.log")
-    try:
-        wait_for(lambda: parts(out), 120, "a finished task")
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=30) == 130
-        wait_for(lambda: group_gone(proc.pid), 30, "the workers to stop")
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
+    cmd = sweep_cmd(spec, out, "--workers", "1", "--chunk", "96")
+    signalled(
+        cmd, tmp_path / "sweep.log", lambda _p: parts(out), "a finished task", lambda p: p.send_signal(signal.SIGTERM)
+    )
     assert "interrupted; after" in (tmp_path / "sweep.log").read_text()
     assert parts(out) and not list(out.glob("parts/*.tmp"))
 
