@@ -211,7 +211,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
         if not args.chunk or cluster.in_process(args.workers, args.scheduler, 0.0):
             # what a step of these flights costs here, measured on one short block: sizes the tasks, and
             # says whether the sweep is worth a cluster
-            cost = step_cost(sweep.chunks(todo[:1], plan.BLOCK)[0])
+            cost = step_cost(sweep.chunks(todo[:1], plan.BLOCK)[0], sweep.steps_per_flight())
             this_run["measured_step_us"] = round(cost * 1e6, 3)
             work_s = cost * left * sweep.steps_per_flight()
         with connected(args, console, work_s) as (client, workers):

@@ -58,6 +58,5 @@ def work_s(flights: Sequence[tuple[Params, str, int]], n_flights: int) -> float:
     here on a short block of the first of them (task.step_cost): is a run worth a cluster?"""
     from sitl_iasmc.sweep.task import step_cost
 
-    cost = step_cost(chunks(flights[: plan.BLOCK], plan.BLOCK)[0])
     steps = max(round(p.scenario.duration_s / p.scenario.control_dt_s) for p, _, _ in flights)
-    return cost * n_flights * steps
+    return step_cost(chunks(flights[: plan.BLOCK], plan.BLOCK)[0], steps) * n_flights * steps

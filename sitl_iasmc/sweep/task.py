@@ -56,11 +56,13 @@ def fly_chunk(chunk: Chunk, threads: int = 1) -> list[dict[str, Any]]:
     return rows
 
 
-def step_cost(chunk: Chunk, duration_s: float = 0.5) -> float:
-    """Seconds per vehicle control step of the chunk's first block, flown here for `duration_s` (at most
-    its own duration): what sizes the tasks. Nothing of it is kept (the sweep flies its flights whole).
-    The engine is loaded first, by the same flights for one step: loading is once per process, not per
-    step, and would otherwise count as flying."""
+def step_cost(chunk: Chunk, steps_per_flight: int, duration_s: float = 0.5) -> float:
+    """Seconds per vehicle control step of flights `steps_per_flight` long like the chunk's first block:
+    what sizes the tasks, and says whether a run is worth a cluster. Measured here on that block: a
+    flight costs a fixed part (its constants, its filter, its metrics: ~0.45 ms here) and a part per step
+    (~4 us), so the block is flown for one step and for `duration_s` (at most its own duration), and the
+    two combine for the length asked. The engine is loaded first, by the one-step flights flown once
+    untimed (loading is once per process). Nothing of it is kept (the sweep flies its flights whole)."""
     import dataclasses
     import time
 
@@ -75,13 +77,18 @@ def step_cost(chunk: Chunk, duration_s: float = 0.5) -> float:
             out.append(Flight(params.replace(scenario=dataclasses.replace(sc, duration_s=d)), c, s))
         return out
 
-    fly(flights_of(None))
-    flights = flights_of(duration_s)
-    start = time.perf_counter()
-    fly(flights)
-    wall = time.perf_counter() - start
-    steps = sum(round(f.params.scenario.duration_s / f.params.scenario.control_dt_s) for f in flights)
-    return wall / max(1, steps)
+    def timed(flights: list[Flight]) -> tuple[float, int]:
+        start = time.perf_counter()
+        fly(flights)
+        wall = time.perf_counter() - start
+        return wall, sum(round(f.params.scenario.duration_s / f.params.scenario.control_dt_s) for f in flights)
+
+    one = flights_of(None)
+    fly(one)
+    fixed, n = timed(one)  # n flights of one step: what a flight costs whatever its length
+    wall, steps = timed(flights_of(duration_s))
+    per_step = max(0.0, wall - fixed) / max(1, steps - n)
+    return (fixed / max(1, n)) / max(1, steps_per_flight) + per_step
 
 
 def warm_up(controllers: tuple[str, ...] = ("iasmc",)) -> str:
