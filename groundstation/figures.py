@@ -52,10 +52,16 @@ def _place(fig) -> None:
     """Lay out a column or a row of axes around what the figure shows so far: its title, a legend row above
     the top axes (`_legend` lays it out again) and axes titles."""
     axes = fig.get_axes()
-    rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
-    w, h = fig.get_size_inches()
     top = TITLE_IN + (LEGEND_IN if any(ax.get_legend() for ax in axes) else 0.0)
     top += AXES_TITLE_IN if any(ax.get_title() for ax in axes) else 0.0
+    margins(fig, top)
+
+
+def margins(fig, top: float) -> None:
+    """The figure's grid of axes placed with fixed margins in inches, `top` above it (a layout engine
+    draws every figure twice: tight_layout took 1.4 s of a tuning run's two figures' 2.6 s)."""
+    rows, cols = fig.get_axes()[0].get_subplotspec().get_gridspec().get_geometry()
+    w, h = fig.get_size_inches()
     high, wide = h - top - BOTTOM_IN, w - LEFT_IN - RIGHT_IN
     wgap = LEFT_IN if cols > 1 else 0.0
     fig.subplots_adjust(

@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from groundstation.figures import save  # noqa: E402
+from groundstation.figures import AXES_TITLE_IN, TITLE_IN, margins, save  # noqa: E402
 from groundstation.sweep_figures import pareto  # noqa: E402
 from sitl_iasmc.tune.history import FIGURES  # noqa: E402
 
@@ -24,8 +24,8 @@ AXES = ("roll", "pitch", "yaw")
 CONVERGENCE, FRONT = FIGURES  # every figure a tuning run draws (`tune` lists them, and removes them stale)
 
 
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
+def _save(fig, path: Path, top_in: float) -> Path:
+    margins(fig, top_in)  # (fixed, as the flight figures'; tight_layout drew every tick label once more)
     return save(fig, path)  # a file it cannot write: one line naming it (figures.FigureError)
 
 
@@ -64,7 +64,7 @@ def convergence(spec, result, out: Path) -> Path:
     ax.set_ylabel("objective: mean angle RMSE after 2 s [deg]")
     ax.set_title(f"{spec.controller} tuning ({spec.optimiser}, {spec.n_seeds} seeds per candidate)")
     ax.legend(fontsize=8)
-    return _save(fig, out / CONVERGENCE)
+    return _save(fig, out / CONVERGENCE, AXES_TITLE_IN + 0.1)
 
 
 def front(spec, result, out: Path) -> Path:
@@ -102,4 +102,4 @@ def front(spec, result, out: Path) -> Path:
         ax.set_ylabel(yl)
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{spec.controller}: angle RMSE against torque total variation, every candidate (training seeds)")
-    return _save(fig, out / FRONT)
+    return _save(fig, out / FRONT, TITLE_IN)
