@@ -192,7 +192,7 @@ def _fly(args, m, console, after) -> None:
 
     _warm(console, m.controllers)
     try:
-        work_s = _work_s(m) if cluster.in_process(args.workers, args.scheduler, 0.0) else None
+        work_s = None if cluster.dask_asked_for(args.workers, args.scheduler) else _work_s(m)
         with connected(args, console, work_s) as (client, workers):
             columns = (
                 TextColumn("{task.description}"),

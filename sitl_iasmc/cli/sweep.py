@@ -208,7 +208,7 @@ def _fly(args, sweep, todo, doc, this_run, console) -> None:
     _warm(console, spec.controllers)
     try:
         work_s = None
-        if not args.chunk or cluster.in_process(args.workers, args.scheduler, 0.0):
+        if not args.chunk or not cluster.dask_asked_for(args.workers, args.scheduler):
             # what a step of these flights costs here, measured on one short block: sizes the tasks, and
             # says whether the sweep is worth a cluster
             cost = step_cost(sweep.chunks(todo[:1], plan.BLOCK)[0], sweep.steps_per_flight())

@@ -260,7 +260,7 @@ def _tune(args, spec, out, rows, doc, this_run, console, figures):
     _warm(console, (spec.controller,))
     tuner = None
     try:
-        work_s = _work_s(spec) if cluster.in_process(args.workers, args.scheduler, 0.0) else None
+        work_s = None if cluster.dask_asked_for(args.workers, args.scheduler) else _work_s(spec)
         with connected(args, console, work_s) as (client, workers):
             from sitl_iasmc.sweep.task import warm_up
 

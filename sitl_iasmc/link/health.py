@@ -16,7 +16,6 @@ from sitl_iasmc.cadence import Every
 from sitl_iasmc.link.endpoint import Endpoint, EndpointError, lookup
 from sitl_iasmc.link.mavlink import GCS_SYSID, MAV
 from sitl_iasmc.link.ports import DEFAULT_PROBE_URL, HEALTH_ENV, HEALTH_URL, default_url
-from sitl_iasmc.link.ports import probe_default as probe_default  # (cli/probe.py's, from here before)
 from sitl_iasmc.messages import Heartbeat
 
 POLL_S = 0.1

@@ -51,9 +51,14 @@ class InProcess:
         return {"this process": fn()}
 
 
+def dask_asked_for(workers: int | None, scheduler: str | None) -> bool:
+    """--workers or --scheduler given: Dask, whatever the work (else the work decides, in_process)."""
+    return workers is not None or bool(scheduler)
+
+
 def in_process(workers: int | None, scheduler: str | None, work_s: float | None) -> bool:
     """Whether to fly here: no --workers or --scheduler asked for, and less than IN_PROCESS_S of work."""
-    return workers is None and not scheduler and work_s is not None and work_s < IN_PROCESS_S
+    return not dask_asked_for(workers, scheduler) and work_s is not None and work_s < IN_PROCESS_S
 
 
 @contextlib.contextmanager
