@@ -244,7 +244,9 @@ def test_ctrl_c_while_the_cluster_starts_is_not_lost(spec, tmp_path):
     def has_children(pid: int) -> bool:  # the cluster's first worker process is starting
         for stat in Path("/proc").glob("[0-9]*/stat"):
             with contextlib.suppress(OSError, IndexError):
-                if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                # a multiprocessing child (not `git rev-parse` for sweep.json, before any flight)
+                child = int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid
+                if child and b"multiprocessing" in (stat.parent / "cmdline").read_bytes():
                     return True
         return False
 
