@@ -56,6 +56,18 @@ def stop(p: subprocess.Popen) -> None:
             p.wait()
 
 
+def _settled(path: Path, quiet_s: float = 1.0, timeout: float = 20.0) -> None:
+    """Wait until a file has not grown for quiet_s (a fixed 1 s lost the last steps once under load)."""
+    size, since, end = -1, time.monotonic(), time.monotonic() + timeout
+    while time.monotonic() < end:
+        now = path.stat().st_size if path.exists() else 0
+        if now != size:
+            size, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
+        time.sleep(0.1)
+
+
 def test_mavproxy_routes_a_full_lockstep_flight_identical_to_the_sim(tmp_path):
     a, b = free_udp_port(), free_udp_port()
     router = mavproxy(
@@ -87,7 +99,7 @@ def test_mavproxy_routes_a_full_lockstep_flight_identical_to_the_sim(tmp_path):
         assert run[group] == sim[group], group
 
 
-@pytest.mark.serial
+@pytest.mark.alone  # beside another real-time flight MAVProxy lost 3 of 800 steps' messages (measured)
 def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
     """In real time (MAVProxy, a Python GCS, drops messages at lockstep's ~10,000 messages/s)."""
     gcs_port, port = free_udp_port(), free_udp_port()
@@ -128,7 +140,7 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
             )
             assert veh.wait(120) == 0
             ctl.wait(20)
-        time.sleep(1.0)
+        _settled(tlog)  # MAVProxy may still be writing what it has received
     finally:
         stop(gcs)
     assert tlog.stat().st_size > 10_000
@@ -139,14 +151,14 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
 
     live, _ = merged_metrics(tmp_path, load_params(overrides=["scenario.duration_s=4"]), "iasmc", 1, "realtime")
     rebuilt = json.loads((tmp_path / "rep" / "metrics.json").read_text())["runs"][0]
-    assert rebuilt["duration_s"] == live["duration_s"]  # every step made it into MAVProxy's tlog
+    assert rebuilt["duration_s"] == live["duration_s"], proc.stdout + proc.stderr  # every step reached the tlog
     for a, b in zip(
         live["angles"]["rmse_deg"] + live["ekf"]["rmse_deg"], rebuilt["angles"]["rmse_deg"] + rebuilt["ekf"]["rmse_deg"]
     ):
         assert math.isclose(a, b, rel_tol=1e-4)
 
 
-@pytest.mark.serial  # MAVProxy's param fetch against its 30 s limit: timed out once beside the other worker
+@pytest.mark.alone  # MAVProxy's param fetch against its 30 s limit: timed out once beside the other worker
 def test_mavproxy_lists_and_sets_the_controllers_parameters(tmp_path):
     gcs_port, port = free_udp_port(), free_udp_port()
     with processes() as spawn:
