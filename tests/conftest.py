@@ -9,10 +9,14 @@ TESTS = Path(__file__).resolve().parent
 # against another: fleet/ flies ~100 flights in both engines and compiles in a fresh cache), interop
 # (third-party peers), docker (the image and compose files), docs (the site and its tutorials' commands);
 # everything else is a unit test (`make test-fast`).
-# A test marked `serial` races the wall clock (a real-time flight, Betaflight's own clock, a deadline of
-# 100 ms): `make test` runs it alone after the rest, which shares the cores (pytest-xdist: a file to a
-# worker, the docs' pages one by one). The flight-stacks page flies Betaflight.
-SERIAL_PAGES = ("flight-stacks",)
+# A test marked `serial` races the wall clock (a real-time flight, a deadline of 100 ms): `make test` runs
+# the rest first, which keeps every core busy (pytest-xdist: a file to a worker, the docs' pages one by
+# one), then the serial ones side by side, a file to a worker, as their processes mostly wait (136 CPU-s in
+# 307 s of them, measured). A test marked `alone` (and so `serial`) needs the machine to itself:
+# Betaflight's firmware on its own clock and fixed ports lost control beside another real-time flight,
+# MAVProxy (a Python ground station) dropped real-time messages; they run last, one at a time. The
+# flight-stacks page flies Betaflight.
+ALONE_PAGES = ("flight-stacks",)
 FOLDER_MARKERS = {
     "integration": "integration",
     "fleet": "integration",
@@ -30,7 +34,9 @@ def pytest_collection_modifyitems(config, items):
         item.add_marker(getattr(pytest.mark, FOLDER_MARKERS.get(folder, "unit")))
         if folder != "docs":  # a file's tests share a worker (its fixtures, its fixed ports); pages spread
             item.add_marker(pytest.mark.xdist_group(path.as_posix()))
-        elif any(f"[{page}]" in item.name for page in SERIAL_PAGES):
+        elif any(f"[{page}]" in item.name for page in ALONE_PAGES):
+            item.add_marker(pytest.mark.alone)
+        if item.get_closest_marker("alone"):
             item.add_marker(pytest.mark.serial)
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from sitl_iasmc.stacks.betaflight import build
 
-pytestmark = [pytest.mark.timeout(400), pytest.mark.serial]  # the firmware runs on the wall clock
+pytestmark = [pytest.mark.timeout(400), pytest.mark.alone]  # the firmware runs on the wall clock, on fixed ports
 
 # The documented bound (README, "Betaflight flies our vehicle"): after the 2 s start, at half real time on
 # 2 cores. Measured on 5 seeds: roll/pitch 0.3-0.9 deg, yaw 1.4-2.3 deg (angle mode flies yaw as a rate).
