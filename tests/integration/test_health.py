@@ -68,6 +68,7 @@ def test_each_process_answers_the_probe_and_a_dead_one_does_not(tmp_path):
             f"udpout:127.0.0.1:{ctl_port}",
             "--gcs",
             f"udpout:127.0.0.1:{gcs_port}",
+            "--realtime",  # lockstep until stopped would fly both cores flat out, beside the other tests
             "--duration",
             "0",
             "--health",

@@ -31,6 +31,7 @@ def test_list_get_set_and_refuse_across_both_components(tmp_path):
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs}", log=clog)
         spawn(
             "vehicle",
+            "--realtime",  # lockstep until stopped would fly both cores flat out, beside the other tests
             "--duration",
             "0",
             "--offboard",

@@ -166,6 +166,7 @@ def test_mavproxy_lists_and_sets_the_controllers_parameters(tmp_path):
         spawn("controller", "--connect", f"udpin:127.0.0.1:{port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}", log=log)
         spawn(
             "vehicle",
+            "--realtime",  # lockstep until stopped would fly both cores flat out, beside the other tests
             "--duration",
             "0",
             "--offboard",
