@@ -38,10 +38,10 @@ bytecode: venv
 run: venv bytecode
 	$(VENV)/bin/sitl-iasmc run --scenario paper-attitude --controller all --out out/paper-attitude
 
-# Everything that does not race the wall clock on every core (tests/conftest.py), then the rest alone.
+# Everything that does not race the wall clock on every core at the lowest priority, and meanwhile the
+# tests that do (tests/conftest.py, tests/suite.sh).
 test: test-deps bytecode dissector firmware kernel
-	$(PY) -m pytest -q --durations=10 -n auto --dist loadgroup -m "not serial"
-	$(PY) -m pytest -q --durations=10 -m serial
+	@tests/suite.sh $(PY)
 
 # The fleet engine's compiled kernel (about 25 s, once per install: cached under ~/.cache/sitl-iasmc), so
 # that test workers do not each compile it at once.
