@@ -38,8 +38,8 @@ bytecode: venv
 run: venv bytecode
 	$(VENV)/bin/sitl-iasmc run --scenario paper-attitude --controller all --out out/paper-attitude
 
-# Everything that does not race the wall clock on every core at the lowest priority, and meanwhile the
-# tests that do (tests/conftest.py, tests/suite.sh).
+# Everything that does not race the wall clock on every core at the lowest priority, meanwhile the tests
+# that do, then those that need the machine to themselves (tests/conftest.py, tests/suite.sh).
 test: test-deps bytecode dissector firmware kernel
 	@tests/suite.sh $(PY)
 

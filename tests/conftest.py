@@ -9,13 +9,13 @@ TESTS = Path(__file__).resolve().parent
 # against another: fleet/ flies ~100 flights in both engines and compiles in a fresh cache), interop
 # (third-party peers), docker (the image and compose files), docs (the site and its tutorials' commands);
 # everything else is a unit test (`make test-fast`).
-# A test marked `serial` races the wall clock (a real-time flight, a deadline of 100 ms): `make test` runs
-# the rest first, which keeps every core busy (pytest-xdist: a file to a worker, the docs' pages one by
-# one), then the serial ones side by side, a file to a worker, as their processes mostly wait (136 CPU-s in
-# 307 s of them, measured). A test marked `alone` (and so `serial`) needs the machine to itself:
-# Betaflight's firmware on its own clock and fixed ports lost control beside another real-time flight,
-# MAVProxy (a Python ground station) dropped real-time messages; they run last, one at a time. The
-# flight-stacks page flies Betaflight.
+# A test marked `serial` races the wall clock (a real-time flight, a deadline of 100 ms): `make test`
+# (tests/suite.sh) runs the rest on every core at the lowest CPU priority (pytest-xdist: a file to a
+# worker, the docs' pages one by one) and meanwhile the serial ones side by side, a file to a worker, as
+# their processes mostly wait (136 CPU-s in 307 s of them, measured). A test marked `alone` (and so
+# `serial`) needs the machine to itself: Betaflight's firmware on its own clock and fixed ports lost
+# control beside another real-time flight and beside the niced rest, MAVProxy (a Python ground station)
+# dropped real-time messages; they run last, one at a time. The flight-stacks page flies Betaflight.
 ALONE_PAGES = ("flight-stacks",)
 FOLDER_MARKERS = {
     "integration": "integration",
