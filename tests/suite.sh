@@ -13,15 +13,29 @@ py=${1:?usage: tests/suite.sh PYTHON}
 log=$(mktemp "${TMPDIR:-/tmp}/sitl-iasmc-serial.XXXXXX")
 trap 'rm -f "$log"' EXIT
 interrupted=0
-trap 'interrupted=1' INT TERM  # the parts stop on their own (the signal reaches the whole group); no more start
-# (in a subshell: bash makes a plain `command &` ignore SIGINT, and Ctrl-C would not stop it)
-("$py" -m pytest -q --durations=5 -n auto --dist loadgroup -m "serial and not alone") >"$log" 2>&1 &
+rest="" serial=""
+# Ctrl-C in a terminal reaches every part (the whole process group): note it, start nothing more. A
+# SIGTERM (a CI job cancelled) reaches this script only: pass it on as a Ctrl-C.
+trap 'interrupted=1' INT
+trap 'interrupted=1; kill -INT $rest $serial 2>/dev/null' TERM
+finished() {  # a part's exit status, waiting again while a signal interrupts the wait
+  local rc
+  while :; do
+    wait "$1"
+    rc=$?
+    kill -0 "$1" 2>/dev/null || return "$rc"
+  done
+}
+# each part in a subshell that becomes pytest (exec): bash makes a plain `command &` ignore SIGINT
+(exec "$py" -m pytest -q --durations=5 -n auto --dist loadgroup -m "serial and not alone") >"$log" 2>&1 &
 serial=$!
-nice -n 19 "$py" -m pytest -q --durations=10 -n auto --dist loadgroup -m "not serial"
-rest=$?
+(exec nice -n 19 "$py" -m pytest -q --durations=10 -n auto --dist loadgroup -m "not serial") &
+rest=$!
+finished "$rest"
+rest_rc=$?
 if kill -0 "$serial" 2>/dev/null; then echo "(the serial tests are still running)"; fi
-wait "$serial"
-timed=$?
+finished "$serial"
+serial_rc=$?
 echo "--- the serial tests (run beside the rest)"
 cat "$log"
 if [ "$interrupted" -ne 0 ]; then
@@ -31,7 +45,7 @@ fi
 echo "--- the tests that run alone"
 "$py" -m pytest -q --durations=5 -m alone
 alone=$?
-if [ "$rest" -ne 0 ] || [ "$timed" -ne 0 ] || [ "$alone" -ne 0 ]; then
-  echo "make test: failed (the rest: exit $rest; serial: exit $timed; alone: exit $alone)" >&2
+if [ "$rest_rc" -ne 0 ] || [ "$serial_rc" -ne 0 ] || [ "$alone" -ne 0 ]; then
+  echo "make test: failed (the rest: exit $rest_rc; serial: exit $serial_rc; alone: exit $alone)" >&2
   exit 1
 fi

@@ -91,8 +91,9 @@ def test_in_this_process_or_on_two_workers_same_results_and_the_outputs(tmp_path
 
 def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_refused(tmp_path, bad):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    budget = ["--budget", str(18 * 40), "--no-figures", "--workers", "2"]
-    r = run(tune(whole, bad, *budget[:3]))  # about 5 s of flying: in this process, which flies the same bytes
+    here = ["--budget", str(18 * 40), "--no-figures"]  # about 5 s of flying: in this process, the same bytes
+    budget = [*here, "--workers", "2"]
+    r = run(tune(whole, bad, *here))
     assert r.returncode == 0, r.stderr
     log = open(tmp_path / "cut.log", "w")
     p = subprocess.Popen(
@@ -123,7 +124,7 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run_and_a_changed_spec_is_re
         f"sitl-iasmc tune: error: --resume: {cut} holds a different tuning run: params.actuator.delay_s: 0.008 there, 0.01 here"
     ]
 
-    resumed = run(tune(cut, bad, *budget[:3], "--resume"))  # in this process (on a worker: the figures test below)
+    resumed = run(tune(cut, bad, *here, "--resume"))  # in this process (on a worker: the figures test below)
     assert resumed.returncode == 0, resumed.stderr
     assert f"resume: {max(done)} generations already in {cut}" in resumed.stdout
     assert same_history(whole, cut) and best_lines(whole) == best_lines(cut)
