@@ -133,7 +133,8 @@ def _fly_scalar(args, batch, console) -> int:
                 progress.advance(task)
     except KeyboardInterrupt:
         if writer is not None:
-            writer.abort()  # half a record is not one
+            writer.abort()  # half a record is not one; one closed as the Ctrl-C came is whole: kept, and counted
+            saved += writer.path.is_file()  # (a file there now is this run's: the last run's went before it began)
         done = max(saved, len(batch.runs))  # (a flight whose record was saved is flown)
         raise common.Interrupted(batch.interrupted(done, _kept(saved))) from None
     batch.timing = _timing("scalar", batch, time.perf_counter() - start)

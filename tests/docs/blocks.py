@@ -7,7 +7,9 @@ site) starting `<!-- test:`, with `;`-separated directives:
                              the rest of the comment is the reason
     replace "OLD" "NEW"      run with OLD replaced by NEW (a shorter flight, fewer seeds); repeatable
     short SECONDS            each flying sitl-iasmc command gets `--set scenario.duration_s=SECONDS`
-    no-figures               each flying sitl-iasmc command gets `--no-figures` (the paper page draws them)
+    no-figures               each flying sitl-iasmc command gets `--no-figures`: a page whose subject is
+                             not its figures (they cost most of a short flight's time; the paper, getting-
+                             started and bridge pages draw them, and each kind has a test of its own)
     file NAME                write the block to NAME in the page's folder (a spec or config file)
     timeout SECONDS          the block's limit (default 300)
 

@@ -139,3 +139,29 @@ def test_processes_asking_about_one_folder_at_once_are_all_told_it_is_writable(t
     with multiprocessing.get_context("fork").Pool(4) as pool:
         assert sum(pool.map(_probe_often, [str(tmp_path)] * 4)) == 0
     assert list(tmp_path.iterdir()) == []  # no probe left behind
+
+
+def test_a_ctrl_c_just_as_a_record_is_closed_counts_it_kept(capsys, tmp_path, monkeypatch):
+    """The second record is whole (renamed into place) when the Ctrl-C comes, as its scratch files go:
+    the message counts what the folder holds (it said "after 1 of 3 flights; 1 flight record" with 2)."""
+    from sitl_iasmc.record import RecordWriter
+
+    remove, closed = RecordWriter._remove_spool, []
+
+    def remove_then_ctrl_c(self):
+        remove(self)
+        if self.path.is_file():
+            closed.append(self.path)
+            if len(closed) == 2:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(RecordWriter, "_remove_spool", remove_then_ctrl_c)
+    argv = ["sim", "--seeds", "3", "--engine", "scalar", *SHORT, "--no-figures", "--out", str(tmp_path)]
+    status, _, err = cli(capsys, *argv)
+    kept = sorted(p.name for p in (tmp_path / "records").glob("*.npz"))
+    assert status == 130 and kept == ["iasmc_seed1.npz", "iasmc_seed2.npz"], (kept, err)
+    said = [line for line in err.splitlines() if not line.startswith("sitl-iasmc: warning: ")]
+    assert said == [
+        f"sitl-iasmc sim: interrupted; after 2 of 3 flights; kept in {tmp_path}: 2 flight records in records/; "
+        "no metrics.json"
+    ]
