@@ -1,8 +1,15 @@
+import sys
 from pathlib import Path
 
 import pytest
 
 from sitl_iasmc.params import load_params
+
+# pytest keeps a test module's rewritten bytecode (its assertions made to explain themselves) only where
+# bytecode may be written: under PYTHONDONTWRITEBYTECODE, set in many containers, each pytest process
+# rewrote all ~200 test modules again (collection 8.8 CPU-s a process, 3.8 with them kept; `make test`
+# starts seven). This process only: the commands the tests start keep the environment's setting.
+sys.dont_write_bytecode = False
 
 TESTS = Path(__file__).resolve().parent
 # A test's marker is its folder's: integration (real processes on loopback, or one whole engine held

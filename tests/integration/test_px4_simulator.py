@@ -123,6 +123,31 @@ class Px4Harness:
             self.buf += data
             self.pending += unframe(self.buf)
 
+    def newest_sensor_when_quiet(self, quiet_s: float = 0.3) -> int:
+        """The time of the last HIL_SENSOR once none has come for `quiet_s`: before its first answer the
+        simulator sends sensors in real time, and a harness slower than 250 Hz (a busy machine) has more
+        of them waiting than it read; answering those one by one ran it a sensor behind for the rest."""
+        newest = None
+        self.sock.settimeout(quiet_s)
+        try:
+            while True:
+                self.pending += unframe(self.buf)
+                for item in self.pending:
+                    if item[0] == HIL_SENSOR[0]:
+                        newest = _sensor(item)[0]
+                self.pending.clear()
+                try:
+                    data = self.sock.recv(65536)
+                except TimeoutError:
+                    break
+                if not data:
+                    break
+                self.buf += data
+        finally:
+            self.sock.settimeout(5)
+        assert newest is not None, "no HIL_SENSOR"
+        return newest
+
     def actuate(self, t_us, motors, armed):
         controls = list(motors) + [0.0] * (16 - len(motors))
         self.send(HIL_ACTUATOR_CONTROLS, (t_us, 1, *controls, 1 | (128 if armed else 0)))
@@ -187,7 +212,8 @@ def test_px4s_side_of_the_simulator_api_message_by_message(vehicle, tmp_path):
     assert math.isclose(sum(v * v for v in q), 1.0, rel_tol=1e-6)
 
     # 2. lockstep, disarmed: one HIL_SENSOR per HIL_ACTUATOR_CONTROLS, 4 ms on; the vehicle stands still
-    last = times[-1]
+    px4.actuate(times[-1], (0.0,) * 4, armed=False)  # the first answer ends the real-time start
+    last = px4.newest_sensor_when_quiet()  # (the sensors sent before it arrived, then its own)
     hover = math.sqrt(9.81 / (4 * 1e-5)) / 900.0
     for _ in range(20):
         px4.actuate(last, (0.0,) * 4, armed=False)
