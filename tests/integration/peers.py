@@ -99,3 +99,19 @@ class Peer:
 
     def texts(self) -> list[str]:
         return [m.text for m in self.of("STATUSTEXT")]
+
+
+def udp_bound(port: int) -> bool:
+    """Whether a UDP socket on this machine is bound to the local port (Linux: /proc/net/udp)."""
+    with open("/proc/net/udp") as f:
+        next(f)
+        return any(int(line.split()[1].split(":")[1], 16) == port for line in f)
+
+
+def wait_udp_bound(port: int, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
+    """Until `proc` has bound its UDP port (a fixed sleep lost the first datagram on a busy machine)."""
+    deadline = time.monotonic() + timeout_s
+    while not udp_bound(port):
+        assert proc.poll() is None, f"it exited (code {proc.returncode}) before binding UDP {port}"
+        assert time.monotonic() < deadline, f"UDP {port} not bound within {timeout_s:g} s"
+        time.sleep(0.05)

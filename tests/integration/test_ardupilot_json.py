@@ -13,9 +13,10 @@ import socket
 import struct
 import subprocess
 import sys
-import time
 
 import pytest
+
+from tests.integration.peers import wait_udp_bound
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -77,7 +78,7 @@ def physics(tmp_path):
     argv = [sys.executable, "-m", "sitl_iasmc", "vehicle", "--physics-for", "ardupilot", "--instance", str(INSTANCE)]
     argv += ["--set", "airframe.frame=x", "--duration", "1", "--out", str(tmp_path)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(1.5)  # (it binds its port at start)
+    wait_udp_bound(PORT, proc)
     yield proc
     if proc.poll() is None:
         proc.kill()
