@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
 # `make test`: the whole suite in three parts (tests/conftest.py says which test is in which), the first
 # two at once. Usage: tests/suite.sh PYTHON
-#   the rest     on every core (pytest-xdist, a worker more than the cores: its tests wait on their
-#                processes part of the time, 408-458 CPU-s in ~500 s per worker measured with two), at the
-#                lowest CPU priority: it keeps the cores busy, and the real-time tests beside it get a core
-#                whenever they ask (they mostly wait: measured 136 CPU-s in 307 s of them);
+#   the rest     on every core (pytest-xdist), at the lowest CPU priority: it keeps the cores busy, and the
+#                real-time tests beside it get a core whenever they ask (they mostly wait: measured 136 CPU-s
+#                in 307 s of them);
 #   serial       meanwhile, side by side, a file to a worker; its output is printed when the rest is done;
 #   alone        last, one at a time, on a machine with nothing else to do: Betaflight's firmware lost
 #                control beside the rest even at its lowest priority (CI, 2026-12-25).
@@ -30,7 +29,7 @@ finished() {  # a part's exit status, waiting again while a signal interrupts th
 # each part in a subshell that becomes pytest (exec): bash makes a plain `command &` ignore SIGINT
 (exec "$py" -m pytest -q --durations=5 -n auto --dist loadgroup -m "serial and not alone") >"$log" 2>&1 &
 serial=$!
-(exec nice -n 19 "$py" -m pytest -q --durations=10 -n "$(($(nproc) + 1))" --dist loadgroup -m "not serial") &
+(exec nice -n 19 "$py" -m pytest -q --durations=10 -n auto --dist loadgroup -m "not serial") &
 rest=$!
 finished "$rest"
 rest_rc=$?
