@@ -22,8 +22,8 @@ TESTS = Path(__file__).resolve().parent
 # their processes mostly wait (136 CPU-s in 307 s of them, measured). A test marked `alone` (and so
 # `serial`) needs the machine to itself: Betaflight's firmware on its own clock and fixed ports lost
 # control beside another real-time flight and beside the rest (at nice 19, and at SCHED_IDLE), MAVProxy
-# (a Python ground station) dropped real-time messages; they run last, one at a time. The flight-stacks
-# page flies Betaflight.
+# (a Python ground station) dropped real-time messages, and under a flood of datagrams in real time the
+# controller fell behind; they run last, one at a time. The flight-stacks page flies Betaflight.
 ALONE_PAGES = ("flight-stacks",)
 FOLDER_MARKERS = {
     "integration": "integration",

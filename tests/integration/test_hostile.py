@@ -185,7 +185,10 @@ def test_a_flood_at_the_controller_leaves_its_answers_finite_and_every_reject_co
     assert got["handler_errors"] == 0 and got["resets"] == 0
 
 
-@pytest.mark.serial
+# a flood of 55,000 datagrams to both processes inside a 16 s real-time flight: beside the rest and another
+# real-time test on a fresh clone the controller missed 1161 of 3200 deadlines (p99 turnaround 109 ms) and
+# the vehicle flipped (CI, 2026-12-25); the machine to itself, it holds
+@pytest.mark.alone
 def test_a_third_party_flood_during_a_flight_changes_nothing_but_the_counters(tmp_path):
     """Datagrams from an address that is not the peer's: the vehicle drops them unread, the controller
     parses them (it listens for anyone) but takes MAVLink only from its autopilot's address."""
