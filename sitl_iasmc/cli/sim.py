@@ -185,9 +185,12 @@ def _fly_fleet(args, batch, console) -> int:
                 record_sink=writers,
             )
     except KeyboardInterrupt:
-        saved = len(writers.saved) if writers else 0
+        saved = 0
         if writers:
             writers.abort()  # the records not ended: half a record is not one
+            # what the folder holds (the last run's went before this one began): a record closed as the
+            # Ctrl-C came is whole, and counted
+            saved = sum((batch.out / name).is_file() for name in names.values())
         raise common.Interrupted(batch.interrupted(saved, _kept(saved))) from None
     wall_s = time.perf_counter() - start
     saved = len(writers.saved) if writers else 0

@@ -4,6 +4,8 @@ cleaned of our own files only. Through the real command line, main() in-process.
 import json
 import re
 
+import pytest
+
 from sitl_iasmc import __version__
 from sitl_iasmc.cli import main
 from sitl_iasmc.cli.common import OutputDirError
@@ -141,7 +143,8 @@ def test_processes_asking_about_one_folder_at_once_are_all_told_it_is_writable(t
     assert list(tmp_path.iterdir()) == []  # no probe left behind
 
 
-def test_a_ctrl_c_just_as_a_record_is_closed_counts_it_kept(capsys, tmp_path, monkeypatch):
+@pytest.mark.parametrize("engine", ["scalar", "fleet"])
+def test_a_ctrl_c_just_as_a_record_is_closed_counts_it_kept(capsys, tmp_path, monkeypatch, engine):
     """The second record is whole (renamed into place) when the Ctrl-C comes, as its scratch files go:
     the message counts what the folder holds (it said "after 1 of 3 flights; 1 flight record" with 2)."""
     from sitl_iasmc.record import RecordWriter
@@ -156,7 +159,7 @@ def test_a_ctrl_c_just_as_a_record_is_closed_counts_it_kept(capsys, tmp_path, mo
                 raise KeyboardInterrupt
 
     monkeypatch.setattr(RecordWriter, "_remove_spool", remove_then_ctrl_c)
-    argv = ["sim", "--seeds", "3", "--engine", "scalar", *SHORT, "--no-figures", "--out", str(tmp_path)]
+    argv = ["sim", "--seeds", "3", "--engine", engine, "--threads", "1", *SHORT, "--no-figures", "--out", str(tmp_path)]
     status, _, err = cli(capsys, *argv)
     kept = sorted(p.name for p in (tmp_path / "records").glob("*.npz"))
     assert status == 130 and kept == ["iasmc_seed1.npz", "iasmc_seed2.npz"], (kept, err)
