@@ -110,6 +110,9 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
         "--non-interactive",
         f"--logfile={tlog}",
         f"--state-basedir={tmp_path}",
+        # each write flushed: its log thread otherwise keeps the tlog's last few KB in the file's buffer,
+        # and a tlog stopped then lacked the flight's last steps and its SIM COMPLETE (CI, 2026-12-25)
+        "--cmd=set flushlogs True",
         log=open(tmp_path / "mavproxy.log", "w"),
     )
     try:
