@@ -79,6 +79,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _record_name(controller: str, seed: int) -> str:
+    return f"records/{controller}_seed{seed}.npz"
+
+
+def _records_kept(batch) -> int:
+    """The flights' records the folder holds after a Ctrl-C (the last run's went before this one began):
+    one closed just as it came is whole, and counts."""
+    return sum((batch.out / _record_name(c, s)).is_file() for c, s in batch.jobs)
+
+
 def _kept(saved: int) -> str:
     return f"{saved} flight record{'s' if saved != 1 else ''} in records/" if saved else ""
 
@@ -106,7 +116,7 @@ def _fly_scalar(args, batch, console) -> int:
                 acc = metrics.FlightMetrics(1, sc.control_dt_s, batch.params.lost_control)
                 parts: list[dict] | None = [] if batch.wants_record(controller) else None
                 if args.records:
-                    name = f"records/{controller}_seed{seed}.npz"
+                    name = _record_name(controller, seed)
                     batch.folder.claim(name)
                     writer = RecordWriter(batch.out / name)
 
@@ -133,8 +143,8 @@ def _fly_scalar(args, batch, console) -> int:
                 progress.advance(task)
     except KeyboardInterrupt:
         if writer is not None:
-            writer.abort()  # half a record is not one; one closed as the Ctrl-C came is whole: kept, and counted
-            saved += writer.path.is_file()  # (a file there now is this run's: the last run's went before it began)
+            writer.abort()  # half a record is not one
+        saved = _records_kept(batch) if args.records else 0
         done = max(saved, len(batch.runs))  # (a flight whose record was saved is flown)
         raise common.Interrupted(batch.interrupted(done, _kept(saved))) from None
     batch.timing = _timing("scalar", batch, time.perf_counter() - start)
@@ -163,7 +173,7 @@ def _fly_fleet(args, batch, console) -> int:
     keep = [] if args.no_figures else sorted(firsts.values())
     writers = None
     if args.records:  # each record written as it flies, in a buffer of bounded size for all of them
-        names = {n: f"records/{f.controller}_seed{f.seed}.npz" for n, f in enumerate(jobs)}
+        names = {n: _record_name(f.controller, int(f.seed)) for n, f in enumerate(jobs)}
         for name in names.values():
             batch.folder.claim(name)
         (batch.out / "records").mkdir(exist_ok=True)
@@ -185,12 +195,9 @@ def _fly_fleet(args, batch, console) -> int:
                 record_sink=writers,
             )
     except KeyboardInterrupt:
-        saved = 0
         if writers:
             writers.abort()  # the records not ended: half a record is not one
-            # what the folder holds (the last run's went before this one began): a record closed as the
-            # Ctrl-C came is whole, and counted
-            saved = sum((batch.out / name).is_file() for name in names.values())
+        saved = _records_kept(batch) if writers else 0
         raise common.Interrupted(batch.interrupted(saved, _kept(saved))) from None
     wall_s = time.perf_counter() - start
     saved = len(writers.saved) if writers else 0

@@ -10,6 +10,7 @@ import random
 
 from sitl_iasmc.link import signing
 from sitl_iasmc.link.mavlink import MAV
+from tests.integration.peers import udp_sockets
 
 NAN, INF = float("nan"), float("inf")
 BAD_FLOATS = (NAN, INF, -INF, 1e30, -1e30, 3.4e38)
@@ -160,11 +161,4 @@ def link_counters(log_text: str) -> dict[str, int]:
 
 def udp_drops(port: int) -> int:
     """Datagrams the kernel dropped for the socket bound to this local port (receive buffer full)."""
-    total = 0
-    with open("/proc/net/udp") as f:
-        next(f)
-        for line in f:
-            fields = line.split()
-            if int(fields[1].split(":")[1], 16) == port:
-                total += int(fields[-1])
-    return total
+    return sum(int(fields[-1]) for fields in udp_sockets(port))

@@ -101,11 +101,17 @@ class Peer:
         return [m.text for m in self.of("STATUSTEXT")]
 
 
-def udp_bound(port: int) -> bool:
-    """Whether a UDP socket on this machine is bound to the local port (Linux: /proc/net/udp)."""
+def udp_sockets(port: int) -> list[list[str]]:
+    """The rows of /proc/net/udp (Linux) of the sockets bound to this local port, split into fields."""
     with open("/proc/net/udp") as f:
         next(f)
-        return any(int(line.split()[1].split(":")[1], 16) == port for line in f)
+        rows = [line.split() for line in f]
+    return [r for r in rows if int(r[1].split(":")[1], 16) == port]
+
+
+def udp_bound(port: int) -> bool:
+    """Whether a UDP socket on this machine is bound to the local port."""
+    return bool(udp_sockets(port))
 
 
 def wait_udp_bound(port: int, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
