@@ -127,7 +127,7 @@ class Px4Harness:
         """The time of the last HIL_SENSOR once none has come for `quiet_s`: before its first answer the
         simulator sends sensors in real time, and a harness slower than 250 Hz (a busy machine) has more
         of them waiting than it read; answering those one by one ran it a sensor behind for the rest."""
-        newest = None
+        newest, timeout = None, self.sock.gettimeout()
         self.sock.settimeout(quiet_s)
         try:
             while True:
@@ -144,7 +144,7 @@ class Px4Harness:
                     break
                 self.buf += data
         finally:
-            self.sock.settimeout(5)
+            self.sock.settimeout(timeout)
         assert newest is not None, "no HIL_SENSOR"
         return newest
 
