@@ -25,6 +25,7 @@ import time
 from sitl_iasmc.link import signing
 from sitl_iasmc.link.codec import DatagramParser, decode, encode
 from sitl_iasmc.link.mavlink import mavutil
+from sitl_iasmc.link.spin import Spinner
 
 log = logging.getLogger("link")
 
@@ -114,6 +115,7 @@ class Endpoint:
         single_peer: bool = False,
     ):
         self.url = url
+        self.spinner = Spinner()
         self.stream = url.startswith("tcp")  # a byte stream: keep the parser's state across reads
         check_url(url)
         if url.startswith("udpin:"):
@@ -261,16 +263,16 @@ class Endpoint:
     def receive(self, timeout_s: float = 0.0, spin_s: float = 0.0) -> list:
         """Messages from every datagram waiting now, or arriving within timeout_s.
 
-        spin_s > 0 polls without sleeping for that long first: waking a process blocked in select()
-        costs about 100 us here, more than a lockstep step's whole computation."""
+        spin_s > 0 polls for that long first, where the cores are free (link/spin.py)."""
         fd = self.fileno()
         ready = select.select([fd], [], [], 0.0)[0]
+        waited = 0.0
         if not ready and spin_s > 0.0:
-            end = time.perf_counter() + min(spin_s, timeout_s)
-            while not ready and time.perf_counter() < end:
-                ready = select.select([fd], [], [], 0.0)[0]
+            start = time.perf_counter()
+            ready = self.spinner.poll(fd, min(spin_s, timeout_s))
+            waited = time.perf_counter() - start
         if not ready:
-            ready = select.select([fd], [], [], max(0.0, timeout_s - spin_s))[0]
+            ready = select.select([fd], [], [], max(0.0, timeout_s - waited))[0]
         if not ready:
             return []
         msgs = []
