@@ -32,7 +32,11 @@ from sitl_iasmc.stacks.record import StackRecorder
 from vehicle.model import VehicleModel
 from vehicle.onboard import Onboard
 
-PREFLIGHT_S = 1.5  # on the stand before AUX1 goes high: the baro's calibration, RX settling
+PREFLIGHT_S = 0.5  # on the stand before AUX1 first goes high (RX settling)
+# then AUX1 high for ARM_HOLD_S, low for SWITCH_LOW_S, again until it arms: its calibration (the CALIB flag,
+# measured up until 2.6-2.9 s of state packets) keeps arming off, and a switch raised meanwhile must go low
+# again. Short holds arm it soon after the flag clears: at 2.9-3.5 s (it was 4.1 s with 1.5 s, 1.0 s, 0.3 s).
+ARM_HOLD_S, SWITCH_LOW_S = 0.2, 0.1
 ARM_TIMEOUT_S = 15.0  # the baro's calibration (100 samples at 40 Hz, a low-priority task) comes first
 ARM_ATTEMPTS = 3  # firmware starts before giving up arming (its start-up races our first packets now and then)
 LOST_AFTER_S = 0.5  # no motor packet for this long (wall clock): the firmware is lost
@@ -196,10 +200,10 @@ class _Flight:
             self._alive()
             self._step(physics.rest_packet(self.t_fc, euler0, g), disarmed)
         # AUX1 high; if a flag (calibration, RX settling) was up at that moment the firmware wants the
-        # switch low again (ARMING_DISABLED_ARM_SWITCH): low for 0.3 s, high again, until it arms
+        # switch low again (ARMING_DISABLED_ARM_SWITCH): low, high again, until it arms
         until = self.t_fc + ARM_TIMEOUT_S
         while self.t_fc < until:
-            for channels, hold_s in ((arming, 1.0), (disarmed, 0.3)):
+            for channels, hold_s in ((arming, ARM_HOLD_S), (disarmed, SWITCH_LOW_S)):
                 end = self.t_fc + hold_s
                 while self.t_fc < end:
                     self._alive()
