@@ -14,7 +14,8 @@ import pytest
 
 from sitl_iasmc.orchestra import free_udp_port
 from sitl_iasmc.procutil import die_with_parent
-from tests.integration.peers import interruptible, processes
+from sitl_iasmc.runtime import SIM_COMPLETE
+from tests.integration.peers import interruptible, processes, wait_udp_bound
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -56,16 +57,22 @@ def stop(p: subprocess.Popen) -> None:
             p.wait()
 
 
-def _settled(path: Path, quiet_s: float = 1.0, timeout: float = 20.0) -> None:
-    """Wait until a file has not grown for quiet_s (a fixed 1 s lost the last steps once under load)."""
-    size, since, end = -1, time.monotonic(), time.monotonic() + timeout
+def _flight_logged(path: Path, timeout: float = 20.0) -> None:
+    """Wait until the tlog holds the flight's end (the vehicle's SIM COMPLETE) and then grows by no more
+    than MAVProxy's own heartbeats for 0.5 s (what the controller said last may come just after). With
+    flushlogs each message is written as it comes, MAVProxy's once-a-second heartbeat too (29 B), so the
+    file never stays still: waiting for 1 s of no growth took the whole timeout (measured, 18 s)."""
+    end, mark = time.monotonic() + timeout, None
     while time.monotonic() < end:
-        now = path.stat().st_size if path.exists() else 0
-        if now != size:
-            size, since = now, time.monotonic()
-        elif time.monotonic() - since >= quiet_s:
-            return
+        data = path.read_bytes() if path.exists() else b""
+        if mark is None and SIM_COMPLETE.encode() in data:
+            mark = (len(data), time.monotonic())
+        elif mark is not None and time.monotonic() - mark[1] >= 0.5:
+            if len(data) - mark[0] < 100:
+                return
+            mark = (len(data), time.monotonic())
         time.sleep(0.1)
+    raise AssertionError(f"{path}: no {SIM_COMPLETE} and then quiet within {timeout} s")
 
 
 def test_mavproxy_routes_a_full_lockstep_flight_identical_to_the_sim(tmp_path):
@@ -116,7 +123,7 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
         log=open(tmp_path / "mavproxy.log", "w"),
     )
     try:
-        time.sleep(2.0)
+        wait_udp_bound(gcs_port, gcs)  # (what comes before MAVProxy reads its socket waits in it)
         with processes() as spawn:
             ctl = spawn(
                 "controller",
@@ -143,7 +150,7 @@ def test_report_reads_a_tlog_that_mavproxy_recorded(tmp_path):
             )
             assert veh.wait(120) == 0
             ctl.wait(20)
-        _settled(tlog)  # MAVProxy may still be writing what it has received
+        _flight_logged(tlog)  # MAVProxy may still be writing what it has received
     finally:
         stop(gcs)
     assert tlog.stat().st_size > 10_000
