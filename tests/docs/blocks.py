@@ -30,7 +30,7 @@ FENCE = re.compile(r"^(?P<indent>\s*)```(?P<lang>[A-Za-z0-9_-]*)\s*$")
 DIRECTIVE = re.compile(r"^\s*<!-- test: (?P<body>.*?) -->\s*$")
 RUNNABLE = ("sh", "console", "python")
 TEXT = ("text", "toml", "yaml", "json")
-FLYING = ("sim", "sweep", "run", "tune", "margins")
+FLYING = ("sim", "sweep", "run", "tune", "margins", "stack")
 
 
 @dataclass
