@@ -37,7 +37,10 @@ PREFLIGHT_S = 0.5  # on the stand before AUX1 first goes high (RX settling)
 # measured up until 2.6-2.9 s of state packets) keeps arming off, and a switch raised meanwhile must go low
 # again. Short holds arm it soon after the flag clears: at 2.9-3.5 s (it was 4.1 s with 1.5 s, 1.0 s, 0.3 s).
 ARM_HOLD_S, SWITCH_LOW_S = 0.2, 0.1
-ARM_TIMEOUT_S = 15.0  # the baro's calibration (100 samples at 40 Hz, a low-priority task) comes first
+# It arms 2.1-3.0 s after AUX1 first goes high (measured, 21 starts); now and then a start never arms
+# (its BOOTGRACE flag stays up: its start-up races our first packets) and only a new start helps, so
+# waiting long is wasted: 8 s of firmware time (16 s of wall time at half speed), then start it again.
+ARM_TIMEOUT_S = 8.0
 ARM_ATTEMPTS = 3  # firmware starts before giving up arming (its start-up races our first packets now and then)
 LOST_AFTER_S = 0.5  # no motor packet for this long (wall clock): the firmware is lost
 NAME = "betaflight"
