@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import time
 
 import pytest
 
@@ -152,3 +153,32 @@ def test_builds_are_kept_per_version_and_patch_set():
     assert build.folder(("gyropid-sync",)).name.endswith("-gyropid-sync")
     with pytest.raises(build.BuildError, match="unknown Betaflight patch 'nope'"):
         build.firmware(("nope",))
+
+
+def test_a_late_step_moves_the_schedule_instead_of_sending_a_burst():
+    """The firmware rates its clock by the gap between the last two state packets (sitl.c's simRate): after
+    a stall our packets keep their spacing. A burst of catch-up packets ran its clock tens of times fast and
+    its RX failsafe disarmed it in flight (`vehicle --physics-for betaflight` at real time on 2 cores)."""
+    from sitl_iasmc.stacks.betaflight.flight import _Flight
+
+    sent: list[float] = []
+
+    class Link:  # what _send uses of the link
+        stats = physics.LinkStats()
+
+        def rc(self, t, channels):
+            pass
+
+        def send_state(self, packet):  # noqa: ARG002 - its time only
+            sent.append(time.monotonic())
+
+    f = object.__new__(_Flight)  # the clock only: no firmware, no vehicle
+    f.link, f.dt, f.wall_dt, f.t_fc, f.n = Link(), 1e-3, 1e-3, 0.0, 0
+    f.wall0 = time.monotonic()
+    f._send(b"", None)
+    time.sleep(0.03)  # a stall of 30 steps
+    for _ in range(10):
+        f._send(b"", None)
+    gaps = [b - a for a, b in zip(sent[1:], sent[2:])]
+    assert min(gaps) > 0.5e-3, gaps  # spaced by the step, not sent at once
+    assert f.link.stats.deadline_misses == 1 and f.n == 11

@@ -169,11 +169,16 @@ class _Flight:
     # --- the clock --------------------------------------------------------------------------------
 
     def _send(self, packet: bytes, channels) -> None:
-        """State and RC at this packet's wall-clock time (late steps are counted; the schedule does not slip)."""
+        """State and RC at this packet's wall-clock time. A late step is counted and goes at once, and the
+        schedule moves with it: catching up would send a burst, and Betaflight's SITL sets its clock's rate
+        from the spacing of the last two state packets (sitl.c: simRate = their time step / their wall gap),
+        so a burst's end runs its clock tens of times fast; measured at real time on 2 cores: 30-70 s of its
+        time in a 3 s flight, and its RX failsafe disarmed it in flight (4 of 4)."""
         due = self.wall0 + self.n * self.wall_dt
         now = time.monotonic()
         if now > due + 0.5 * self.wall_dt:
             self.link.stats.deadline_misses += 1
+            self.wall0 += now - due
         elif now < due:
             time.sleep(due - now)
         if channels is not None:  # (None: the user's own RC flies it)
