@@ -81,7 +81,7 @@ def test_a_firmware_killed_mid_flight_leaves_the_vehicle_in_its_failsafe(firmwar
     for line in proc.stdout:  # until the firmware armed and the flight began
         if "the flight starts" in line:
             break
-    time.sleep(2.0)
+    time.sleep(2.5)  # 1.25 s of flight at half speed: killed well after 1 s (its first second is asserted flown)
     victims = _firmwares()
     assert len(victims) == 1, victims
     subprocess.run(["kill", "-9", str(victims[0])], check=True)

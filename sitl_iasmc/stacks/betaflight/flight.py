@@ -39,8 +39,12 @@ PREFLIGHT_S = 0.5  # on the stand before AUX1 first goes high (RX settling)
 ARM_HOLD_S, SWITCH_LOW_S = 0.2, 0.1
 # It arms 2.1-3.0 s after AUX1 first goes high (measured, 21 starts); now and then a start never arms
 # (its BOOTGRACE flag stays up: its start-up races our first packets) and only a new start helps, so
-# waiting long is wasted: 8 s of firmware time (16 s of wall time at half speed), then start it again.
+# waiting long is wasted: 8 s of firmware time (on the stand, at real time: below), then start it again.
 ARM_TIMEOUT_S = 8.0
+# On the stand the firmware's answers are not flown (only its arming is looked for) and what holds arming is
+# its own time (its calibration), so the stand runs at real time (or the flight's --speed where faster): a
+# `stack betaflight --duration 3` took 8.8-9.2 s instead of 13.9-14.1 s at the default half speed.
+STAND_SPEED = 1.0
 ARM_ATTEMPTS = 3  # firmware starts before giving up arming (its start-up races our first packets now and then)
 LOST_AFTER_S = 0.5  # no motor packet for this long (wall clock): the firmware is lost
 NAME = "betaflight"
@@ -147,6 +151,7 @@ class _Flight:
     ):
         self.params, self.seed, self.link, self.proc = params, seed, link, proc
         self.dt = params.scenario.physics_dt_s
+        self.speed = speed
         self.wall_dt = self.dt / speed  # wall-clock seconds per step: the firmware's clock follows our timestamps
         self.sticks = protocol.Sticks(limit)
         self.reference = HarmonicReference(params.reference)
@@ -187,6 +192,11 @@ class _Flight:
         self.t_fc += self.dt
         self.n += 1
 
+    def _pace(self, speed: float) -> None:
+        """The steps from this one on at `speed` (simulated seconds per wall-clock second), this one now."""
+        self.wall_dt = self.dt / speed
+        self.wall0 = time.monotonic() - self.n * self.wall_dt
+
     def _reply(self):
         """The firmware's answer to the last state packet, until the next one is due."""
         return self.link.await_reply(self.wall0 + self.n * self.wall_dt)
@@ -201,7 +211,7 @@ class _Flight:
         """On the stand: state packets at rest, throttle low, AUX1 low, then high until the firmware arms."""
         euler0 = self.vehicle.truth().euler_rad
         g = self.af.gravity_m_s2
-        self.wall0 = time.monotonic()
+        self._pace(max(self.speed, STAND_SPEED))
         disarmed = self.sticks.channels(0.0, 0.0, 0.0, 0.0, armed=False)
         arming = self.sticks.channels(0.0, 0.0, 0.0, 0.0, armed=True)
         while self.t_fc < PREFLIGHT_S:
@@ -226,6 +236,7 @@ class _Flight:
     def fly(self) -> None:
         applied, answer = None, None  # the outputs driving the rotors; the answer to the last state
         self.link.stats = physics.LinkStats()  # the flight's, not the stand's (or an earlier start's)
+        self._pace(self.speed)
         last_reply_wall = time.monotonic()
         start = time.monotonic()
         try:
@@ -349,7 +360,7 @@ class BetaflightPhysics:
         f = self.flight
         euler0, g = f.vehicle.truth().euler_rad, f.af.gravity_m_s2
         self.say(f"Betaflight physics: state to UDP {protocol.STATE_PORT}, motors from {protocol.MOTOR_PORT}; arm it")
-        f.wall0 = time.monotonic()
+        f._pace(max(f.speed, STAND_SPEED))
         try:
             while True:  # on the stand until it arms
                 reply = f._step(physics.rest_packet(f.t_fc, euler0, g), None)
