@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sitl_iasmc import metrics
+from sitl_iasmc import ctrlc, metrics
 from sitl_iasmc.link.health import HEALTH_ENV
 from sitl_iasmc.procutil import child_env
 from sitl_iasmc.record import FlightRecord
@@ -179,6 +179,7 @@ def fly_two_processes(
             if time.monotonic() > deadline:
                 raise RunError(f"the flight did not finish within {timeout_s:.0f} s:\n{veh.tail()}")
             time.sleep(0.05)
+            ctrlc.check()  # a Ctrl-C swallowed while the children started (ctrlc.py)
         if veh.proc.returncode != 0:
             raise RunError(f"the vehicle exited with status {veh.proc.returncode}:\n{veh.tail()}")
         try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from sitl_iasmc import ctrlc
 from sitl_iasmc.cli import common, flights
 from sitl_iasmc.params import ParamError
 
@@ -46,33 +47,35 @@ def run(args: argparse.Namespace) -> int:
     console = common.console()
     begun = 0
     try:
-        for controller, seed in batch.jobs:
-            name = f"{controller}_seed{seed}"
-            argv = [*common.param_argv(args), "--seed", str(seed)]
-            if args.signing_key:
-                argv += ["--signing-key", args.signing_key]
-            console.print(
-                f"flying {controller} seed {seed} ({mode}, two processes"
-                + (f", fault relay: {plan.describe()}" if plan else "")
-                + ") ..."
-            )
-            batch.folder.claim(f"flights/{name}/")
-            begun += 1
-            try:
-                fly_two_processes(
-                    argv,
-                    controller,
-                    batch.out / "flights" / name,
-                    args.realtime,
-                    timeout_s=60 + 20 * params.scenario.duration_s,
-                    output=args.output,
-                    faults=args.faults,
+        with ctrlc.kept():  # a Ctrl-C noted as well as raised: one swallowed is not lost (ctrlc.py)
+            for controller, seed in batch.jobs:
+                name = f"{controller}_seed{seed}"
+                argv = [*common.param_argv(args), "--seed", str(seed)]
+                if args.signing_key:
+                    argv += ["--signing-key", args.signing_key]
+                console.print(
+                    f"flying {controller} seed {seed} ({mode}, two processes"
+                    + (f", fault relay: {plan.describe()}" if plan else "")
+                    + ") ..."
                 )
-            except RunError as exc:
-                print(f"sitl-iasmc run: {exc}", file=sys.stderr)
-                return 1
-            batch.add(*merged_metrics(batch.out / "flights" / name, params, controller, seed, mode, args.output))
-        batch.finish()
+                batch.folder.claim(f"flights/{name}/")
+                begun += 1
+                try:
+                    fly_two_processes(
+                        argv,
+                        controller,
+                        batch.out / "flights" / name,
+                        args.realtime,
+                        timeout_s=60 + 20 * params.scenario.duration_s,
+                        output=args.output,
+                        faults=args.faults,
+                    )
+                except RunError as exc:
+                    print(f"sitl-iasmc run: {exc}", file=sys.stderr)
+                    return 1
+                ctrlc.check()  # one swallowed as the flight ended
+                batch.add(*merged_metrics(batch.out / "flights" / name, params, controller, seed, mode, args.output))
+            batch.finish()
     except KeyboardInterrupt:
         kept = (
             f"the logs and records of the {begun} flight{'s' if begun != 1 else ''} begun in flights/" if begun else ""

@@ -61,7 +61,7 @@ def test_an_interrupted_run_says_it_stopped_its_children_and_what_it_kept(tmp_pa
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err[-3000:]
     assert err.strip().splitlines()[-1] == (
         f"sitl-iasmc run: interrupted; child processes stopped; after 0 of 1 flights; kept in {tmp_path}: "
         "the logs and records of the 1 flight begun in flights/; no metrics.json"
