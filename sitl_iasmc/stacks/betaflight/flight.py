@@ -181,11 +181,12 @@ class _Flight:
         time in a 3 s flight, and its RX failsafe disarmed it in flight (4 of 4)."""
         due = self.wall0 + self.n * self.wall_dt
         now = time.monotonic()
+        if now < due:
+            time.sleep(due - now)
+            now = time.monotonic()  # (a sleep that overran is late too: the next must not follow at once)
         if now > due + 0.5 * self.wall_dt:
             self.link.stats.deadline_misses += 1
             self.wall0 += now - due
-        elif now < due:
-            time.sleep(due - now)
         if channels is not None:  # (None: the user's own RC flies it)
             self.link.rc(self.t_fc, channels)
         self.link.send_state(packet)
