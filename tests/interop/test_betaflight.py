@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from sitl_iasmc.stacks.betaflight import build
+from sitl_iasmc.stacks.betaflight.flight import ARM_TIMEOUT_S, PREFLIGHT_S
 
 pytestmark = [pytest.mark.timeout(400), pytest.mark.alone]  # the firmware runs on the wall clock, on fixed ports
 
@@ -61,6 +62,7 @@ def test_betaflight_arms_and_holds_the_reference_in_angle_mode(firmware, tmp_pat
     assert run["controller"] == "betaflight" and st["firmware"] == "Betaflight 4.6.0 SITL" and st["version"] == "4.6.0"
     assert "aux 0 0 0 1700 2100 0 0" in st["config"] and "mixer QUADP" in st["config"]  # the paper's plus frame
     assert flight["completed"] and flight["steps"] == 10_000 and not flight["lost_control"], flight
+    assert PREFLIGHT_S < st["armed_after_s"] < PREFLIGHT_S + ARM_TIMEOUT_S, st  # armed on the stand, by AUX1
     rmse = run["angles"]["rmse_after_2s_deg"]
     assert all(r < b for r, b in zip(rmse, RMSE_BOUND_DEG)), rmse
     link = st["link"]

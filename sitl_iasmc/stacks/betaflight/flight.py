@@ -33,18 +33,18 @@ from vehicle.model import VehicleModel
 from vehicle.onboard import Onboard
 
 PREFLIGHT_S = 0.5  # on the stand before AUX1 first goes high (RX settling)
-# then AUX1 high for ARM_HOLD_S, low for SWITCH_LOW_S, again until it arms: its calibration (the CALIB flag,
-# measured up until 2.6-2.9 s of state packets) keeps arming off, and a switch raised meanwhile must go low
-# again. Short holds arm it soon after the flag clears: at 2.9-3.5 s (it was 4.1 s with 1.5 s, 1.0 s, 0.3 s).
+# then AUX1 high for ARM_HOLD_S, low for SWITCH_LOW_S, again until it arms: its calibration (the CALIB flag)
+# keeps arming off a while, and a switch raised meanwhile must go low again; short holds arm it soon after.
 ARM_HOLD_S, SWITCH_LOW_S = 0.2, 0.1
-# It arms 2.1-3.0 s after AUX1 first goes high (measured, 21 starts); now and then a start never arms
-# (its BOOTGRACE flag stays up: its start-up races our first packets) and only a new start helps, so
-# waiting long is wasted: 8 s of firmware time (on the stand, at real time: below), then start it again.
-ARM_TIMEOUT_S = 8.0
 # On the stand the firmware's answers are not flown (only its arming is looked for) and what holds arming is
-# its own time (its calibration), so the stand runs at real time (or the flight's --speed where faster): a
-# `stack betaflight --duration 3` took 8.8-9.2 s instead of 13.9-14.1 s at the default half speed.
+# its own time, so the stand runs at real time (or the flight's --speed where faster): a `stack betaflight
+# --duration 3` took 8.8-9.2 s instead of 13.9-14.1 s with the stand at the default half speed.
 STAND_SPEED = 1.0
+# So it arms 1.7-2.0 s after the first state packet (armed_after_s in metrics.json; 22 starts measured, at
+# half speed it was 2.9-3.5 s). Now and then a start never arms (its BOOTGRACE flag stays up: a start-up
+# race in the firmware: about 1 start in 10, none of these 22 but one in a CI run the same day) and only a
+# new start helps, so waiting long is wasted: 4 s of its time after AUX1 first goes high, then start again.
+ARM_TIMEOUT_S = 4.0
 ARM_ATTEMPTS = 3  # firmware starts before giving up arming (its start-up races our first packets now and then)
 LOST_AFTER_S = 0.5  # no motor packet for this long (wall clock): the firmware is lost
 NAME = "betaflight"
@@ -169,6 +169,7 @@ class _Flight:
         self.wall_s = 0.0
         self.interrupted = False
         self.attempts = 1
+        self.armed_after_s: float | None = None  # the firmware's time on the stand until it armed
         self.pilot = True  # we fly the sticks (`stack betaflight`); False: the user's RC does
 
     # --- the clock --------------------------------------------------------------------------------
@@ -228,6 +229,7 @@ class _Flight:
                     self._alive()
                     reply = self._step(physics.rest_packet(self.t_fc, euler0, g), channels)
                     if channels is arming and reply is not None and min(reply) >= protocol.IDLE - 1e-3:
+                        self.armed_after_s = round(self.t_fc, 3)
                         return
         raise NotArmed(
             f"Betaflight did not arm within {ARM_TIMEOUT_S:g} s of AUX1 high (its motor outputs stayed 0); "
@@ -321,6 +323,7 @@ class _Flight:
             },
             "link": s,
             "firmware_starts": self.attempts,
+            "armed_after_s": self.armed_after_s,
             "lost_at_s": self.lost_at_s,
             "lost_why": self.lost_why or None,
             "interrupted": self.interrupted,
@@ -366,6 +369,7 @@ class BetaflightPhysics:
             while True:  # on the stand until it arms
                 reply = f._step(physics.rest_packet(f.t_fc, euler0, g), None)
                 if reply is not None and min(reply) >= protocol.IDLE - 1e-3:
+                    f.armed_after_s = round(f.t_fc, 3)
                     break
             self.say("Betaflight armed: the flight starts")
             f.fly()
