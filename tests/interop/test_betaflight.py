@@ -132,8 +132,10 @@ def _fly_a_user_started_firmware(firmware, work, out) -> tuple[bool, str]:
         while veh.poll() is None and time.monotonic() - t0 < 90:
             t = time.monotonic() - t0
             armed = any("armed" in ln for ln in lines)
-            if not armed and t > 30:  # a healthy start arms within seconds: this one will not (and why, as stack says)
-                return False, "".join(lines) + f"not armed after 30 s; arming disable flags: {config.arming_flags()}"
+            # a healthy start arms 1.5-2.8 s in (AUX1 high from 1.5 s): one not armed by 10 s will not (and
+            # why, as stack says; it waited 30 s, and a stuck start cost CI35 31 s)
+            if not armed and t > 10:
+                return False, "".join(lines) + f"not armed after 10 s; arming disable flags: {config.arming_flags()}"
             arm = armed or (t > 1.5 and (t - 1.5) % 1.3 < 1.0)  # AUX1 high; low again a moment if it would not arm
             ch = sticks.channels(0.0, 0.0, 0.0, hover if armed else 0.0, armed=arm)
             rc.sendto(protocol.rc_packet(t, ch), ("127.0.0.1", protocol.RC_PORT))
