@@ -13,9 +13,10 @@ DISSECTOR := out/wireshark/mavlink_2_common.lua
 venv: $(STAMP)
 
 # Installs with uv where it can be had (the same wheels as pip, bytecode compiled as pip does: what running
-# needs in 14 s instead of 38 s here, the test extra in 7 s instead of 17), with pip where it cannot.
+# needs in 14 s instead of 38 s here, the test extra in 7 s instead of 17), with pip where it cannot or
+# where uv fails (uv reads no pip.conf: an index configured only there is pip's alone).
 UV := $(VENV)/bin/uv
-INSTALL = if [ -x $(UV) ]; then $(UV) pip install --quiet --compile-bytecode --python $(PY) $(1); \
+INSTALL = if [ -x $(UV) ] && $(UV) pip install --quiet --compile-bytecode --python $(PY) $(1); then :; \
 	else $(PY) -m pip install --quiet $(1); fi
 
 # What running needs; reinstalled only when the project's own dependency list changes.
