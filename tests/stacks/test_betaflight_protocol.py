@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import struct
-import time
 
 import pytest
 
@@ -155,13 +154,27 @@ def test_builds_are_kept_per_version_and_patch_set():
         build.firmware(("nope",))
 
 
-def test_a_late_step_moves_the_schedule_instead_of_sending_a_burst():
-    """The firmware rates its clock by the gap between the last two state packets (sitl.c's simRate): after
-    a stall our packets keep their spacing. A burst of catch-up packets ran its clock tens of times fast and
-    its RX failsafe disarmed it in flight (`vehicle --physics-for betaflight` at real time on 2 cores)."""
-    from sitl_iasmc.stacks.betaflight.flight import _Flight
+class _Clock:
+    """flight.py's clock for the schedule's tests: time moves only by sleeping or by `stall`; a sleep may
+    overrun (a process that lost its core)."""
 
-    sent: list[float] = []
+    def __init__(self):
+        self.now, self.overrun = 100.0, 0.0
+
+    def monotonic(self):
+        return self.now
+
+    def sleep(self, s):
+        self.now += s + self.overrun
+        self.overrun = 0.0
+
+
+def _schedule(monkeypatch):
+    """A _Flight's clock only (no firmware, no vehicle), its packets' send times, the clock."""
+    from sitl_iasmc.stacks.betaflight import flight
+
+    clock, sent = _Clock(), []
+    monkeypatch.setattr(flight, "time", clock)
 
     class Link:  # what _send uses of the link
         stats = physics.LinkStats()
@@ -170,17 +183,32 @@ def test_a_late_step_moves_the_schedule_instead_of_sending_a_burst():
             pass
 
         def send_state(self, packet):  # noqa: ARG002 - its time only
-            sent.append(time.monotonic())
+            sent.append(clock.now)
 
-    f = object.__new__(_Flight)  # the clock only: no firmware, no vehicle
-    f.link, f.dt, f.wall_dt, f.t_fc, f.n = Link(), 1e-3, 1e-3, 0.0, 0
-    f.wall0 = time.monotonic()
+    f = object.__new__(flight._Flight)
+    f.link, f.dt, f.wall_dt, f.t_fc, f.n, f.wall0 = Link(), 1e-3, 1e-3, 0.0, 0, clock.now
+    return f, sent, clock
+
+
+def test_a_late_step_moves_the_schedule_instead_of_sending_a_burst(monkeypatch):
+    """The firmware rates its clock by the gap between the last two state packets (sitl.c's simRate): after
+    a stall our packets keep their spacing. A burst of catch-up packets ran its clock tens of times fast and
+    its RX failsafe disarmed it in flight (`vehicle --physics-for betaflight` at real time on 2 cores)."""
+    f, sent, clock = _schedule(monkeypatch)
     f._send(b"", None)
-    time.sleep(0.03)  # a stall of 30 steps
+    clock.now += 0.03  # a stall of 30 steps
     for _ in range(10):
         f._send(b"", None)
     gaps = [b - a for a, b in zip(sent[1:], sent[2:])]
-    # spaced by the step, not sent at once (catching up, all 10 were; one may be short where this test's
-    # process lost its core between reading the clock and sending)
-    assert sum(g < 0.5e-3 for g in gaps) <= 1, gaps
-    assert f.link.stats.deadline_misses >= 1 and f.n == 11
+    assert min(gaps) >= 1e-3 - 1e-9, gaps  # spaced by the step, not sent at once (catching up, all were)
+    assert f.link.stats.deadline_misses == 1 and f.n == 11
+
+
+def test_a_sleep_that_overran_is_late_too(monkeypatch):
+    f, sent, clock = _schedule(monkeypatch)
+    for k in range(6):
+        clock.overrun = 5e-3 if k == 3 else 0.0  # the sleep before the 4th packet ends 5 ms late
+        f._send(b"", None)
+    gaps = [b - a for a, b in zip(sent, sent[1:])]
+    assert min(gaps) >= 1e-3 - 1e-9, gaps  # the packet after the late one still waits its step
+    assert f.link.stats.deadline_misses == 1

@@ -199,6 +199,13 @@ class _Flight:
         self.wall_dt = self.dt / speed
         self.wall0 = time.monotonic() - self.n * self.wall_dt
 
+    def _armed(self, reply) -> bool:
+        """Whether this answer on the stand says it armed (every motor output at idle or above); noted."""
+        if reply is None or min(reply) < protocol.IDLE - 1e-3:
+            return False
+        self.armed_after_s = round(self.t_fc, 3)
+        return True
+
     def _reply(self):
         """The firmware's answer to the last state packet, until the next one is due."""
         return self.link.await_reply(self.wall0 + self.n * self.wall_dt)
@@ -228,8 +235,7 @@ class _Flight:
                 while self.t_fc < end:
                     self._alive()
                     reply = self._step(physics.rest_packet(self.t_fc, euler0, g), channels)
-                    if channels is arming and reply is not None and min(reply) >= protocol.IDLE - 1e-3:
-                        self.armed_after_s = round(self.t_fc, 3)
+                    if channels is arming and self._armed(reply):
                         return
         raise NotArmed(
             f"Betaflight did not arm within {ARM_TIMEOUT_S:g} s of AUX1 high (its motor outputs stayed 0); "
@@ -368,8 +374,7 @@ class BetaflightPhysics:
         try:
             while True:  # on the stand until it arms
                 reply = f._step(physics.rest_packet(f.t_fc, euler0, g), None)
-                if reply is not None and min(reply) >= protocol.IDLE - 1e-3:
-                    f.armed_after_s = round(f.t_fc, 3)
+                if f._armed(reply):
                     break
             self.say("Betaflight armed: the flight starts")
             f.fly()
