@@ -51,7 +51,14 @@ def test_a_killed_controller_fails_safe_and_its_restart_resumes_offboard_from_sc
             f"udpout:127.0.0.1:{gcs.port}",
         )
         gcs.wait_for(_offboard_active, 30)
+        # until its gains have adapted well away from k_init (what the restart must not keep): 1.5 s of wall
+        # time was once not enough in lockstep beside the rest of the suite (0.289 of the 0.3 below)
         gcs.pump(1.5)
+        deadline = time.monotonic() + 20
+        while max(abs(a - b) for a, b in zip(_iasmc_rows(gcs)[-1].data[3:6], K_INIT)) <= 0.3:
+            if time.monotonic() > deadline:
+                break
+            gcs.pump(0.25)
         k_before = _iasmc_rows(gcs)[-1].data[3:6]
         killed_at = time.monotonic()
         first.send_signal(signal.SIGKILL)
